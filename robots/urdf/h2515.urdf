@@ -1,0 +1,175 @@
+<?xml version="1.0"?>
+<!--
+  h2515: Doosan Robotics H2515.
+  Written for palletwin from published kinematic facts (see shared robots/kinematics.md §3); SI units, radians.
+  Joint origins as Doosan's dsr_description2 URDF but with EXACT pi/2 (we model the controller's DH kinematics);
+  the published ROS file writes pi/2 as 1.571, which moves the flange by <= 0.36 mm on kinematics.md's 21 samples;
+  a denser search over the full joint range here found up to 0.50 mm and 9.4e-4 rad (0.054 deg).
+  base_link = mounting face (z up), J2 axis 0.3443 m above it and 0.0099 m off-centre in y.
+  link_6 = Doosan flange frame (flange face centre, z out) = modified-DH T06; tool0 = link_6 (identity).
+  Limits: hardware range of the controller file (MoveIt's joint_limits.yaml is tighter, a planning choice).
+  Inertials: Doosan's URDF (dsr_description2).
+  Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative.
+  Doosan's official controller capsules (DRCF BV/MF_H2515.xml, tighter) are listed in kinematics.md §7.
+-->
+<robot name="h2515">
+
+  <link name="base_link">
+    <inertial>
+      <origin xyz="-1.8e-05 -0.002377 0.095608" rpy="0 0 0"/>
+      <mass value="8.537"/>
+      <inertia ixx="0.078238" ixy="3.026e-05" ixz="1.7626e-05" iyy="0.077909" iyz="-0.00099645" izz="0.068138"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 0 0.077" rpy="0 0 0"/>
+      <geometry>
+        <capsule radius="0.124" length="0.152"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="link_1">
+    <inertial>
+      <origin xyz="-5.3e-05 0.11854 -0.059979" rpy="0 0 0"/>
+      <mass value="20.253"/>
+      <inertia ixx="0.52872" ixy="-5.7923e-05" ixz="-7.341e-06" iyy="0.27999" iyz="-0.149" izz="0.34741"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 0.0115 -0.009" rpy="0 1.5708 1.5708"/>
+      <geometry>
+        <capsule radius="0.153" length="0.029"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="link_2">
+    <inertial>
+      <origin xyz="0.35729 -2.4e-05 0.22527" rpy="0 0 0"/>
+      <mass value="28.111"/>
+      <inertia ixx="0.15204" ixy="-0.00010891" ixz="0.107" iyy="2.5113" iyz="-5.2156e-05" izz="2.4697"/>
+    </inertial>
+    <collision>
+      <origin xyz="0.349 0 0.231" rpy="0 1.531 3.1416"/>
+      <geometry>
+        <capsule radius="0.161" length="0.7046"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="link_3">
+    <inertial>
+      <origin xyz="-6.5e-05 -0.0074124 0.049527" rpy="0 0 0"/>
+      <mass value="6.421"/>
+      <inertia ixx="0.042338" ixy="2.9627e-05" ixz="-1.1919e-05" iyy="0.039418" iyz="-0.0029936" izz="0.028103"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 0.004 0.027" rpy="0 0 0"/>
+      <geometry>
+        <capsule radius="0.108" length="0.058"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="link_4">
+    <inertial>
+      <origin xyz="7.9e-05 0.13068 -0.17947" rpy="0 0 0"/>
+      <mass value="7.295"/>
+      <inertia ixx="0.41598" ixy="-6.9414e-05" ixz="-0.00010777" iyy="0.36426" iyz="-0.12499" izz="0.075756"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 0.0885 -0.2375" rpy="0 0.4447 1.5708"/>
+      <geometry>
+        <capsule radius="0.108" length="0.5417"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="link_5">
+    <inertial>
+      <origin xyz="-6.1e-05 -0.000589 0.048788" rpy="0 0 0"/>
+      <mass value="4.099"/>
+      <inertia ixx="0.024784" ixy="2.2652e-05" ixz="-5.8056e-06" iyy="0.024229" iyz="5.8109e-05" izz="0.012218"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 0.007 0.03" rpy="0 2.3086 1.5708"/>
+      <geometry>
+        <capsule radius="0.101" length="0.0297"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="link_6">
+    <inertial>
+      <origin xyz="-3.3e-05 1.2e-05 -0.049444" rpy="0 0 0"/>
+      <mass value="0.897"/>
+      <inertia ixx="0.0081209" ixy="7.9444e-06" ixz="7.3951e-06" iyy="0.0071981" iyz="4.2669e-06" izz="0.0079983"/>
+    </inertial>
+    <collision>
+      <origin xyz="0.001 0.0005 -0.035" rpy="0 1.5708 0.4636"/>
+      <geometry>
+        <capsule radius="0.051" length="0.0022"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="tool0"/>
+
+  <!-- EXACT pi/2 below (controller DH kinematics); the published ROS file uses 1.571, moving the flange by <= 0.36 mm (kinematics.md; up to 0.50 mm over the full joint range) -->
+
+  <joint name="joint_1" type="revolute">
+    <parent link="base_link"/>
+    <child link="link_1"/>
+    <origin xyz="0 0 0.3443" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="1.7453292519943295" effort="372"/>
+  </joint>
+
+  <joint name="joint_2" type="revolute">
+    <parent link="link_1"/>
+    <child link="link_2"/>
+    <origin xyz="0 0.0099 0" rpy="0 -1.5707963267948966 -1.5707963267948966"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.181661564992912" upper="2.181661564992912" velocity="1.3962634015954636" effort="372"/>
+  </joint>
+
+  <joint name="joint_3" type="revolute">
+    <parent link="link_2"/>
+    <child link="link_3"/>
+    <origin xyz="0.7595 0 0" rpy="0 0 1.5707963267948966"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.792526803190927" upper="2.792526803190927" velocity="1.7453292519943295" effort="372"/>
+  </joint>
+
+  <joint name="joint_4" type="revolute">
+    <parent link="link_3"/>
+    <child link="link_4"/>
+    <origin xyz="0 -0.6195 0" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="163"/>
+  </joint>
+
+  <joint name="joint_5" type="revolute">
+    <parent link="link_4"/>
+    <child link="link_5"/>
+    <origin xyz="0 0 0" rpy="-1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="96"/>
+  </joint>
+
+  <joint name="joint_6" type="revolute">
+    <parent link="link_5"/>
+    <child link="link_6"/>
+    <origin xyz="0 -0.121 0" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.9269908169872414" effort="50"/>
+  </joint>
+
+  <!-- tool0 = link_6 (Doosan's flange frame, z out of the flange) -->
+
+  <joint name="link_6-tool0" type="fixed">
+    <parent link="link_6"/>
+    <child link="tool0"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+  </joint>
+
+</robot>

@@ -1,0 +1,205 @@
+<?xml version="1.0"?>
+<!--
+  ur10e: Universal Robots UR10e (e-Series).
+  Written for palletwin from published kinematic facts (see shared robots/kinematics.md §1); SI units, radians.
+  Joint origins = UR's nominal DH (default_kinematics.yaml) without the ~1e-11 m calibration residues,
+  pi/2 and pi in full double precision. base_link = mounting face (z up); tool0 = flange face centre,
+  z out of the flange (= DH frame 6 = wrist_3_link); base_link to tool0 = Rz(pi) * standard-DH T06.
+  Limits: joint_limits.yaml (elbow limited to +-pi on purpose, as UR/ROS-I do).
+  Inertials: UR physical_parameters.yaml (base = 4 kg solid cylinder r 0.075 m, h 0.038 m, as UR's macro).
+  Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative.
+  UR's base capsule is given in base_link_inertia (= base_link rotated pi about z), so that link is kept.
+-->
+<robot name="ur10e">
+
+  <link name="base_link"/>
+
+  <link name="base_link_inertia">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="4.0"/>
+      <inertia ixx="0.0061063308908" ixy="0" ixz="0" iyy="0.0061063308908" iyz="0" izz="0.01125"/>
+    </inertial>
+    <collision>
+      <origin xyz="-0.0005 0 0.033" rpy="0 1.5708 -1.4464"/>
+      <geometry>
+        <capsule radius="0.1" length="0.0081"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="shoulder_link">
+    <inertial>
+      <origin xyz="0.021 -0.027 0" rpy="1.5707963267948966 0 0"/>
+      <mass value="7.369"/>
+      <inertia ixx="0.03408" ixy="2e-05" ixz="-0.00425" iyy="0.03529" iyz="8e-05" izz="0.02156"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 -0.007 -0.001" rpy="0 1.5708 1.5708"/>
+      <geometry>
+        <capsule radius="0.111" length="0.018"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="upper_arm_link">
+    <inertial>
+      <origin xyz="-0.2327 0 0.158" rpy="0 0 0"/>
+      <mass value="13.051"/>
+      <inertia ixx="0.02814" ixy="5e-05" ixz="-0.01561" iyy="0.77068" iyz="2e-05" izz="0.76943"/>
+    </inertial>
+    <collision>
+      <origin xyz="-0.292 0 0.164" rpy="0 1.6117 3.1416"/>
+      <geometry>
+        <capsule radius="0.11" length="0.5865"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="forearm_link">
+    <inertial>
+      <origin xyz="-0.33155 0 0.068" rpy="0 0 0"/>
+      <mass value="3.989"/>
+      <inertia ixx="0.01014" ixy="8e-05" ixz="0.00916" iyy="0.30928" iyz="0" izz="0.30646"/>
+    </inertial>
+    <collision>
+      <origin xyz="-0.28 0 0.05" rpy="0 1.5708 0"/>
+      <geometry>
+        <capsule radius="0.075" length="0.568"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="wrist_1_link">
+    <inertial>
+      <origin xyz="0 -0.018 0.007" rpy="1.5707963267948966 0 0"/>
+      <mass value="2.1"/>
+      <inertia ixx="0.00296" ixy="-1e-05" ixz="0" iyy="0.00222" iyz="-0.00024" izz="0.00258"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 -0.008 -0.009" rpy="0 0 0"/>
+      <geometry>
+        <capsule radius="0.073" length="0.02"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="wrist_2_link">
+    <inertial>
+      <origin xyz="0 0.018 -0.007" rpy="-1.5707963267948966 0 0"/>
+      <mass value="1.98"/>
+      <inertia ixx="0.00296" ixy="-1e-05" ixz="0" iyy="0.00222" iyz="-0.00024" izz="0.00258"/>
+    </inertial>
+    <collision>
+      <origin xyz="0 0.0155 -0.014" rpy="0 1.5708 1.5708"/>
+      <geometry>
+        <capsule radius="0.06" length="0.071"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="wrist_3_link">
+    <inertial>
+      <origin xyz="0 0 -0.026" rpy="0 0 0"/>
+      <mass value="0.615"/>
+      <inertia ixx="0.0004" ixy="0" ixz="0" iyy="0.00041" iyz="0" izz="0.00034"/>
+    </inertial>
+    <collision>
+      <origin xyz="0.0005 -0.001 -0.029" rpy="0 1.5708 0"/>
+      <geometry>
+        <capsule radius="0.051" length="0.005"/>
+      </geometry>
+    </collision>
+  </link>
+
+  <link name="tool0"/>
+
+  <link name="flange"/>
+
+  <link name="base"/>
+
+  <link name="ft_frame"/>
+
+  <joint name="base_link-base_link_inertia" type="fixed">
+    <parent link="base_link"/>
+    <child link="base_link_inertia"/>
+    <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
+  </joint>
+
+  <joint name="shoulder_pan_joint" type="revolute">
+    <parent link="base_link_inertia"/>
+    <child link="shoulder_link"/>
+    <origin xyz="0 0 0.1807" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="2.0943951023931953" effort="330"/>
+  </joint>
+
+  <joint name="shoulder_lift_joint" type="revolute">
+    <parent link="shoulder_link"/>
+    <child link="upper_arm_link"/>
+    <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="2.0943951023931953" effort="330"/>
+  </joint>
+
+  <joint name="elbow_joint" type="revolute">
+    <parent link="upper_arm_link"/>
+    <child link="forearm_link"/>
+    <origin xyz="-0.6127 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" velocity="3.141592653589793" effort="150"/>
+  </joint>
+
+  <joint name="wrist_1_joint" type="revolute">
+    <parent link="forearm_link"/>
+    <child link="wrist_1_link"/>
+    <origin xyz="-0.57155 0 0.17415" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="54"/>
+  </joint>
+
+  <joint name="wrist_2_joint" type="revolute">
+    <parent link="wrist_1_link"/>
+    <child link="wrist_2_link"/>
+    <origin xyz="0 -0.11985 0" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="54"/>
+  </joint>
+
+  <joint name="wrist_3_joint" type="revolute">
+    <parent link="wrist_2_link"/>
+    <child link="wrist_3_link"/>
+    <origin xyz="0 0.11655 0" rpy="1.5707963267948966 3.141592653589793 3.141592653589793"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793" effort="54"/>
+  </joint>
+
+  <!-- tool0 = wrist_3_link (UR/ROS-I tool0 with zero TCP: z out of the flange) -->
+
+  <joint name="wrist_3_link-tool0" type="fixed">
+    <parent link="wrist_3_link"/>
+    <child link="tool0"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+  </joint>
+
+  <!-- side frames: ROS-I flange (x out of the flange), UR controller base frame, F/T sensor frame -->
+
+  <joint name="wrist_3_link-flange" type="fixed">
+    <parent link="wrist_3_link"/>
+    <child link="flange"/>
+    <origin xyz="0 0 0" rpy="0 -1.5707963267948966 -1.5707963267948966"/>
+  </joint>
+
+  <joint name="base_link-base_fixed_joint" type="fixed">
+    <parent link="base_link"/>
+    <child link="base"/>
+    <origin xyz="0 0 0" rpy="0 0 3.141592653589793"/>
+  </joint>
+
+  <joint name="wrist_3_link-ft_frame" type="fixed">
+    <parent link="wrist_3_link"/>
+    <child link="ft_frame"/>
+    <origin xyz="0 0 0" rpy="3.141592653589793 0 0"/>
+  </joint>
+
+</robot>
