@@ -1,1 +1,137 @@
-fn main(){}
+//! `palletwin`: the command line of the palletwin digital twin.
+//!
+//! Exit codes: 0 success, 1 the job ran and failed, 2 bad input (arguments, files).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+
+/// Digital twin of collaborative robots that build and break down pallets.
+///
+/// With no command, checks and shows the embedded default scenario (scenarios/default.toml).
+#[derive(Debug, Parser)]
+#[command(name = "palletwin", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// List the six cobot models: payload, reach, weight, degrees of freedom.
+    Robots {
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Forward and inverse kinematics of a model.
+    Kin {
+        #[command(subcommand)]
+        command: KinCommand,
+    },
+    /// Validate and print scenario files.
+    Scenario {
+        #[command(subcommand)]
+        command: ScenarioCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum KinCommand {
+    /// Flange pose (`tool0`, z out of the flange) in the robot's mounting frame (`base_link`).
+    Fk {
+        /// Robot id: ur10, ur10e, crx10ia, crx10ia_l, h2515, hc20dt.
+        #[arg(long)]
+        robot: String,
+        /// Six joint positions, comma separated (rad; degrees with --deg).
+        #[arg(long, allow_hyphen_values = true)]
+        joints: String,
+        /// Read --joints in degrees.
+        #[arg(long)]
+        deg: bool,
+        /// Print `{"position":[x,y,z],"quaternion_wxyz":[w,x,y,z]}`.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Every joint solution found for a flange pose in the mounting frame.
+    Ik {
+        /// Robot id: ur10, ur10e, crx10ia, crx10ia_l, h2515, hc20dt.
+        #[arg(long)]
+        robot: String,
+        /// Flange pose x,y,z (m), qw,qx,qy,qz (unit quaternion).
+        #[arg(long, allow_hyphen_values = true)]
+        pose: String,
+        /// Seed of the numeric solver's random restarts.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print `{"solutions":[[q1..q6],...]}` (rad).
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum ScenarioCommand {
+    /// Validate a scenario and print a summary.
+    Check {
+        /// The scenario file (TOML).
+        file: PathBuf,
+    },
+    /// Print a scenario as TOML.
+    Show {
+        /// The scenario file (TOML).
+        file: PathBuf,
+        /// Print the resolved form, every default filled in (it parses back to the same scenario).
+        #[arg(long)]
+        resolved: bool,
+    },
+}
+
+/// A failure with the exit code it maps to.
+#[derive(Debug)]
+pub enum Failure {
+    /// Bad input: arguments or files (exit 2).
+    Input(String),
+    /// The job itself failed (exit 1).
+    Job(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => commands::scenario::show_default(),
+        Some(Command::Robots { json }) => commands::robots::list(json),
+        Some(Command::Kin { command }) => match command {
+            KinCommand::Fk {
+                robot,
+                joints,
+                deg,
+                json,
+            } => commands::kin::fk(&robot, &joints, deg, json),
+            KinCommand::Ik {
+                robot,
+                pose,
+                seed,
+                json,
+            } => commands::kin::ik(&robot, &pose, seed, json),
+        },
+        Some(Command::Scenario { command }) => match command {
+            ScenarioCommand::Check { file } => commands::scenario::check(&file),
+            ScenarioCommand::Show { file, resolved } => commands::scenario::show(&file, resolved),
+        },
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Job(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}

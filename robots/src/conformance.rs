@@ -14,11 +14,23 @@ type CheckFn<R> = fn(&mut R, &RobotModel) -> Result<(), String>;
 pub fn run_all<R: Robot>(model: &RobotModel, mut make: impl FnMut() -> R) -> Result<(), String> {
     let checks: [(&str, CheckFn<R>); 8] = [
         ("spec_is_consistent", spec_is_consistent),
-        ("time_advances_one_period_per_step", time_advances_one_period_per_step),
-        ("servo_reaches_target_within_limits", servo_reaches_target_within_limits),
-        ("targets_beyond_limits_stay_within_limits", targets_beyond_limits_stay_within_limits),
+        (
+            "time_advances_one_period_per_step",
+            time_advances_one_period_per_step,
+        ),
+        (
+            "servo_reaches_target_within_limits",
+            servo_reaches_target_within_limits,
+        ),
+        (
+            "targets_beyond_limits_stay_within_limits",
+            targets_beyond_limits_stay_within_limits,
+        ),
         ("stop_brings_the_arm_to_rest", stop_brings_the_arm_to_rest),
-        ("non_finite_commands_are_refused", non_finite_commands_are_refused),
+        (
+            "non_finite_commands_are_refused",
+            non_finite_commands_are_refused,
+        ),
         ("digital_outputs_are_reported", digital_outputs_are_reported),
         ("flange_pose_is_the_fk_of_q", flange_pose_is_the_fk_of_q),
     ];
@@ -102,7 +114,10 @@ fn servo_reaches_target_within_limits<R: Robot>(
         for i in 0..DOF {
             let l = spec.limits[i];
             if obs.qd[i].abs() > l.velocity * 1.001 {
-                return Err(format!("joint {i} speed {} > limit {}", obs.qd[i], l.velocity));
+                return Err(format!(
+                    "joint {i} speed {} > limit {}",
+                    obs.qd[i], l.velocity
+                ));
             }
             let acc = (obs.qd[i] - prev.qd[i]) / spec.period;
             if acc.abs() > spec.acceleration[i] * 1.001 + 1e-9 {
@@ -153,7 +168,10 @@ fn targets_beyond_limits_stay_within_limits<R: Robot>(
             }
         }
         if !within(&obs.q, robot) {
-            return Err(format!("speed command drove q {:?} out of the limits", obs.q));
+            return Err(format!(
+                "speed command drove q {:?} out of the limits",
+                obs.q
+            ));
         }
     }
     Ok(())
@@ -166,7 +184,11 @@ fn stop_brings_the_arm_to_rest<R: Robot>(robot: &mut R, _: &RobotModel) -> Resul
     let qd: Joints = std::array::from_fn(|i| {
         let l = spec.limits[i];
         let v = 0.5 * l.velocity;
-        if l.upper - q0[i] > q0[i] - l.lower { v } else { -v }
+        if l.upper - q0[i] > q0[i] - l.lower {
+            v
+        } else {
+            -v
+        }
     });
     let run = Command {
         motion: Motion::Speed { qd },
@@ -193,10 +215,7 @@ fn stop_brings_the_arm_to_rest<R: Robot>(robot: &mut R, _: &RobotModel) -> Resul
     Ok(())
 }
 
-fn non_finite_commands_are_refused<R: Robot>(
-    robot: &mut R,
-    _: &RobotModel,
-) -> Result<(), String> {
+fn non_finite_commands_are_refused<R: Robot>(robot: &mut R, _: &RobotModel) -> Result<(), String> {
     let before = robot.observe();
     let mut q = before.q;
     q[2] = f64::NAN;

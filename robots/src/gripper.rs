@@ -193,7 +193,11 @@ mod tests {
     #[test]
     fn cup_forces_match_the_physics_model_table() {
         // physics-model.md §1.1: F_v at 0.6 bar ≈ 82 / 64 / 44 N.
-        for (id, expected) in [(CupId::Spb1_50, 82.0), (CupId::Sfb1_40, 64.0), (CupId::Pspf33, 44.0)] {
+        for (id, expected) in [
+            (CupId::Spb1_50, 82.0),
+            (CupId::Sfb1_40, 64.0),
+            (CupId::Pspf33, 44.0),
+        ] {
             let f = CupSpec::of(id).holding_force(0.6e5);
             assert!((f - expected).abs() < 1.0, "{id}: {f}");
         }

@@ -311,11 +311,9 @@ pub fn solve_numeric(
             .copied()
             .unwrap_or_else(|| random_joints(&mut rng, &limits));
         if let Some(q) = descend(chain, target, start, &limits, opts) {
-            let duplicate = found.iter().any(|f| {
-                f.iter()
-                    .zip(&q)
-                    .all(|(a, b)| wrap_pi(a - b).abs() < 1e-4)
-            });
+            let duplicate = found
+                .iter()
+                .any(|f| f.iter().zip(&q).all(|(a, b)| wrap_pi(a - b).abs() < 1e-4));
             if !duplicate {
                 found.push(q);
                 if first_only {

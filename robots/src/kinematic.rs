@@ -6,9 +6,7 @@ use world::RobotModelId;
 use crate::chain::{DOF, Joints};
 use crate::error::RobotError;
 use crate::model::RobotModel;
-use crate::robot::{
-    Command, Motion, Observation, Robot, RobotMode, RobotSpec, SafetyMode, Wrench,
-};
+use crate::robot::{Command, Motion, Observation, Robot, RobotMode, RobotSpec, SafetyMode, Wrench};
 
 /// The kinematic backend.
 #[derive(Debug, Clone)]

@@ -111,7 +111,10 @@ fn acceleration_limits(id: RobotModelId, limits: &[JointLimit; DOF]) -> [f64; DO
 impl RobotModel {
     /// The model `id` from the project's embedded URDF.
     pub fn load(id: RobotModelId) -> Result<RobotModel, RobotsError> {
-        let chain = parse_chain(urdf_source(id), &format!("robots/urdf/{}.urdf", id.as_str()))?;
+        let chain = parse_chain(
+            urdf_source(id),
+            &format!("robots/urdf/{}.urdf", id.as_str()),
+        )?;
         Ok(RobotModel::from_chain(id, chain))
     }
 
@@ -185,9 +188,7 @@ impl RobotModel {
         let limits = self.chain.limits();
         let candidates = match self.ik_solver {
             IkSolver::UrClosedForm(dh) => dh.solve(base_from_flange),
-            IkSolver::Numeric => {
-                solve_numeric(&self.chain, base_from_flange, &[*seed], opts, true)
-            }
+            IkSolver::Numeric => solve_numeric(&self.chain, base_from_flange, &[*seed], opts, true),
         };
         candidates
             .iter()
@@ -259,4 +260,25 @@ pub fn joint_distance(a: &Joints, b: &Joints) -> f64 {
         .map(|(x, y)| (x - y) * (x - y))
         .sum::<f64>()
         .sqrt()
+}
+
+impl RobotModel {
+    /// Check a scenario's start joints against this model's limits.
+    pub fn check_home(&self, home: &Joints) -> Result<(), world::FieldProblem> {
+        for (i, (q, l)) in home.iter().zip(self.chain.limits()).enumerate() {
+            if !l.contains(*q, 1e-12) {
+                return Err(world::FieldProblem {
+                    field: format!("robot.home[{i}]"),
+                    message: format!(
+                        "{} = {q} rad is outside the joint's range [{:.4}, {:.4}] rad",
+                        self.chain.joints[i].name, l.lower, l.upper
+                    ),
+                    fix:
+                        "give joint positions in rad within the model's limits (`palletwin robots`)"
+                            .into(),
+                });
+            }
+        }
+        Ok(())
+    }
 }

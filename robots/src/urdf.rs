@@ -70,9 +70,8 @@ pub fn parse_chain(xml: &str, source: &str) -> Result<KinematicChain, RobotsErro
             }
             urdf_rs::JointType::Revolute => {
                 let axis = Vector3::from(*joint.axis.xyz);
-                let axis = Unit::try_new(axis, 1e-9).ok_or_else(|| {
-                    err(format!("joint `{}` has a zero axis", joint.name))
-                })?;
+                let axis = Unit::try_new(axis, 1e-9)
+                    .ok_or_else(|| err(format!("joint `{}` has a zero axis", joint.name)))?;
                 let l = &joint.limit;
                 if !(l.lower < l.upper && l.velocity > 0.0) {
                     return Err(err(format!(

@@ -7,7 +7,9 @@ use world::RobotModelId;
 fn kinematic_backend_passes_the_conformance_suite_for_every_model() {
     for id in RobotModelId::ALL {
         let model = RobotModel::load(id).unwrap();
-        conformance::run_all(&model, || KinematicRobot::new(model.clone(), id.default_home()))
-            .unwrap_or_else(|e| panic!("{id}: {e}"));
+        conformance::run_all(&model, || {
+            KinematicRobot::new(model.clone(), id.default_home())
+        })
+        .unwrap_or_else(|e| panic!("{id}: {e}"));
     }
 }

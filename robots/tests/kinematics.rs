@@ -143,7 +143,11 @@ fn zero_poses_match_kinematics_md() {
         (RobotModelId::Ur10e, [1.18425, 0.2907, 0.06085]),
     ];
     for (id, xyz) in expect {
-        let p = RobotModel::load(id).unwrap().flange_pose(&[0.0; 6]).translation.vector;
+        let p = RobotModel::load(id)
+            .unwrap()
+            .flange_pose(&[0.0; 6])
+            .translation
+            .vector;
         assert!(
             (p - Vector3::from(xyz)).norm() < 1e-9,
             "{id}: zero pose {p:?}, expected {xyz:?}"
@@ -169,13 +173,14 @@ fn ur_closed_form_ik_returns_the_generating_vector_among_exact_solutions() {
             for s in &solutions {
                 let err = pose_distance(&model.flange_pose(s), &pose);
                 assert!(err < 1e-9, "{id} #{k}: solution {s:?} is {err} off");
-                assert!(model.chain.within_limits(s, 0.0), "{id} #{k}: {s:?} out of limits");
+                assert!(
+                    model.chain.within_limits(s, 0.0),
+                    "{id} #{k}: {s:?} out of limits"
+                );
             }
-            let found = solutions.iter().any(|s| {
-                s.iter()
-                    .zip(&q)
-                    .all(|(a, b)| wrap_pi(a - b).abs() < 1e-6)
-            });
+            let found = solutions
+                .iter()
+                .any(|s| s.iter().zip(&q).all(|(a, b)| wrap_pi(a - b).abs() < 1e-6));
             assert!(found, "{id} #{k}: {q:?} not among {solutions:?}");
             // ik_near from the generating vector gives it back, wraps included.
             let near = model.ik_near(&pose, &q, &opts).unwrap();
@@ -230,7 +235,11 @@ fn numeric_ik_is_deterministic_for_a_seed() {
     let a = model.ik_all(&pose, &opts);
     let b = model.ik_all(&pose, &opts);
     assert_eq!(a, b);
-    assert!(a.len() >= 2, "expected several distinct solutions, got {}", a.len());
+    assert!(
+        a.len() >= 2,
+        "expected several distinct solutions, got {}",
+        a.len()
+    );
 }
 
 #[test]
@@ -242,7 +251,11 @@ fn unreachable_poses_give_no_solution() {
             ..IkOptions::default()
         };
         assert!(model.ik_all(&far, &opts).is_empty(), "{}", model.id);
-        assert!(model.ik_near(&far, &[0.0; 6], &opts).is_none(), "{}", model.id);
+        assert!(
+            model.ik_near(&far, &[0.0; 6], &opts).is_none(),
+            "{}",
+            model.id
+        );
     }
 }
 
@@ -288,18 +301,40 @@ fn jacobian_matches_finite_differences() {
 fn default_homes_lie_within_limits_and_speeds_match_the_datasheets() {
     let deg = |v: [f64; 6]| v.map(f64::to_radians);
     let speeds = [
-        (RobotModelId::Ur10, deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])),
-        (RobotModelId::Ur10e, deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])),
-        (RobotModelId::Crx10ia, deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])),
-        (RobotModelId::Crx10iaL, deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])),
-        (RobotModelId::H2515, deg([100.0, 80.0, 100.0, 180.0, 180.0, 225.0])),
-        (RobotModelId::Hc20dt, deg([80.0, 80.0, 120.0, 130.0, 180.0, 180.0])),
+        (
+            RobotModelId::Ur10,
+            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
+        ),
+        (
+            RobotModelId::Ur10e,
+            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
+        ),
+        (
+            RobotModelId::Crx10ia,
+            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
+        ),
+        (
+            RobotModelId::Crx10iaL,
+            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
+        ),
+        (
+            RobotModelId::H2515,
+            deg([100.0, 80.0, 100.0, 180.0, 180.0, 225.0]),
+        ),
+        (
+            RobotModelId::Hc20dt,
+            deg([80.0, 80.0, 120.0, 130.0, 180.0, 180.0]),
+        ),
     ];
     for (id, v) in speeds {
         let model = RobotModel::load(id).unwrap();
         assert!(model.chain.within_limits(&id.default_home(), 0.0), "{id}");
         for (i, l) in model.chain.limits().iter().enumerate() {
-            assert!((l.velocity - v[i]).abs() < 1e-3, "{id} joint {i}: {}", l.velocity);
+            assert!(
+                (l.velocity - v[i]).abs() < 1e-3,
+                "{id} joint {i}: {}",
+                l.velocity
+            );
         }
         assert!(model.chain.links.iter().any(|l| !l.collisions.is_empty()));
     }
@@ -321,7 +356,10 @@ fn malformed_urdfs_give_errors_that_name_the_file() {
         ),
         (
             "five joints",
-            good.replace("type=\"revolute\">\n    <parent link=\"J5_link\"", "type=\"fixed\">\n    <parent link=\"J5_link\""),
+            good.replace(
+                "type=\"revolute\">\n    <parent link=\"J5_link\"",
+                "type=\"fixed\">\n    <parent link=\"J5_link\"",
+            ),
         ),
         ("empty", String::new()),
     ];

@@ -214,11 +214,9 @@ impl RackCellConfig {
                 Vector3::x(),
             ),
             // Robot z along the base's -y (to the right), robot x up.
-            MobileMount::Vrc => isometry_from_axes(
-                Vector3::new(0.5, -0.4, lift),
-                Vector3::z(),
-                -Vector3::y(),
-            ),
+            MobileMount::Vrc => {
+                isometry_from_axes(Vector3::new(0.5, -0.4, lift), Vector3::z(), -Vector3::y())
+            }
         }
     }
 
@@ -346,10 +344,22 @@ impl DepositFixtureConfig {
         let h = self.wall_height;
         let ox = ix + 2.0 * t;
         [
-            (Vector3::new(0.0, (iy + t) / 2.0, h / 2.0), Vector3::new(ox, t, h)),
-            (Vector3::new(0.0, -(iy + t) / 2.0, h / 2.0), Vector3::new(ox, t, h)),
-            (Vector3::new((ix + t) / 2.0, 0.0, h / 2.0), Vector3::new(t, iy, h)),
-            (Vector3::new(-(ix + t) / 2.0, 0.0, h / 2.0), Vector3::new(t, iy, h)),
+            (
+                Vector3::new(0.0, (iy + t) / 2.0, h / 2.0),
+                Vector3::new(ox, t, h),
+            ),
+            (
+                Vector3::new(0.0, -(iy + t) / 2.0, h / 2.0),
+                Vector3::new(ox, t, h),
+            ),
+            (
+                Vector3::new((ix + t) / 2.0, 0.0, h / 2.0),
+                Vector3::new(t, iy, h),
+            ),
+            (
+                Vector3::new(-(ix + t) / 2.0, 0.0, h / 2.0),
+                Vector3::new(t, iy, h),
+            ),
         ]
     }
 }
@@ -393,7 +403,10 @@ mod tests {
     #[test]
     fn horizontal_mount_is_5cm_behind_the_front_edge() {
         let cell = rack(MobileMount::Hc);
-        let p = cell.mobile_base_from_robot(RobotModelId::Ur10e).translation.vector;
+        let p = cell
+            .mobile_base_from_robot(RobotModelId::Ur10e)
+            .translation
+            .vector;
         assert!((p.x + 0.095 - (0.6 - 0.05)).abs() < 1e-12);
         let world = cell.world_from_mobile_base().translation.vector;
         // Front edge 0.3 m in front of the pallet face at x = 0.

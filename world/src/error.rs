@@ -15,10 +15,12 @@ pub enum ScenarioError {
         source: std::io::Error,
     },
     /// The bytes are not UTF-8 text.
-    #[error("{}: byte {offset}: not UTF-8 text; a scenario is a TOML text file", path.display())]
+    #[error("{}:{}:{}: byte {offset} is not UTF-8 text; a scenario is a TOML text file", path.display(), line_col.0, line_col.1)]
     NotText {
         /// The file.
         path: PathBuf,
+        /// 1-based line and column of the first invalid byte.
+        line_col: (usize, usize),
         /// Offset of the first invalid byte.
         offset: usize,
     },

@@ -42,7 +42,10 @@ impl PoseConfig {
 
     /// Whether every number is finite.
     pub fn is_finite(&self) -> bool {
-        self.xyz.iter().chain(self.rpy.iter()).all(|v| v.is_finite())
+        self.xyz
+            .iter()
+            .chain(self.rpy.iter())
+            .all(|v| v.is_finite())
     }
 }
 
@@ -120,7 +123,9 @@ impl OrientedBox {
             }
             let axis = axis / n;
             let project = |axes: &[Vector3<f64>; 3], half: &Vector3<f64>| {
-                (0..3).map(|i| half[i] * axes[i].dot(&axis).abs()).sum::<f64>()
+                (0..3)
+                    .map(|i| half[i] * axes[i].dot(&axis).abs())
+                    .sum::<f64>()
             };
             let overlap = project(&a_axes, &self.half_extents)
                 + project(&b_axes, &other.half_extents)

@@ -20,6 +20,9 @@ pub const THESIS_CH4_BOX: [f64; 3] = [0.315, 0.23, 0.2];
 pub const CH4_EMPTY_BOX_MASS: f64 = 0.25;
 /// Mass of a heavy chapter 4 box (kg), thesis §4.3.1.
 pub const CH4_HEAVY_BOX_MASS: f64 = 1.6;
+/// Most boxes a scenario may hold (the thesis' largest load is 168): keeps layout and the
+/// pairwise overlap check bounded.
+pub const MAX_BOXES: usize = 5000;
 /// Default gap between neighbouring boxes in a layer (m): 5 mm as in the planning brief.
 pub const DEFAULT_BOX_GAP: f64 = 0.005;
 
@@ -156,9 +159,12 @@ impl LoadConfig {
         self.layers as f64 * self.box_size[2]
     }
 
-    /// Number of boxes.
+    /// Number of boxes (saturating: validation rejects loads above `MAX_BOXES`).
     pub fn count(&self) -> usize {
-        (self.columns * self.rows * self.layers) as usize
+        (self.columns as u64)
+            .saturating_mul(self.rows as u64)
+            .saturating_mul(self.layers as u64)
+            .min(usize::MAX as u64) as usize
     }
 
     /// Box centres in the pallet frame, layer by layer (bottom first), row by row, column by column.
@@ -187,6 +193,17 @@ impl LoadConfig {
         }
         out
     }
+}
+
+/// Height of the first box on `pallets` (the thesis' box if there is none): what the rack
+/// cell's default deposit pose is sized for.
+pub fn first_box_height(pallets: &[PalletConfig]) -> f64 {
+    pallets
+        .iter()
+        .flat_map(|p| p.box_placements())
+        .map(|b| b.size[2])
+        .next()
+        .unwrap_or(THESIS_CH1_BOX[2])
 }
 
 /// Size of a box as a vector.

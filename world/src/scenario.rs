@@ -164,6 +164,17 @@ pub struct ScenarioFile {
     pub deposits: Option<Vec<DepositFixtureConfig>>,
 }
 
+/// A problem with one field, found by a check outside this crate.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldProblem {
+    /// Field path (`robot.home[2]`).
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+    /// How to mend it.
+    pub fix: String,
+}
+
 /// A resolved, validated scenario: every default is filled in.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Scenario {
@@ -235,9 +246,11 @@ impl ScenarioFile {
             home: Some(self.robot.home()),
             ..self.robot
         };
+        let pallets = self.pallets.unwrap_or_else(|| default_pallets(&self.cell));
         let cell = match self.cell {
             CellConfig::Rack(rack) => {
-                let deposit = rack.deposit(crate::load::THESIS_CH1_BOX[2]);
+                // The deposit default stands a box of the load's height on the base top.
+                let deposit = rack.deposit(crate::load::first_box_height(&pallets));
                 CellConfig::Rack(RackCellConfig {
                     y: Some(rack.y()),
                     deposit: Some(deposit),
@@ -246,7 +259,6 @@ impl ScenarioFile {
             }
             cart @ CellConfig::Cart(_) => cart,
         };
-        let pallets = self.pallets.unwrap_or_else(|| default_pallets(&cell));
         let pegs = self.pegs.unwrap_or_else(|| default_pegs(&cell));
         let deposits = self.deposits.unwrap_or_else(|| default_deposits(&cell));
         Scenario {
@@ -279,8 +291,21 @@ impl Scenario {
 
     /// Read, parse, resolve and validate a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        Scenario::load_with(path, |_| Ok(()))
+    }
+
+    /// Like [`Scenario::load`], plus checks a higher crate owns (joint limits of the robot
+    /// model, say). `extra` returns the offending field path, what is wrong and the fix; the
+    /// error is reported with the file's line like every other validation error.
+    pub fn load_with(
+        path: &Path,
+        extra: impl FnOnce(&Scenario) -> Result<(), FieldProblem>,
+    ) -> Result<Scenario, ScenarioError> {
         let src = read_text(path)?;
-        Scenario::from_toml_str(&src, path)
+        let scenario = Scenario::from_toml_str(&src, path)?;
+        extra(&scenario)
+            .map_err(|p| Validator::new(&src, path).invalid(&p.field, p.message, p.fix))?;
+        Ok(scenario)
     }
 
     /// The resolved form as TOML; it parses back to the same scenario.
@@ -310,22 +335,55 @@ fn read_text(path: &Path) -> Result<String, ScenarioError> {
         path: path.to_path_buf(),
         source,
     })?;
-    String::from_utf8(bytes).map_err(|e| ScenarioError::NotText {
-        path: path.to_path_buf(),
-        offset: e.utf8_error().valid_up_to(),
+    String::from_utf8(bytes).map_err(|e| {
+        let offset = e.utf8_error().valid_up_to();
+        let valid = String::from_utf8_lossy(&e.as_bytes()[..offset]).into_owned();
+        ScenarioError::NotText {
+            path: path.to_path_buf(),
+            line_col: line_col(&valid, offset),
+            offset,
+        }
     })
 }
 
 fn toml_error(src: &str, path: &Path, field: Option<String>, e: &toml::de::Error) -> ScenarioError {
-    let line_col = e.span().map(|s| line_col(src, s.start));
     // toml's own message can span lines; keep one line.
-    let message = e
+    let mut message = e
         .message()
         .lines()
         .map(str::trim)
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
         .join(" ");
+    let missing_top_level = field.is_none() && message.starts_with("missing field");
+    // A missing top-level field has no place in the file: say what to add instead.
+    let line_col = if missing_top_level {
+        None
+    } else {
+        e.span().map(|s| line_col(src, s.start))
+    };
+    if missing_top_level {
+        message.push_str(
+            "; a scenario needs `name`, [robot] with `model`, and [cell.rack] or [cell.cart] (see scenarios/README.md)",
+        );
+    } else if message.contains("wanted exactly 1 element") {
+        message = "a scenario has exactly one cell: either [cell.rack] or [cell.cart]".into();
+    } else if let Some(span) = e.span() {
+        // Quote the line so messages such as `duplicate key` say which one.
+        let line = src[..span.start.min(src.len())]
+            .rsplit('\n')
+            .next()
+            .unwrap_or("")
+            .to_string()
+            + src[span.start.min(src.len())..]
+                .split('\n')
+                .next()
+                .unwrap_or("");
+        let line = line.trim();
+        if !line.is_empty() && line.len() <= 80 {
+            message = format!("{message} (at `{line}`)");
+        }
+    }
     ScenarioError::Parse {
         location: Location {
             path: PathBuf::from(path),

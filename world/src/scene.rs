@@ -92,13 +92,7 @@ impl Scene {
                 add_rack(&mut objects, rack, &scenario.pallets);
                 add_mobile_base(&mut objects, rack);
                 let world_from_base = rack.world_from_mobile_base();
-                let box_height = scenario
-                    .pallets
-                    .iter()
-                    .flat_map(|p| p.box_placements())
-                    .map(|b| b.size[2])
-                    .next()
-                    .unwrap_or(crate::load::THESIS_CH1_BOX[2]);
+                let box_height = crate::load::first_box_height(&scenario.pallets);
                 (
                     world_from_base * rack.mobile_base_from_robot(scenario.robot.model),
                     Some(world_from_base * rack.deposit(box_height).isometry()),

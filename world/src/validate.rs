@@ -4,9 +4,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use crate::cell::{
-    BasePolicy, CellConfig, D_RANGE, H_RANGE, MobileMount, RackCellConfig, Y_LIMIT,
-};
+use crate::cell::{BasePolicy, CellConfig, D_RANGE, H_RANGE, MobileMount, RackCellConfig, Y_LIMIT};
 use crate::error::{Location, ScenarioError, line_col};
 use crate::geometry::{OrientedBox, PoseConfig};
 use crate::ids::GripperId;
@@ -29,7 +27,12 @@ impl<'a> Validator<'a> {
         Validator { src, path }
     }
 
-    fn invalid(&self, field: &str, message: String, fix: impl Into<String>) -> ScenarioError {
+    pub(crate) fn invalid(
+        &self,
+        field: &str,
+        message: String,
+        fix: impl Into<String>,
+    ) -> ScenarioError {
         ScenarioError::Invalid {
             location: Location {
                 path: PathBuf::from(self.path),
@@ -38,6 +41,16 @@ impl<'a> Validator<'a> {
             },
             message,
             fix: fix.into(),
+        }
+    }
+
+    /// Of two fields that clash, the one the file writes (so the error has a line), else the
+    /// first.
+    fn written<'f>(&self, first: &'f str, second: &'f str) -> &'f str {
+        if locate_exact(self.src, first) || !locate_exact(self.src, second) {
+            first
+        } else {
+            second
         }
     }
 
@@ -139,12 +152,38 @@ impl<'a> Validator<'a> {
                 ));
             }
         }
+        let total: usize = s
+            .pallets
+            .iter()
+            .map(|p| {
+                p.load
+                    .as_ref()
+                    .map_or(0, |l| l.count())
+                    .saturating_add(p.boxes.len())
+            })
+            .fold(0, usize::saturating_add);
+        if total > crate::load::MAX_BOXES {
+            return Err(self.invalid(
+                "pallets",
+                format!(
+                    "{total} boxes in all is more than the {} a scenario may hold",
+                    crate::load::MAX_BOXES
+                ),
+                "use fewer or smaller loads",
+            ));
+        }
         self.no_interpenetration(&Scene::build(s))
     }
 
     fn rack(&self, s: &Scenario, rack: &RackCellConfig) -> Check {
         let in_range = |field: &str, v: f64, (lo, hi): (f64, f64), what: &str| {
-            if v.is_finite() && v >= lo - 1e-12 && v <= hi + 1e-12 {
+            if !v.is_finite() {
+                Err(self.invalid(
+                    field,
+                    format!("{what} is {v}, not a finite number"),
+                    format!("choose a value in [{lo}, {hi}] m"),
+                ))
+            } else if v >= lo - 1e-12 && v <= hi + 1e-12 {
                 Ok(())
             } else {
                 Err(self.invalid(
@@ -156,7 +195,12 @@ impl<'a> Validator<'a> {
         };
         in_range("cell.rack.h", rack.h, H_RANGE, "mobile base top height h")?;
         in_range("cell.rack.d", rack.d, D_RANGE, "distance to the pallet d")?;
-        in_range("cell.rack.y", rack.y(), (-Y_LIMIT, Y_LIMIT), "lateral offset y")?;
+        in_range(
+            "cell.rack.y",
+            rack.y(),
+            (-Y_LIMIT, Y_LIMIT),
+            "lateral offset y",
+        )?;
         self.positive("cell.rack.side_clearance", rack.side_clearance)?;
         self.positive("cell.rack.top_clearance", rack.top_clearance)?;
         self.positive("cell.rack.structure_thickness", rack.structure_thickness)?;
@@ -203,11 +247,7 @@ impl<'a> Validator<'a> {
 
     fn pallet(&self, f: &str, p: &PalletConfig) -> Check {
         if p.name.trim().is_empty() {
-            return Err(self.invalid(
-                &format!("{f}.name"),
-                "is empty".into(),
-                "name the pallet",
-            ));
+            return Err(self.invalid(&format!("{f}.name"), "is empty".into(), "name the pallet"));
         }
         for (k, v) in p.size.iter().enumerate() {
             self.positive(&format!("{f}.size[{k}]"), *v)?;
@@ -267,6 +307,19 @@ impl<'a> Validator<'a> {
                 "give the layer offset in m",
             ));
         }
+        if load.count() > crate::load::MAX_BOXES {
+            return Err(self.invalid(
+                f,
+                format!(
+                    "{} x {} x {} boxes is more than the {} a scenario may hold",
+                    load.columns,
+                    load.rows,
+                    load.layers,
+                    crate::load::MAX_BOXES
+                ),
+                "use fewer columns, rows or layers",
+            ));
+        }
         let [ex, ey] = load.layer_extent();
         let [ox, oy] = load.offset;
         let fits_x = ox.abs() + ex / 2.0 <= p.size[0] / 2.0 + 1e-9;
@@ -317,14 +370,14 @@ impl<'a> Validator<'a> {
                 let depth = bb.penetration(ob);
                 if depth > OVERLAP_TOLERANCE {
                     return Err(self.invalid(
-                        &b.source,
+                        self.written(&b.source, &o.source),
                         format!(
                             "box `{}` interpenetrates `{}` by {:.1} mm",
                             b.name,
                             o.name,
                             depth * 1e3
                         ),
-                        "move the pallet or the box clear of it",
+                        "move the pallet, the box or the fixture clear of the other",
                     ));
                 }
             }
@@ -338,7 +391,7 @@ impl<'a> Validator<'a> {
                 let depth = solids[i].penetration(&solids[j]);
                 if depth > OVERLAP_TOLERANCE {
                     return Err(self.invalid(
-                        &b.source,
+                        self.written(&b.source, &a.source),
                         format!(
                             "`{}` interpenetrates `{}` by {:.1} mm",
                             b.name,
@@ -357,6 +410,17 @@ impl<'a> Validator<'a> {
 /// 1-based line and column where the file writes `field` (`pallets[1].load.gap`), or the nearest
 /// enclosing table it writes; `None` when the file does not mention it.
 fn locate(src: &str, field: &str) -> Option<(usize, usize)> {
+    find(src, field).map(|(span, _)| line_col(src, span.start))
+}
+
+/// Whether the file itself writes `field` (not only an enclosing table).
+fn locate_exact(src: &str, field: &str) -> bool {
+    find(src, field).is_some_and(|(_, exact)| exact)
+}
+
+/// Walk `field` through the parsed document: the span of the deepest part found, and whether
+/// the whole path was found.
+fn find(src: &str, field: &str) -> Option<(std::ops::Range<usize>, bool)> {
     let root = toml::de::DeTable::parse(src).ok()?;
     let mut best: Option<std::ops::Range<usize>> = None;
     let mut current: Option<&toml::Spanned<toml::de::DeValue<'_>>> = None;
@@ -369,7 +433,9 @@ fn locate(src: &str, field: &str) -> Option<(usize, usize)> {
             None => root.get_ref().get(key),
             Some(v) => v.get_ref().get(key),
         };
-        let Some(mut value) = next else { break };
+        let Some(mut value) = next else {
+            return best.map(|b| (b, false));
+        };
         best = Some(value.span());
         for index in indices
             .split(['[', ']'])
@@ -378,13 +444,13 @@ fn locate(src: &str, field: &str) -> Option<(usize, usize)> {
         {
             match value.get_ref().get(index) {
                 Some(v) => value = v,
-                None => break,
+                None => return best.map(|b| (b, false)),
             }
             best = Some(value.span());
         }
         current = Some(value);
     }
-    best.map(|span| line_col(src, span.start))
+    best.map(|b| (b, true))
 }
 
 #[cfg(test)]

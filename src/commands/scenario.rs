@@ -1,0 +1,142 @@
+//! `palletwin scenario check|show`, and the no-argument default run.
+
+use std::path::Path;
+
+use world::{CellConfig, Scenario, ScenarioFile, Scene};
+
+use super::load_model;
+use crate::Failure;
+
+/// Load, resolve and validate a scenario, including the robot model's joint limits.
+pub fn load(path: &Path) -> Result<Scenario, Failure> {
+    // The model is loaded inside the check so a bad file is reported before any other work.
+    let mut model_error = None;
+    let scenario = Scenario::load_with(path, |s| match load_model(s.robot.model) {
+        Ok(model) => model.check_home(&s.robot.home()),
+        Err(e) => {
+            model_error = Some(e);
+            Ok(())
+        }
+    })
+    .map_err(|e| Failure::Input(e.to_string()))?;
+    match model_error {
+        Some(e) => Err(e),
+        None => Ok(scenario),
+    }
+}
+
+/// `scenario check FILE`.
+pub fn check(path: &Path) -> Result<(), Failure> {
+    let scenario = load(path)?;
+    println!("{}: ok", path.display());
+    print!("{}", summary(&scenario));
+    Ok(())
+}
+
+/// `scenario show FILE [--resolved]`.
+pub fn show(path: &Path, resolved: bool) -> Result<(), Failure> {
+    if resolved {
+        print!("{}", load(path)?.to_toml());
+    } else {
+        let file = ScenarioFile::read(path).map_err(|e| Failure::Input(e.to_string()))?;
+        print!("{}", file.to_toml());
+    }
+    Ok(())
+}
+
+/// No arguments: check and show the embedded default scenario.
+pub fn show_default() -> Result<(), Failure> {
+    let scenario = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
+    let model = load_model(scenario.robot.model)?;
+    model
+        .check_home(&scenario.robot.home())
+        .map_err(|p| Failure::Job(format!("default scenario: {}: {}", p.field, p.message)))?;
+    println!("palletwin: the embedded default scenario (scenarios/default.toml) is valid.");
+    print!("{}", summary(&scenario));
+    println!();
+    println!("# resolved form (`palletwin scenario show scenarios/default.toml --resolved`):");
+    print!("{}", scenario.to_toml());
+    Ok(())
+}
+
+/// A human summary of a resolved scenario.
+pub fn summary(s: &Scenario) -> String {
+    use std::fmt::Write;
+    let scene = Scene::build(s);
+    let mut out = String::new();
+    let _ = writeln!(out, "  name      {}", s.name);
+    let _ = writeln!(out, "  seed      {}", s.seed);
+    let _ = writeln!(out, "  backend   {}", s.backend);
+    let _ = writeln!(out, "  robot     {}", s.robot.model);
+    let cup = s
+        .gripper
+        .cup()
+        .map(|c| format!(" ({c})"))
+        .unwrap_or_default();
+    let _ = writeln!(out, "  gripper   {}{cup}", s.gripper.model);
+    match &s.cell {
+        CellConfig::Rack(r) => {
+            let _ = writeln!(
+                out,
+                "  cell      rack, {} pallet ({} layers), mount {}, policy {}, h = {} m, d = {} m, y = {} m",
+                r.pallet.as_str(),
+                r.pallet.layers(),
+                r.mount.as_str(),
+                r.policy.as_str(),
+                r.h,
+                r.d,
+                r.y()
+            );
+        }
+        CellConfig::Cart(c) => {
+            let _ = writeln!(out, "  cell      cart, mount {:?}", c.mount);
+        }
+    }
+    for p in &s.pallets {
+        let n = scene.boxes.iter().filter(|b| b.pallet == p.name).count();
+        let _ = writeln!(out, "  pallet    {}: {n} boxes", p.name);
+    }
+    for p in &s.pegs {
+        let _ = writeln!(
+            out,
+            "  peg       {}: r = {} m, height {} m at {}",
+            p.name,
+            p.radius,
+            p.height,
+            xyz(p.pose.xyz)
+        );
+    }
+    for d in &s.deposits {
+        let _ = writeln!(
+            out,
+            "  deposit   {}: inner {:.4} x {:.4} m at {}",
+            d.name,
+            d.inner_size[0],
+            d.inner_size[1],
+            xyz(d.pose.xyz)
+        );
+    }
+    let t = scene.world_from_robot_base.translation.vector;
+    let (r, p, y) = scene.world_from_robot_base.rotation.euler_angles();
+    let _ = writeln!(
+        out,
+        "  world_from_robot_base  xyz {:.4} {:.4} {:.4} m, rpy {:.1} {:.1} {:.1} deg",
+        t.x,
+        t.y,
+        t.z,
+        r.to_degrees(),
+        p.to_degrees(),
+        y.to_degrees()
+    );
+    let _ = writeln!(
+        out,
+        "  scene     {} static solids, {} boxes",
+        scene.objects.len(),
+        scene.boxes.len()
+    );
+    out
+}
+
+fn xyz(v: [f64; 3]) -> String {
+    format!("({:.4}, {:.4}, {:.4}) m", v[0], v[1], v[2])
+}

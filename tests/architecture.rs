@@ -1,0 +1,47 @@
+//! The dependency rules of design/architecture.md, checked so they stay true: `world` depends on
+//! no workspace crate, `robots` only on `world`, and urdf-rs stays private to one module.
+
+use std::path::Path;
+
+fn manifest_deps(crate_dir: &str) -> Vec<String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(crate_dir)
+        .join("Cargo.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let doc: toml::Table = text.parse().unwrap();
+    ["dependencies", "build-dependencies"]
+        .iter()
+        .filter_map(|section| doc.get(*section).and_then(|d| d.as_table()))
+        .flat_map(|t| t.keys().cloned())
+        .collect()
+}
+
+const WORKSPACE_CRATES: [&str; 6] = ["world", "robots", "plan", "control", "sim", "palletwin"];
+
+#[test]
+fn world_depends_on_no_workspace_crate() {
+    let deps = manifest_deps("world");
+    for c in WORKSPACE_CRATES {
+        assert!(!deps.iter().any(|d| d == c), "world depends on {c}");
+    }
+}
+
+#[test]
+fn robots_depends_only_on_world() {
+    let deps = manifest_deps("robots");
+    for c in WORKSPACE_CRATES.iter().filter(|c| **c != "world") {
+        assert!(!deps.iter().any(|d| d == c), "robots depends on {c}");
+    }
+}
+
+#[test]
+fn urdf_rs_is_used_only_by_the_urdf_module() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/src");
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        if path.file_name().unwrap() != "urdf.rs" {
+            assert!(!text.contains("urdf_rs"), "{} uses urdf_rs", path.display());
+        }
+    }
+}

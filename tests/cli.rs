@@ -1,0 +1,228 @@
+//! End-to-end tests of the `palletwin` command line: every command, every shipped scenario, and
+//! the corpus of malformed scenarios in `tests/malformed/`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use robots::{RobotModel, pose_distance};
+use world::RobotModelId;
+
+fn palletwin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run palletwin")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn repo(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+#[test]
+fn no_arguments_checks_and_shows_the_default_scenario() {
+    let o = palletwin(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("default scenario") && out.contains("ur10e"),
+        "{out}"
+    );
+    assert!(out.contains("[cell.cart]"), "{out}");
+}
+
+#[test]
+fn robots_lists_the_six_models_with_table_1_1() {
+    let o = palletwin(&["robots", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let hc20 = rows.iter().find(|r| r["id"] == "hc20dt").unwrap();
+    assert_eq!(hc20["payload_kg"], 20.0);
+    assert_eq!(hc20["weight_kg"], 140.0);
+    assert_eq!(hc20["dof"], 6);
+    let text = stdout(&palletwin(&["robots"]));
+    for id in RobotModelId::ALL {
+        assert!(text.contains(id.as_str()), "{text}");
+    }
+}
+
+#[test]
+fn fk_json_gives_the_flange_pose_in_the_mounting_frame() {
+    let o = palletwin(&[
+        "kin",
+        "fk",
+        "--robot",
+        "hc20dt",
+        "--joints",
+        "0,0,0,0,0,0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let p: Vec<f64> = serde_json::from_value(v["position"].clone()).unwrap();
+    assert!((p[0] - 1.08).abs() < 1e-9 && p[1].abs() < 1e-9 && (p[2] - 1.2).abs() < 1e-9);
+    let q: Vec<f64> = serde_json::from_value(v["quaternion_wxyz"].clone()).unwrap();
+    assert_eq!(q.len(), 4);
+    // Degrees at the edge: 90 deg == pi/2 rad.
+    let a = stdout(&palletwin(&[
+        "kin",
+        "fk",
+        "--robot",
+        "ur10",
+        "--joints",
+        "90,0,0,0,0,0",
+        "--deg",
+        "--json",
+    ]));
+    let b = stdout(&palletwin(&[
+        "kin",
+        "fk",
+        "--robot",
+        "ur10",
+        "--joints",
+        "1.5707963267948966,0,0,0,0,0",
+        "--json",
+    ]));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn ik_json_solutions_reproduce_the_pose_given_to_fk() {
+    for (robot, q) in [
+        ("ur10e", "0.3,-1.2,1.4,-1.7,-1.5,0.6"),
+        ("crx10ia_l", "0.3,0.2,-0.5,0.4,-1.0,0.6"),
+    ] {
+        let fk = palletwin(&["kin", "fk", "--robot", robot, "--joints", q, "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&fk.stdout).unwrap();
+        let p: Vec<f64> = serde_json::from_value(v["position"].clone()).unwrap();
+        let r: Vec<f64> = serde_json::from_value(v["quaternion_wxyz"].clone()).unwrap();
+        let pose = format!(
+            "{},{},{},{},{},{},{}",
+            p[0], p[1], p[2], r[0], r[1], r[2], r[3]
+        );
+        let ik = palletwin(&["kin", "ik", "--robot", robot, "--pose", &pose, "--json"]);
+        assert!(ik.status.success(), "{}", stderr(&ik));
+        let v: serde_json::Value = serde_json::from_slice(&ik.stdout).unwrap();
+        let solutions: Vec<[f64; 6]> = serde_json::from_value(v["solutions"].clone()).unwrap();
+        assert!(!solutions.is_empty(), "{robot}: no solution");
+        let model = RobotModel::load(robot.parse().unwrap()).unwrap();
+        let q: Vec<f64> = q.split(',').map(|s| s.parse().unwrap()).collect();
+        let target = model.flange_pose(&q.try_into().unwrap());
+        for s in &solutions {
+            // JSON prints shortest round-trip floats: the pose survives to ~1e-12.
+            assert!(
+                pose_distance(&model.flange_pose(s), &target) < 1e-8,
+                "{robot}: {s:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_command_lines_exit_2_with_a_one_line_error() {
+    let cases: &[&[&str]] = &[
+        &["kin", "fk", "--robot", "ur5", "--joints", "0,0,0,0,0,0"],
+        &["kin", "fk", "--robot", "ur10", "--joints", "0,0,0"],
+        &["kin", "fk", "--robot", "ur10", "--joints", "0,0,x,0,0,0"],
+        &["kin", "fk", "--robot", "ur10", "--joints", "0,0,nan,0,0,0"],
+        &[
+            "kin",
+            "ik",
+            "--robot",
+            "ur10",
+            "--pose",
+            "0.5,0,0.5,2,0,0,0",
+        ],
+        &["kin", "ik", "--robot", "ur10", "--pose", "0.5,0,0.5"],
+    ];
+    for args in cases {
+        let o = palletwin(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: --"), "{args:?}: {err}");
+    }
+    // clap's own usage errors also exit 2.
+    assert_eq!(palletwin(&["kin", "fk"]).status.code(), Some(2));
+}
+
+#[test]
+fn every_shipped_scenario_checks_and_its_resolved_form_round_trips() {
+    let dir = std::env::temp_dir().join(format!("palletwin-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut count = 0;
+    for entry in std::fs::read_dir(repo("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        count += 1;
+        let file = path.to_str().unwrap();
+        let o = palletwin(&["scenario", "check", file]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        assert!(stdout(&o).contains("ok"));
+        let resolved = stdout(&palletwin(&["scenario", "show", file, "--resolved"]));
+        let copy = dir.join(path.file_name().unwrap());
+        std::fs::write(&copy, &resolved).unwrap();
+        let again = palletwin(&["scenario", "show", copy.to_str().unwrap(), "--resolved"]);
+        assert!(again.status.success(), "{file}: {}", stderr(&again));
+        assert_eq!(
+            stdout(&again),
+            resolved,
+            "{file}: resolved form is not a fixed point"
+        );
+        let raw = palletwin(&["scenario", "show", file]);
+        assert!(raw.status.success(), "{file}");
+    }
+    assert!(count >= 2, "expected the shipped scenarios, found {count}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn malformed_scenarios_exit_2_with_one_line_naming_the_file() {
+    let mut count = 0;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(repo("tests/malformed"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    for path in files {
+        count += 1;
+        let bytes = std::fs::read(&path).unwrap();
+        let first = bytes.split(|b| *b == b'\n').next().unwrap();
+        let expect = String::from_utf8_lossy(first)
+            .strip_prefix("# expect:")
+            .unwrap_or_else(|| panic!("{}: first line must be `# expect: ...`", path.display()))
+            .trim()
+            .to_string();
+        let file = path.to_str().unwrap();
+        let o = palletwin(&["scenario", "check", file]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
+        assert!(!err.contains("panicked"), "{file}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{file}: {err}");
+        assert!(err.starts_with(&format!("error: {file}")), "{file}: {err}");
+        assert!(err.contains(&expect), "{file}: `{expect}` not in {err}");
+        assert!(stdout(&o).is_empty(), "{file}: printed to stdout");
+    }
+    assert!(count >= 15, "the corpus has {count} files");
+    let missing = repo("tests/malformed/does-not-exist.toml");
+    let o = palletwin(&["scenario", "check", missing.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("does-not-exist.toml: cannot read"),
+        "{}",
+        stderr(&o)
+    );
+}
