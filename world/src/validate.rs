@@ -54,6 +54,19 @@ impl<'a> Validator<'a> {
         }
     }
 
+    /// Names of one kind of thing are unique (scene object names are built from them).
+    fn unique(&self, seen: &mut HashSet<String>, kind: &str, name: &str, field: &str) -> Check {
+        if seen.insert(format!("{kind}/{name}")) {
+            Ok(())
+        } else {
+            Err(self.invalid(
+                field,
+                format!("{kind} name `{name}` is used twice"),
+                format!("give every {kind} its own name"),
+            ))
+        }
+    }
+
     fn positive(&self, field: &str, value: f64) -> Check {
         if value.is_finite() && value > 0.0 {
             Ok(())
@@ -116,26 +129,19 @@ impl<'a> Validator<'a> {
         let mut names = HashSet::new();
         for (i, pallet) in s.pallets.iter().enumerate() {
             self.pallet(&format!("pallets[{i}]"), pallet)?;
-            if !names.insert(format!("pallet/{}", pallet.name)) {
-                return Err(self.invalid(
-                    &format!("pallets[{i}].name"),
-                    format!("pallet name `{}` is used twice", pallet.name),
-                    "give every pallet its own name",
-                ));
-            }
+            self.unique(
+                &mut names,
+                "pallet",
+                &pallet.name,
+                &format!("pallets[{i}].name"),
+            )?;
         }
         for (i, peg) in s.pegs.iter().enumerate() {
             let f = format!("pegs[{i}]");
             self.positive(&format!("{f}.radius"), peg.radius)?;
             self.positive(&format!("{f}.height"), peg.height)?;
             self.finite_pose(&format!("{f}.pose"), &peg.pose)?;
-            if !names.insert(format!("peg/{}", peg.name)) {
-                return Err(self.invalid(
-                    &format!("{f}.name"),
-                    format!("peg name `{}` is used twice", peg.name),
-                    "give every peg its own name",
-                ));
-            }
+            self.unique(&mut names, "peg", &peg.name, &format!("{f}.name"))?;
         }
         for (i, d) in s.deposits.iter().enumerate() {
             let f = format!("deposits[{i}]");
@@ -144,13 +150,7 @@ impl<'a> Validator<'a> {
             self.positive(&format!("{f}.wall_height"), d.wall_height)?;
             self.positive(&format!("{f}.wall_thickness"), d.wall_thickness)?;
             self.finite_pose(&format!("{f}.pose"), &d.pose)?;
-            if !names.insert(format!("deposit/{}", d.name)) {
-                return Err(self.invalid(
-                    &format!("{f}.name"),
-                    format!("deposit fixture name `{}` is used twice", d.name),
-                    "give every deposit fixture its own name",
-                ));
-            }
+            self.unique(&mut names, "deposit fixture", &d.name, &format!("{f}.name"))?;
         }
         let total: usize = s
             .pallets
