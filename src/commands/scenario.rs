@@ -36,10 +36,10 @@ pub fn check(path: &Path) -> Result<(), Failure> {
 /// `scenario show FILE [--resolved]`.
 pub fn show(path: &Path, resolved: bool) -> Result<(), Failure> {
     if resolved {
-        print!("{}", load(path)?.to_toml());
+        print!("{}", toml_text(load(path)?.to_toml())?);
     } else {
         let file = ScenarioFile::read(path).map_err(|e| Failure::Input(e.to_string()))?;
-        print!("{}", file.to_toml());
+        print!("{}", toml_text(file.to_toml())?);
     }
     Ok(())
 }
@@ -55,8 +55,12 @@ pub fn show_default() -> Result<(), Failure> {
     print!("{}", summary(&scenario));
     println!();
     println!("# resolved form (`palletwin scenario show scenarios/default.toml --resolved`):");
-    print!("{}", scenario.to_toml());
+    print!("{}", toml_text(scenario.to_toml())?);
     Ok(())
+}
+
+fn toml_text(result: Result<String, toml::ser::Error>) -> Result<String, Failure> {
+    result.map_err(|e| Failure::Job(format!("cannot write the scenario as TOML: {e}")))
 }
 
 /// A human summary of a resolved scenario.

@@ -276,8 +276,8 @@ impl ScenarioFile {
     }
 
     /// The file form as TOML (what the file said, re-serialized).
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot serialize: {e}\n"))
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string_pretty(self)
     }
 }
 
@@ -309,8 +309,8 @@ impl Scenario {
     }
 
     /// The resolved form as TOML; it parses back to the same scenario.
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot serialize: {e}\n"))
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string_pretty(self)
     }
 
     /// The rack cell, if this is one.
@@ -525,7 +525,7 @@ mod tests {
         assert_eq!(s.gripper.model, GripperId::SchmalzPxt);
         assert_eq!(s.pallets.len(), 2);
         assert_eq!(s.pegs.len(), 1);
-        let text = s.to_toml();
+        let text = s.to_toml().unwrap();
         let back = Scenario::from_toml_str(&text, Path::new("resolved.toml")).unwrap();
         assert_eq!(back, s);
     }
