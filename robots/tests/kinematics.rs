@@ -374,3 +374,42 @@ fn malformed_urdfs_give_errors_that_name_the_file() {
         }
     }
 }
+
+/// palletwin models the H2515 with exact pi/2 (the controller's DH); Doosan's ROS URDF writes
+/// 1.571. Pin the size of that choice: the published table composed as written stays within
+/// 0.6 mm / 1e-3 rad of our FK over the joint space.
+#[test]
+fn h2515_differs_from_the_published_ros_urdf_only_by_its_rounded_half_pi() {
+    let r = 1.571;
+    let table: [([f64; 3], [f64; 3]); 6] = [
+        ([0.0, 0.0, 0.3443], [0.0, 0.0, 0.0]),
+        ([0.0, 0.0099, 0.0], [0.0, -r, -r]),
+        ([0.7595, 0.0, 0.0], [0.0, 0.0, r]),
+        ([0.0, -0.6195, 0.0], [r, 0.0, 0.0]),
+        ([0.0, 0.0, 0.0], [-r, 0.0, 0.0]),
+        ([0.0, -0.121, 0.0], [r, 0.0, 0.0]),
+    ];
+    let published = |q: &Joints| {
+        let mut t = Isometry3::identity();
+        for (i, (xyz, rpy)) in table.iter().enumerate() {
+            t =
+                t * Isometry3::from_parts(
+                    Translation3::new(xyz[0], xyz[1], xyz[2]),
+                    UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+                ) * rot(Vector3::z(), q[i]);
+        }
+        t
+    };
+    let model = RobotModel::load(RobotModelId::H2515).unwrap();
+    let limits = model.chain.limits();
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let (mut dp, mut dr) = (0.0_f64, 0.0_f64);
+    for _ in 0..2000 {
+        let q = random_joints(&mut rng, &limits);
+        let (a, b) = (model.flange_pose(&q), published(&q));
+        dp = dp.max((a.translation.vector - b.translation.vector).norm());
+        dr = dr.max(a.rotation.angle_to(&b.rotation));
+    }
+    assert!(dp < 6e-4 && dr < 1e-3, "{dp} m, {dr} rad");
+    assert!(dp > 1e-4, "the rounding should show: {dp} m");
+}
