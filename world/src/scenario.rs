@@ -370,15 +370,13 @@ fn toml_error(src: &str, path: &Path, field: Option<String>, e: &toml::de::Error
         message = "a scenario has exactly one cell: either [cell.rack] or [cell.cart]".into();
     } else if let Some(span) = e.span() {
         // Quote the line so messages such as `duplicate key` say which one.
-        let line = src[..span.start.min(src.len())]
-            .rsplit('\n')
-            .next()
-            .unwrap_or("")
-            .to_string()
-            + src[span.start.min(src.len())..]
-                .split('\n')
-                .next()
-                .unwrap_or("");
+        // `get` rather than indexing: a span off a char boundary must not panic.
+        let (before, after) = (
+            src.get(..span.start).unwrap_or(""),
+            src.get(span.start..).unwrap_or(""),
+        );
+        let line = before.rsplit('\n').next().unwrap_or("").to_string()
+            + after.split('\n').next().unwrap_or("");
         let line = line.trim();
         if !line.is_empty() && line.len() <= 80 {
             message = format!("{message} (at `{line}`)");
