@@ -226,3 +226,19 @@ fn malformed_scenarios_exit_2_with_one_line_naming_the_file() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_reader_that_closes_the_pipe_early_is_not_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(["robots"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close our end before the command writes (`palletwin robots | head -0`).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.status.success(), "{err}");
+}

@@ -7,6 +7,7 @@ use ::robots::IkOptions;
 
 use super::{load_model, numbers, robot_id};
 use crate::Failure;
+use std::fmt::Write as _;
 
 #[derive(Serialize)]
 struct PoseJson {
@@ -25,7 +26,8 @@ fn pose_json(pose: &Isometry3<f64>) -> PoseJson {
 }
 
 /// `kin fk`.
-pub fn fk(robot: &str, joints: &str, deg: bool, json: bool) -> Result<(), Failure> {
+pub fn fk(robot: &str, joints: &str, deg: bool, json: bool) -> Result<String, Failure> {
+    let mut out_text = String::new();
     let id = robot_id(robot)?;
     let unit = if deg { "deg" } else { "rad" };
     let mut q = numbers::<6>("--joints", joints, unit)?;
@@ -36,7 +38,8 @@ pub fn fk(robot: &str, joints: &str, deg: bool, json: bool) -> Result<(), Failur
     let pose = model.flange_pose(&q);
     let out = pose_json(&pose);
     if json {
-        println!(
+        let _ = writeln!(
+            out_text,
             "{}",
             serde_json::to_string(&out).map_err(|e| Failure::Job(e.to_string()))?
         );
@@ -44,21 +47,26 @@ pub fn fk(robot: &str, joints: &str, deg: bool, json: bool) -> Result<(), Failur
         let (r, p, y) = pose.rotation.euler_angles();
         let [x, yy, z] = out.position;
         let [qw, qx, qy, qz] = out.quaternion_wxyz;
-        println!("{id} base_link_from_tool0");
-        println!("  position (m)        {x:.6} {yy:.6} {z:.6}");
-        println!("  quaternion wxyz     {qw:.6} {qx:.6} {qy:.6} {qz:.6}");
-        println!(
+        let _ = writeln!(out_text, "{id} base_link_from_tool0");
+        let _ = writeln!(out_text, "  position (m)        {x:.6} {yy:.6} {z:.6}");
+        let _ = writeln!(
+            out_text,
+            "  quaternion wxyz     {qw:.6} {qx:.6} {qy:.6} {qz:.6}"
+        );
+        let _ = writeln!(
+            out_text,
             "  rpy (deg)           {:.4} {:.4} {:.4}",
             r.to_degrees(),
             p.to_degrees(),
             y.to_degrees()
         );
     }
-    Ok(())
+    Ok(out_text)
 }
 
 /// `kin ik`.
-pub fn ik(robot: &str, pose: &str, seed: u64, json: bool) -> Result<(), Failure> {
+pub fn ik(robot: &str, pose: &str, seed: u64, json: bool) -> Result<String, Failure> {
+    let mut out_text = String::new();
     let id = robot_id(robot)?;
     let [x, y, z, qw, qx, qy, qz] = numbers::<7>("--pose", pose, "x,y,z in m, qw,qx,qy,qz")?;
     let quat = Quaternion::new(qw, qx, qy, qz);
@@ -85,18 +93,25 @@ pub fn ik(robot: &str, pose: &str, seed: u64, json: bool) -> Result<(), Failure>
         }
         let text =
             serde_json::to_string(&Out { solutions }).map_err(|e| Failure::Job(e.to_string()))?;
-        println!("{text}");
+        let _ = writeln!(out_text, "{text}");
     } else if solutions.is_empty() {
-        println!("{id}: no solution within the joint limits (pose out of reach?)");
+        let _ = writeln!(
+            out_text,
+            "{id}: no solution within the joint limits (pose out of reach?)"
+        );
     } else {
-        println!("{id}: {} solution(s), joints in deg:", solutions.len());
+        let _ = writeln!(
+            out_text,
+            "{id}: {} solution(s), joints in deg:",
+            solutions.len()
+        );
         for (k, s) in solutions.iter().enumerate() {
             let deg: Vec<String> = s
                 .iter()
                 .map(|v| format!("{:9.3}", v.to_degrees()))
                 .collect();
-            println!("  {:>2}: {}", k + 1, deg.join(" "));
+            let _ = writeln!(out_text, "  {:>2}: {}", k + 1, deg.join(" "));
         }
     }
-    Ok(())
+    Ok(out_text)
 }

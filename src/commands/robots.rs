@@ -5,6 +5,7 @@ use world::RobotModelId;
 
 use super::load_model;
 use crate::Failure;
+use std::fmt::Write as _;
 
 #[derive(Serialize)]
 struct Row {
@@ -19,7 +20,8 @@ struct Row {
 }
 
 /// List the models.
-pub fn list(json: bool) -> Result<(), Failure> {
+pub fn list(json: bool) -> Result<String, Failure> {
+    let mut out_text = String::new();
     let mut rows = Vec::new();
     for id in RobotModelId::ALL {
         let model = load_model(id)?;
@@ -40,16 +42,18 @@ pub fn list(json: bool) -> Result<(), Failure> {
     }
     if json {
         let text = serde_json::to_string_pretty(&rows).map_err(|e| Failure::Job(e.to_string()))?;
-        println!("{text}");
-        return Ok(());
+        let _ = writeln!(out_text, "{text}");
+        return Ok(out_text);
     }
-    println!(
+    let _ = writeln!(
+        out_text,
         "{:<10} {:<24} {:>12} {:>10} {:>16} {:>11} {:>4}  max speed J1..J6 (deg/s)",
         "id", "model", "payload (kg)", "reach (m)", "chain reach (m)", "weight (kg)", "DOF"
     );
     for r in rows {
         let speeds: Vec<String> = r.max_speed_deg_s.iter().map(|v| format!("{v}")).collect();
-        println!(
+        let _ = writeln!(
+            out_text,
             "{:<10} {:<24} {:>12} {:>10.3} {:>16.4} {:>11} {:>4}  {}",
             r.id,
             r.name,
@@ -61,5 +65,5 @@ pub fn list(json: bool) -> Result<(), Failure> {
             speeds.join("/")
         );
     }
-    Ok(())
+    Ok(out_text)
 }

@@ -6,6 +6,7 @@ use world::{CellConfig, Scenario, ScenarioFile, Scene};
 
 use super::load_model;
 use crate::Failure;
+use std::fmt::Write as _;
 
 /// Load, resolve and validate a scenario, including the robot model's joint limits.
 pub fn load(path: &Path) -> Result<Scenario, Failure> {
@@ -26,37 +27,46 @@ pub fn load(path: &Path) -> Result<Scenario, Failure> {
 }
 
 /// `scenario check FILE`.
-pub fn check(path: &Path) -> Result<(), Failure> {
+pub fn check(path: &Path) -> Result<String, Failure> {
+    let mut out_text = String::new();
     let scenario = load(path)?;
-    println!("{}: ok", path.display());
-    print!("{}", summary(&scenario));
-    Ok(())
+    let _ = writeln!(out_text, "{}: ok", path.display());
+    out_text.push_str(&summary(&scenario));
+    Ok(out_text)
 }
 
 /// `scenario show FILE [--resolved]`.
-pub fn show(path: &Path, resolved: bool) -> Result<(), Failure> {
+pub fn show(path: &Path, resolved: bool) -> Result<String, Failure> {
+    let mut out_text = String::new();
     if resolved {
-        print!("{}", toml_text(load(path)?.to_toml())?);
+        out_text.push_str(&toml_text(load(path)?.to_toml())?);
     } else {
         let file = ScenarioFile::read(path).map_err(|e| Failure::Input(e.to_string()))?;
-        print!("{}", toml_text(file.to_toml())?);
+        out_text.push_str(&toml_text(file.to_toml())?);
     }
-    Ok(())
+    Ok(out_text)
 }
 
 /// No arguments: check and show the embedded default scenario.
-pub fn show_default() -> Result<(), Failure> {
+pub fn show_default() -> Result<String, Failure> {
+    let mut out_text = String::new();
     let scenario = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
     let model = load_model(scenario.robot.model)?;
     model
         .check_home(&scenario.robot.home())
         .map_err(|p| Failure::Job(format!("default scenario: {}: {}", p.field, p.message)))?;
-    println!("palletwin: the embedded default scenario (scenarios/default.toml) is valid.");
-    print!("{}", summary(&scenario));
-    println!();
-    println!("# resolved form (`palletwin scenario show scenarios/default.toml --resolved`):");
-    print!("{}", toml_text(scenario.to_toml())?);
-    Ok(())
+    let _ = writeln!(
+        out_text,
+        "palletwin: the embedded default scenario (scenarios/default.toml) is valid."
+    );
+    out_text.push_str(&summary(&scenario));
+    out_text.push('\n');
+    let _ = writeln!(
+        out_text,
+        "# resolved form (`palletwin scenario show scenarios/default.toml --resolved`):"
+    );
+    out_text.push_str(&toml_text(scenario.to_toml())?);
+    Ok(out_text)
 }
 
 fn toml_text(result: Result<String, toml::ser::Error>) -> Result<String, Failure> {
