@@ -1,7 +1,7 @@
 //! Serial kinematic chains: forward kinematics of every link and the flange, the geometric
 //! Jacobian. Built from URDF (see `urdf.rs`); urdf-rs types never leave this crate.
 
-use nalgebra::{Isometry3, Matrix6, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix6, Unit, UnitQuaternion, Vector3};
 
 /// Number of joints of every cobot palletwin models.
 pub const DOF: usize = 6;
@@ -191,8 +191,6 @@ impl KinematicChain {
 
 /// Build an isometry from URDF `xyz` and `rpy`.
 pub(crate) fn isometry_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(xyz[0], xyz[1], xyz[2]),
-        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-    )
+    // Scenario poses use the URDF convention too: one implementation for both.
+    world::PoseConfig { xyz, rpy }.isometry()
 }

@@ -300,23 +300,13 @@ fn jacobian_matches_finite_differences() {
 #[test]
 fn default_homes_lie_within_limits_and_speeds_match_the_datasheets() {
     let deg = |v: [f64; 6]| v.map(f64::to_radians);
+    // UR and FANUC share one speed table.
+    let ur_fanuc = deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]);
     let speeds = [
-        (
-            RobotModelId::Ur10,
-            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
-        ),
-        (
-            RobotModelId::Ur10e,
-            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
-        ),
-        (
-            RobotModelId::Crx10ia,
-            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
-        ),
-        (
-            RobotModelId::Crx10iaL,
-            deg([120.0, 120.0, 180.0, 180.0, 180.0, 180.0]),
-        ),
+        (RobotModelId::Ur10, ur_fanuc),
+        (RobotModelId::Ur10e, ur_fanuc),
+        (RobotModelId::Crx10ia, ur_fanuc),
+        (RobotModelId::Crx10iaL, ur_fanuc),
         (
             RobotModelId::H2515,
             deg([100.0, 80.0, 100.0, 180.0, 180.0, 225.0]),

@@ -50,18 +50,6 @@ pub enum ScenarioError {
     },
 }
 
-impl ScenarioError {
-    /// The field path the error is about, if any (`cell.rack.h`, `pallets[1].load.gap`).
-    pub fn field(&self) -> Option<&str> {
-        match self {
-            ScenarioError::Parse { location, .. } | ScenarioError::Invalid { location, .. } => {
-                location.field.as_deref()
-            }
-            _ => None,
-        }
-    }
-}
-
 /// A place in a scenario file: path, 1-based line and column when known, field path when known.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Location {

@@ -154,11 +154,6 @@ impl LoadConfig {
         [span(self.columns, fx), span(self.rows, fy)]
     }
 
-    /// Height of the load (m).
-    pub fn height(&self) -> f64 {
-        self.layers as f64 * self.box_size[2]
-    }
-
     /// Number of boxes (saturating: validation rejects loads above `MAX_BOXES`).
     pub fn count(&self) -> usize {
         (self.columns as u64)
