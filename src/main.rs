@@ -33,6 +33,23 @@ enum Command {
         #[command(subcommand)]
         command: KinCommand,
     },
+    /// Run a headless episode on the physics twin and report it.
+    Run {
+        /// The scenario file (TOML); the embedded default when left out.
+        scenario: Option<PathBuf>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Give up after this much simulated time (s).
+        #[arg(long, default_value_t = 60.0)]
+        max_time: f64,
+        /// Write the JSON report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Print the JSON report instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
     /// Validate and print scenario files.
     Scenario {
         #[command(subcommand)]
@@ -119,6 +136,13 @@ fn main() -> ExitCode {
                 json,
             } => commands::kin::ik(&robot, &pose, seed, json),
         },
+        Some(Command::Run {
+            scenario,
+            seed,
+            max_time,
+            report,
+            json,
+        }) => commands::run::run(scenario.as_deref(), seed, max_time, report.as_deref(), json),
         Some(Command::Scenario { command }) => match command {
             ScenarioCommand::Check { file } => commands::scenario::check(&file),
             ScenarioCommand::Show { file, resolved } => commands::scenario::show(&file, resolved),

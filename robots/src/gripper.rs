@@ -102,20 +102,33 @@ pub const PXT_CUP_PLANE: f64 = 0.10;
 /// 0.23 m face even with 30 mm grasp offsets. The thesis gives no drawing; a reconstruction.
 pub const PXT_CUP_XY: [[f64; 2]; 4] = [[0.10, 0.06], [0.10, -0.06], [-0.10, 0.06], [-0.10, -0.06]];
 
+/// `tcp_from_box` of a box grasped on its top face, centred and aligned: the TCP at the centre
+/// of the top face, TCP z into the box (down), TCP x along the box's x.
+pub fn top_grasp_tcp_from_box(box_size: &Vector3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(0.0, 0.0, box_size.z / 2.0),
+        nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    )
+}
+
 impl EndEffector {
     /// The gripper `id` with cups `cup` (the PXT; the vacuum block has its own pad).
     pub fn new(id: GripperId, cup: Option<CupId>) -> EndEffector {
         match id {
             GripperId::VacuumBlock => {
                 let [sx, sy, sz] = VACUUM_BLOCK_SIZE;
-                // One lumped cup standing in for the block's pad array: physics-model.md treats
-                // the VGC10-like block as one cup of ~150-250 N; Ø 80 mm flat at 0.6 bar gives 256 N.
-                let pad = CupSpec {
-                    id: cup.unwrap_or(CupId::Sfb1_40),
-                    diameter: 0.08,
-                    shore_a: 55.0,
-                    bellows: false,
-                    area_factor: 0.85,
+                // Without a named cup, one lumped flat pad stands in for the block's pad array:
+                // physics-model.md treats the VGC10-like block as one cup of ~150-250 N; a flat
+                // Ø 80 mm pad at 0.6 bar gives 256 N. A named cup makes it a one-cup gripper.
+                let pad = match cup {
+                    Some(id) => CupSpec::of(id),
+                    None => CupSpec {
+                        id: CupId::Sfb1_40,
+                        diameter: 0.08,
+                        shore_a: 55.0,
+                        bellows: false,
+                        area_factor: 0.85,
+                    },
                 };
                 EndEffector {
                     id,

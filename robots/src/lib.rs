@@ -11,6 +11,7 @@
 //! assert!(solutions.len() >= 1 && solutions.len() <= 8);
 //! ```
 
+pub mod actuator;
 pub mod chain;
 pub mod conformance;
 mod error;
@@ -26,7 +27,7 @@ pub use chain::{
     LinkCollision,
 };
 pub use error::{RobotError, RobotsError};
-pub use gripper::{CupSpec, EndEffector, GripperPart, MountedCup};
+pub use gripper::{CupSpec, EndEffector, GripperPart, MountedCup, top_grasp_tcp_from_box};
 pub use ik::{IkOptions, UrDh, pose_distance, wrap_pi};
 pub use kinematic::{KinematicRobot, control_period, robot_spec};
 pub use model::{Datasheet, IkSolver, ReachDefinition, RobotModel, joint_distance, urdf_source};

@@ -214,4 +214,7 @@ pub trait Robot {
     fn observe(&self) -> Observation;
     /// Apply `command` for one period and return the observation at its end.
     fn step(&mut self, command: &Command) -> Result<Observation, RobotError>;
+    /// Zero the force-torque sensor at the current load (UR `zero_ftsensor`): from now on the
+    /// reported wrench is relative to the wrench at this moment.
+    fn zero_ft_sensor(&mut self) -> Result<(), RobotError>;
 }

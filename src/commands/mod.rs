@@ -2,6 +2,7 @@
 
 pub mod kin;
 pub mod robots;
+pub mod run;
 pub mod scenario;
 
 use crate::Failure;

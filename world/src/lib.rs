@@ -27,8 +27,8 @@ pub use geometry::{OrientedBox, PoseConfig, Shape};
 pub use ids::{CupId, GripperId, RobotModelId};
 pub use load::{BoxPlacement, LoadConfig, PalletConfig};
 pub use scenario::{
-    Backend, DEFAULT_SCENARIO_TOML, FieldProblem, GripperConfig, RobotConfig, Scenario,
-    ScenarioFile, default_scenario,
+    Backend, DEFAULT_SCENARIO_TOML, FieldProblem, GraspOffsetConfig, GraspOffsetMode,
+    GripperConfig, RobotConfig, Scenario, ScenarioFile, SimConfig, default_scenario,
 };
 pub use scene::{Role, Scene, SceneBox, SceneObject};
 pub use validate::OVERLAP_TOLERANCE;

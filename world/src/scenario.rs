@@ -131,6 +131,181 @@ impl GripperConfig {
     }
 }
 
+/// Largest |x| and |y| of an explicit `[grasp_offset]` (m): above any Table 4.1 mean.
+pub const GRASP_OFFSET_MAX_TRANSLATION: f64 = 0.05;
+/// Largest |theta| of an explicit `[grasp_offset]` (rad, about 20 deg).
+pub const GRASP_OFFSET_MAX_ROTATION: f64 = 0.35;
+
+/// A thesis execution mode (§4.3.2, Table 4.1): empty (E) or heavy (H) box, grasped after automatic
+/// object detection (DET) or attached to the gripper by hand (MAN).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum GraspOffsetMode {
+    /// Empty box, grasped after object detection.
+    #[serde(rename = "e-det")]
+    EDet,
+    /// Heavy box, grasped after object detection.
+    #[serde(rename = "h-det")]
+    HDet,
+    /// Empty box, attached by hand.
+    #[serde(rename = "e-man")]
+    EMan,
+    /// Heavy box, attached by hand.
+    #[serde(rename = "h-man")]
+    HMan,
+}
+
+impl GraspOffsetMode {
+    /// Every mode, in Table 4.1 order.
+    pub const ALL: [GraspOffsetMode; 4] = [
+        GraspOffsetMode::EDet,
+        GraspOffsetMode::HDet,
+        GraspOffsetMode::EMan,
+        GraspOffsetMode::HMan,
+    ];
+
+    /// The id used in files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GraspOffsetMode::EDet => "e-det",
+            GraspOffsetMode::HDet => "h-det",
+            GraspOffsetMode::EMan => "e-man",
+            GraspOffsetMode::HMan => "h-man",
+        }
+    }
+
+    /// Mean in-hand translation of the mode (m), Table 4.1's ground truth.
+    pub fn mean_translation(&self) -> f64 {
+        match self {
+            GraspOffsetMode::EDet => 0.00704,
+            GraspOffsetMode::HDet => 0.00392,
+            GraspOffsetMode::EMan => 0.02805,
+            GraspOffsetMode::HMan => 0.03162,
+        }
+    }
+
+    /// Mean in-hand rotation |theta| of the mode (rad), Table 4.1's ground truth (in deg there).
+    pub fn mean_rotation(&self) -> f64 {
+        let deg: f64 = match self {
+            GraspOffsetMode::EDet => 0.55,
+            GraspOffsetMode::HDet => 0.76,
+            GraspOffsetMode::EMan => 6.17,
+            GraspOffsetMode::HMan => 7.84,
+        };
+        deg.to_radians()
+    }
+
+    /// Draw one offset `(x, y, theta)` (m, m, rad, TCP frame) with the mode's means: direction
+    /// uniform, translation magnitude Rayleigh, |theta| half-normal with a random sign. Table 4.1
+    /// gives only means; the distributions are our choice.
+    pub fn draw(&self, rng: &mut impl rand::Rng) -> (f64, f64, f64) {
+        use std::f64::consts::{FRAC_PI_2, TAU};
+        // sqrt(-2 ln U) with U in (0, 1]: a unit Rayleigh draw.
+        fn unit_rayleigh(rng: &mut impl rand::Rng) -> f64 {
+            (-2.0 * (1.0 - rng.random::<f64>()).ln()).sqrt()
+        }
+        let phi = TAU * rng.random::<f64>();
+        // Rayleigh mean is sigma * sqrt(pi/2).
+        let r = self.mean_translation() / FRAC_PI_2.sqrt() * unit_rayleigh(rng);
+        // Box-Muller normal; |N(0, sigma)| has mean sigma * sqrt(2/pi).
+        let n = unit_rayleigh(rng) * (TAU * rng.random::<f64>()).cos();
+        let theta = self.mean_rotation() * FRAC_PI_2.sqrt() * n.abs();
+        let theta = if rng.random::<bool>() { theta } else { -theta };
+        (r * phi.cos(), r * phi.sin(), theta)
+    }
+}
+
+impl fmt::Display for GraspOffsetMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The true in-hand displacement of a box once grasped (thesis ch. 4): given, or drawn from a
+/// thesis execution mode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum GraspOffsetConfig {
+    /// A fixed offset in the gripper (TCP) frame.
+    Fixed {
+        /// m, along TCP x.
+        x: f64,
+        /// m, along TCP y.
+        y: f64,
+        /// rad, about TCP z.
+        theta: f64,
+    },
+    /// Drawn at random with the statistics of a Table 4.1 mode ([`GraspOffsetMode::draw`]).
+    Mode {
+        /// The mode.
+        mode: GraspOffsetMode,
+    },
+}
+
+/// What a `[grasp_offset]` table may hold; which form it is follows from the keys.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GraspOffsetFields {
+    mode: Option<GraspOffsetMode>,
+    x: Option<f64>,
+    y: Option<f64>,
+    theta: Option<f64>,
+}
+
+impl<'de> Deserialize<'de> for GraspOffsetConfig {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let f = GraspOffsetFields::deserialize(d)?;
+        match f.mode {
+            None => Ok(GraspOffsetConfig::Fixed {
+                x: f.x.unwrap_or(0.0),
+                y: f.y.unwrap_or(0.0),
+                theta: f.theta.unwrap_or(0.0),
+            }),
+            Some(mode) => {
+                let given = [("x", f.x), ("y", f.y), ("theta", f.theta)];
+                match given.iter().find(|(_, v)| v.is_some()) {
+                    None => Ok(GraspOffsetConfig::Mode { mode }),
+                    // A shape error, so it surfaces at parse time; it still says how to mend it.
+                    Some((key, _)) => Err(serde::de::Error::custom(format!(
+                        "`mode` and `{key}` are both given; fix: either draw the offset from a \
+                         thesis mode with `mode` alone, or give it with `x`, `y`, `theta` and no `mode`"
+                    ))),
+                }
+            }
+        }
+    }
+}
+
+/// Physics settings of the Rapier twin.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Solver substeps per 2 ms physics step (1-32).
+    pub substeps: u32,
+    /// Let resting boxes sleep (faster; a sleeping box wakes when touched).
+    pub sleeping: bool,
+    /// Payload configured on the robot's F/T compensation (kg, 0-50). `None`: the gripper's own
+    /// mass, which only the sim crate knows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub payload_mass: Option<f64>,
+}
+
+/// Default of [`SimConfig::substeps`].
+pub const DEFAULT_SUBSTEPS: u32 = 4;
+/// Valid [`SimConfig::substeps`], inclusive.
+pub const SUBSTEPS_RANGE: (u32, u32) = (1, 32);
+/// Largest [`SimConfig::payload_mass`] (kg).
+pub const PAYLOAD_MASS_MAX: f64 = 50.0;
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            substeps: DEFAULT_SUBSTEPS,
+            sleeping: true,
+            payload_mass: None,
+        }
+    }
+}
+
 /// A scenario as written in a file: sections that the cell can provide may be left out.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -151,6 +326,12 @@ pub struct ScenarioFile {
     /// The end effector; default by cell (rack: vacuum block, cart: Schmalz PXT).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gripper: Option<GripperConfig>,
+    /// The true in-hand offset of a grasped box; none when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_offset: Option<GraspOffsetConfig>,
+    /// Physics settings; defaults when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim: Option<SimConfig>,
     /// The cell.
     pub cell: CellConfig,
     /// Pallets and their loads; default by cell.
@@ -191,6 +372,11 @@ pub struct Scenario {
     pub robot: RobotConfig,
     /// Gripper, with `cup` set on the PXT.
     pub gripper: GripperConfig,
+    /// True in-hand offset of a grasped box; `None` when the file gives none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grasp_offset: Option<GraspOffsetConfig>,
+    /// Physics settings.
+    pub sim: SimConfig,
     /// Cell, with every cell default set.
     pub cell: CellConfig,
     /// Pallets.
@@ -268,6 +454,8 @@ impl ScenarioFile {
             backend: self.backend,
             robot,
             gripper,
+            grasp_offset: self.grasp_offset,
+            sim: self.sim.unwrap_or_default(),
             cell,
             pallets,
             pegs,
@@ -379,7 +567,11 @@ fn toml_error(src: &str, path: &Path, field: Option<String>, e: &toml::de::Error
             + after.split('\n').next().unwrap_or("");
         let line = line.trim();
         if !line.is_empty() && line.len() <= 80 {
-            message = format!("{message} (at `{line}`)");
+            // The fix, if a deserializer gave one, stays last as in validation errors.
+            message = match message.split_once("; fix: ") {
+                Some((what, fix)) => format!("{what} (at `{line}`); fix: {fix}"),
+                None => format!("{message} (at `{line}`)"),
+            };
         }
     }
     ScenarioError::Parse {
@@ -401,7 +593,7 @@ mod cart_layout {
     /// Destination pallet centre: the opposite side.
     pub const DESTINATION_PALLET: [f64; 3] = [0.55, 0.85, 0.0];
     /// The three source boxes sit on the pallet's edge nearest the cart.
-    pub const SOURCE_LAYER_OFFSET: [f64; 2] = [0.0, 0.35];
+    pub const SOURCE_LAYER_OFFSET: [f64; 2] = [0.0, 0.0];
     /// Gap between the three source boxes (m).
     pub const SOURCE_GAP: f64 = 0.05;
     /// Peg on the cart top, between the robot and the deposit fixture.
@@ -526,5 +718,139 @@ mod tests {
         let text = s.to_toml().unwrap();
         let back = Scenario::from_toml_str(&text, Path::new("resolved.toml")).unwrap();
         assert_eq!(back, s);
+        assert_eq!(s.grasp_offset, None);
+        assert_eq!(s.sim, SimConfig::default());
+    }
+
+    fn cart_with(extra: &str) -> Result<Scenario, ScenarioError> {
+        let src = format!("{DEFAULT_SCENARIO_TOML}\n{extra}");
+        Scenario::from_toml_str(&src, Path::new("inline.toml"))
+    }
+
+    fn round_trips(s: &Scenario) {
+        let text = s.to_toml().unwrap();
+        let back = Scenario::from_toml_str(&text, Path::new("resolved.toml"))
+            .unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!(&back, s, "{text}");
+    }
+
+    #[test]
+    fn grasp_offset_and_sim_tables_resolve_and_round_trip() {
+        let fixed = cart_with("[grasp_offset]\nx = 0.006\ny = -0.004\ntheta = 0.01\n").unwrap();
+        assert_eq!(
+            fixed.grasp_offset,
+            Some(GraspOffsetConfig::Fixed {
+                x: 0.006,
+                y: -0.004,
+                theta: 0.01
+            })
+        );
+        round_trips(&fixed);
+        let partial = cart_with("[grasp_offset]\ntheta = 0.01\n").unwrap();
+        assert_eq!(
+            partial.grasp_offset,
+            Some(GraspOffsetConfig::Fixed {
+                x: 0.0,
+                y: 0.0,
+                theta: 0.01
+            })
+        );
+        for mode in GraspOffsetMode::ALL {
+            let s = cart_with(&format!("[grasp_offset]\nmode = \"{mode}\"\n")).unwrap();
+            assert_eq!(s.grasp_offset, Some(GraspOffsetConfig::Mode { mode }));
+            round_trips(&s);
+        }
+        let sim = cart_with("[sim]\nsubsteps = 8\npayload_mass = 30.0\n").unwrap();
+        assert_eq!(
+            sim.sim,
+            SimConfig {
+                substeps: 8,
+                sleeping: true,
+                payload_mass: Some(30.0)
+            }
+        );
+        round_trips(&sim);
+        let both =
+            cart_with("[grasp_offset]\nmode = \"h-man\"\n[sim]\nsleeping = false\n").unwrap();
+        assert!(!both.sim.sleeping);
+        round_trips(&both);
+    }
+
+    #[test]
+    fn bad_grasp_offset_and_sim_tables_name_the_field() {
+        let cases = [
+            (
+                "[grasp_offset]\nmode = \"e-det\"\nx = 0.01\n",
+                "`mode` and `x`",
+            ),
+            ("[grasp_offset]\nmode = \"x-det\"\n", "grasp_offset.mode"),
+            ("[grasp_offset]\nx = 0.2\n", "field `grasp_offset.x`"),
+            ("[grasp_offset]\ny = nan\n", "field `grasp_offset.y`"),
+            (
+                "[grasp_offset]\ntheta = -0.5\n",
+                "field `grasp_offset.theta`",
+            ),
+            ("[grasp_offset]\nz = 0.0\n", "unknown field `z`"),
+            ("[sim]\nsubsteps = 0\n", "field `sim.substeps`"),
+            ("[sim]\nsubsteps = 33\n", "field `sim.substeps`"),
+            ("[sim]\npayload_mass = 60.0\n", "field `sim.payload_mass`"),
+            ("[sim]\npayload_mass = -1.0\n", "field `sim.payload_mass`"),
+        ];
+        for (extra, expect) in cases {
+            let e = cart_with(extra).unwrap_err().to_string();
+            assert!(e.contains(expect), "{extra}: `{expect}` not in {e}");
+            assert!(e.starts_with("inline.toml:"), "{extra}: {e}");
+            assert_eq!(e.lines().count(), 1, "{e}");
+        }
+        let e = cart_with("[grasp_offset]\nx = 0.2\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fix:"), "{e}");
+        // The parse-time conflict keeps its fix last, after the quoted line.
+        let e = cart_with("[grasp_offset]\nmode = \"e-det\"\ntheta = 0.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("field `grasp_offset`: `mode` and `theta`"),
+            "{e}"
+        );
+        assert!(e.contains("(at `[grasp_offset]`); fix: "), "{e}");
+    }
+
+    #[test]
+    fn a_30_kg_box_is_valid() {
+        let s = cart_with(
+            "[[pallets]]\nname = \"p\"\npose = { xyz = [0.55, -0.85, 0.0] }\n\
+             [[pallets.boxes]]\nsize = [0.4, 0.3, 0.3]\nmass = 30.0\n\
+             pose = { xyz = [0.0, 0.0, 0.294] }\n",
+        )
+        .unwrap();
+        assert_eq!(s.pallets[0].boxes[0].mass, 30.0);
+    }
+
+    #[test]
+    fn mode_draws_reproduce_the_table_4_1_means() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = 20_000;
+        for mode in GraspOffsetMode::ALL {
+            let (mut t, mut r, mut positive) = (0.0, 0.0, 0);
+            for _ in 0..n {
+                let (x, y, theta) = mode.draw(&mut rng);
+                t += x.hypot(y);
+                r += theta.abs();
+                positive += usize::from(theta > 0.0);
+            }
+            let (t, r) = (t / n as f64, r / n as f64);
+            let close = |got: f64, want: f64| (got / want - 1.0).abs() < 0.03;
+            assert!(close(t, mode.mean_translation()), "{mode}: {t}");
+            assert!(close(r, mode.mean_rotation()), "{mode}: {r}");
+            assert!(
+                (positive as f64 / n as f64 - 0.5).abs() < 0.02,
+                "{mode}: sign"
+            );
+        }
+        assert!((GraspOffsetMode::HMan.mean_rotation() - 7.84f64.to_radians()).abs() < 1e-15);
+        assert_eq!(GraspOffsetMode::EMan.mean_translation(), 0.02805);
     }
 }

@@ -7,9 +7,11 @@ use std::path::{Path, PathBuf};
 use crate::cell::{BasePolicy, CellConfig, D_RANGE, H_RANGE, MobileMount, RackCellConfig, Y_LIMIT};
 use crate::error::{Location, ScenarioError, line_col};
 use crate::geometry::{OrientedBox, PoseConfig};
-use crate::ids::GripperId;
 use crate::load::{LoadConfig, PalletConfig};
-use crate::scenario::Scenario;
+use crate::scenario::{
+    DEFAULT_SUBSTEPS, GRASP_OFFSET_MAX_ROTATION, GRASP_OFFSET_MAX_TRANSLATION, GraspOffsetConfig,
+    PAYLOAD_MASS_MAX, SUBSTEPS_RANGE, Scenario, SimConfig,
+};
 use crate::scene::Scene;
 
 /// Boxes or solids may touch; they interpenetrate when the overlap exceeds this (m).
@@ -106,13 +108,10 @@ impl<'a> Validator<'a> {
                 "give six joint positions in rad",
             ));
         }
-        if s.gripper.model == GripperId::VacuumBlock && s.gripper.cup.is_some() {
-            return Err(self.invalid(
-                "gripper.cup",
-                "the vacuum block has no exchangeable cups".into(),
-                "remove `cup`, or use model = \"schmalz-pxt\"",
-            ));
+        if let Some(offset) = &s.grasp_offset {
+            self.grasp_offset(offset)?;
         }
+        self.sim(&s.sim)?;
         match &s.cell {
             CellConfig::Rack(rack) => self.rack(s, rack)?,
             CellConfig::Cart(cart) => {
@@ -173,6 +172,60 @@ impl<'a> Validator<'a> {
             ));
         }
         self.no_interpenetration(&Scene::build(s))
+    }
+
+    fn grasp_offset(&self, offset: &GraspOffsetConfig) -> Check {
+        let GraspOffsetConfig::Fixed { x, y, theta } = *offset else {
+            return Ok(());
+        };
+        let (t, r) = (GRASP_OFFSET_MAX_TRANSLATION, GRASP_OFFSET_MAX_ROTATION);
+        for (key, v, max, unit) in [
+            ("x", x, t, "m"),
+            ("y", y, t, "m"),
+            ("theta", theta, r, "rad"),
+        ] {
+            let message = if !v.is_finite() {
+                format!("{key} is {v}, not a finite number")
+            } else if v.abs() > max + 1e-12 {
+                format!("{key} = {v} {unit} is outside [-{max}, {max}] {unit}")
+            } else {
+                continue;
+            };
+            return Err(self.invalid(
+                &format!("grasp_offset.{key}"),
+                message,
+                format!(
+                    "give x and y within ±{t} m and theta within ±{r} rad, in the TCP frame \
+                     (Table 4.1's largest means are 31.6 mm and 0.137 rad), or use `mode`"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn sim(&self, sim: &SimConfig) -> Check {
+        let (lo, hi) = SUBSTEPS_RANGE;
+        if !(lo..=hi).contains(&sim.substeps) {
+            return Err(self.invalid(
+                "sim.substeps",
+                format!("substeps = {} is outside {lo}-{hi}", sim.substeps),
+                format!(
+                    "use {lo} to {hi} solver substeps per 2 ms physics step (default {DEFAULT_SUBSTEPS})"
+                ),
+            ));
+        }
+        if let Some(m) = sim.payload_mass
+            && !(m.is_finite() && (0.0..=PAYLOAD_MASS_MAX).contains(&m))
+        {
+            return Err(self.invalid(
+                "sim.payload_mass",
+                format!("payload_mass = {m} kg is outside [0, {PAYLOAD_MASS_MAX}] kg"),
+                format!(
+                    "give the F/T payload in kg, 0 to {PAYLOAD_MASS_MAX}, or leave it out to use the gripper's own mass"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn rack(&self, s: &Scenario, rack: &RackCellConfig) -> Check {

@@ -1,0 +1,11 @@
+//! palletwin's controllers: what decides, blind to the backend. Every routine here is written
+//! against `robots::Robot` observations and commands only, so the same code drives the twin and
+//! the real UR10e.
+//!
+//! A routine is `update(&Observation) -> Step`: no clock (time comes from observations), no I/O.
+
+pub mod motion;
+pub mod probe;
+
+pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
+pub use probe::{PickAndProbe, ProbeConfig, ProbeResult};

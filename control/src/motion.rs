@@ -1,0 +1,136 @@
+//! Motion primitives that produce one `Command` per control period: a joint move (servo to a
+//! target until the arm is there and at rest) and a straight Cartesian move of the flange at a
+//! constant speed (IK each period, nearest solution).
+
+use nalgebra::{Isometry3, Vector3};
+
+use robots::{Command, DOF, IkOptions, Joints, Observation, RobotModel, Wrench};
+
+/// What a routine wants this period.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// Send this command.
+    Command(Command),
+    /// Zero the force-torque sensor now, then ask again.
+    ZeroFtSensor,
+    /// Finished.
+    Done,
+    /// Cannot go on.
+    Failed(String),
+}
+
+/// Servo to a joint target; done when within `tolerance` (rad) and at rest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointMove {
+    /// Target (rad).
+    pub target: Joints,
+    /// Arrival tolerance (rad).
+    pub tolerance: f64,
+}
+
+impl JointMove {
+    /// A move to `target` with a 1 mrad tolerance.
+    pub fn to(target: Joints) -> JointMove {
+        JointMove {
+            target,
+            tolerance: 1e-3,
+        }
+    }
+
+    /// The command for this period, or `Done`.
+    pub fn update(&self, obs: &Observation, outputs: u8) -> Step {
+        let err = (0..DOF)
+            .map(|i| (obs.q[i] - self.target[i]).abs())
+            .fold(0.0, f64::max);
+        let speed = obs.qd.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        if err < self.tolerance && speed < 1e-3 {
+            Step::Done
+        } else {
+            Step::Command(Command::servo(self.target, outputs))
+        }
+    }
+}
+
+/// A straight line of the flange from `start` to `end` (base frame) at `speed` (m/s), the
+/// orientation interpolated along; each period's target is solved by IK nearest the current q.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CartesianMove {
+    start: Isometry3<f64>,
+    end: Isometry3<f64>,
+    duration: f64,
+    started_at: Option<f64>,
+}
+
+impl CartesianMove {
+    /// A move of the flange from `start` to `end` at `speed` m/s (at least 0.5 s for the
+    /// rotation part when the line is short).
+    pub fn new(start: Isometry3<f64>, end: Isometry3<f64>, speed: f64) -> CartesianMove {
+        let length = (end.translation.vector - start.translation.vector).norm();
+        let angle = start.rotation.angle_to(&end.rotation);
+        let duration = (length / speed.max(1e-6)).max(angle / 0.5);
+        CartesianMove {
+            start,
+            end,
+            duration,
+            started_at: None,
+        }
+    }
+
+    /// Where the line is at time `t` after its start.
+    pub fn pose_at(&self, t: f64) -> Isometry3<f64> {
+        let s = if self.duration > 0.0 {
+            (t / self.duration).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.start.lerp_slerp(&self.end, s)
+    }
+
+    /// The unit direction of travel (base frame).
+    pub fn direction(&self) -> Vector3<f64> {
+        let d = self.end.translation.vector - self.start.translation.vector;
+        d.try_normalize(1e-12).unwrap_or_else(Vector3::zeros)
+    }
+
+    /// The command for this period, or `Done` once the end pose is commanded and reached.
+    pub fn update(&mut self, model: &RobotModel, obs: &Observation, outputs: u8) -> Step {
+        let t0 = *self.started_at.get_or_insert(obs.time());
+        // Lead by one period: the servo target is where the flange should be at the end of it.
+        let t = obs.time() - t0 + 0.002;
+        let target = self.pose_at(t);
+        let Some(q) = model.ik_near(&target, &obs.q, &IkOptions::default()) else {
+            return Step::Failed(format!(
+                "no IK solution on the line at {:.3} m from its start",
+                (target.translation.vector - self.start.translation.vector).norm()
+            ));
+        };
+        if t >= self.duration
+            && (obs.base_from_flange.translation.vector - self.end.translation.vector).norm() < 2e-4
+            && obs.qd.iter().all(|v| v.abs() < 1e-3)
+        {
+            return Step::Done;
+        }
+        Step::Command(Command::servo(q, outputs))
+    }
+}
+
+/// A moving average over the last `n` torque readings, the contact detector's filter
+/// (physics-model.md §2.3: filter in the controller, not in the sensor).
+pub fn lowpass_torque(history: &[Wrench], n: usize) -> Vector3<f64> {
+    let k = history.len().min(n).max(1);
+    history
+        .iter()
+        .rev()
+        .take(k)
+        .map(|w| w.torque)
+        .sum::<Vector3<f64>>()
+        / k as f64
+}
+
+/// A controller the episode runner can tick.
+pub trait Routine {
+    /// The step for this period.
+    fn update(&mut self, obs: &Observation) -> Step;
+    /// A short name for reports.
+    fn name(&self) -> &'static str;
+}

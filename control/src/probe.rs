@@ -1,0 +1,395 @@
+//! Pick a box from the top and probe the peg with it (thesis §4.2.1, one *Collide*): the
+//! routine of the default episode. Pre-grasp above the detected box, straight descent, vacuum on
+//! and wait for DI1, lift, move beside the peg with the box horizontal, zero the F/T sensor, push
+//! slowly towards the peg until the filtered flange torque passes `tau_max`, back off and hold.
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
+use serde::Serialize;
+
+use robots::{
+    Command, IkOptions, Joints, Observation, RobotModel, Wrench, io, top_grasp_tcp_from_box,
+};
+
+use crate::motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
+
+/// Where things are and how to probe, in the robot base frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbeConfig {
+    /// The box as detected (`base_from_box`, its centre).
+    pub base_from_box: Isometry3<f64>,
+    /// Box size (m).
+    pub box_size: Vector3<f64>,
+    /// `flange_from_tcp` of the gripper.
+    pub flange_from_tcp: Isometry3<f64>,
+    /// Peg axis position (x, y) in the base frame (m).
+    pub peg_xy: Vector2<f64>,
+    /// Peg radius (m).
+    pub peg_radius: f64,
+    /// Height of the intended contact point on the peg, base z (m).
+    pub contact_z: f64,
+    /// Direction of the push, horizontal unit vector in the base frame.
+    pub approach: Vector2<f64>,
+    /// Torque threshold of the contact detector (N m): 1 for empty boxes, 3 at 1.6 kg.
+    pub tau_max: f64,
+    /// Push speed (m/s): slow, so the box is not damaged.
+    pub probe_speed: f64,
+    /// Gap between box face and peg at the start of the push (m).
+    pub start_gap: f64,
+    /// Longest push before giving up (m).
+    pub max_travel: f64,
+    /// Cup lip stand-off above the top face when the vacuum is switched on (m).
+    pub standoff: f64,
+}
+
+impl ProbeConfig {
+    /// Defaults for everything but the geometry.
+    #[allow(clippy::too_many_arguments)] // one argument per geometric fact of the cell
+    pub fn new(
+        base_from_box: Isometry3<f64>,
+        box_size: Vector3<f64>,
+        flange_from_tcp: Isometry3<f64>,
+        peg_xy: Vector2<f64>,
+        peg_radius: f64,
+        contact_z: f64,
+        approach: Vector2<f64>,
+        tau_max: f64,
+    ) -> ProbeConfig {
+        ProbeConfig {
+            base_from_box,
+            box_size,
+            flange_from_tcp,
+            peg_xy,
+            peg_radius,
+            contact_z,
+            approach: approach.try_normalize(1e-12).unwrap_or(Vector2::x()),
+            tau_max,
+            probe_speed: 0.01,
+            start_gap: 0.03,
+            max_travel: 0.06,
+            standoff: 0.001,
+        }
+    }
+}
+
+/// What the probe found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProbeResult {
+    /// Flange position when the torque passed the threshold (base frame, m).
+    pub flange_at_contact: [f64; 3],
+    /// How far the flange had pushed since the start of the push (m).
+    pub travel: f64,
+    /// Filtered torque magnitude about the horizontal axes at detection (N m).
+    pub torque: f64,
+    /// Time of detection (s).
+    pub time: f64,
+    /// The peg point in the TCP frame at detection (m): the contact point the estimator uses.
+    pub contact_in_tcp: [f64; 3],
+}
+
+#[derive(Debug, Clone)]
+enum Phase {
+    Start,
+    PreGrasp(JointMove),
+    Descend(CartesianMove),
+    Seal { since: f64 },
+    Lift(CartesianMove),
+    AbovePeg(CartesianMove),
+    Lower(CartesianMove),
+    Settle { since: f64, zeroed: bool },
+    Collide(CartesianMove),
+    BackOff(CartesianMove),
+    Hold { since: f64 },
+    Done,
+}
+
+/// The routine.
+#[derive(Debug, Clone)]
+pub struct PickAndProbe {
+    config: ProbeConfig,
+    model: RobotModel,
+    phase: Phase,
+    outputs: u8,
+    wrenches: Vec<Wrench>,
+    result: Option<ProbeResult>,
+    log: Vec<(f64, String)>,
+}
+
+const PRE_GRASP_HEIGHT: f64 = 0.15;
+const LIFT: f64 = 0.25;
+/// TCP height above the robot base for moves between the pallets and the peg (m).
+const TRANSFER_HEIGHT: f64 = 0.45;
+const TRANSFER_SPEED: f64 = 0.15;
+const SEAL_TIMEOUT: f64 = 1.5;
+const SETTLE: f64 = 0.3;
+const BACK_OFF: f64 = 0.02;
+const HOLD: f64 = 0.5;
+
+impl PickAndProbe {
+    /// A routine for `model` with `config`.
+    pub fn new(model: RobotModel, config: ProbeConfig) -> PickAndProbe {
+        PickAndProbe {
+            config,
+            model,
+            phase: Phase::Start,
+            outputs: 0,
+            wrenches: Vec::new(),
+            result: None,
+            log: Vec::new(),
+        }
+    }
+
+    /// The contact found, once the push has detected it.
+    pub fn result(&self) -> Option<&ProbeResult> {
+        self.result.as_ref()
+    }
+
+    /// Phase changes with their times (s).
+    pub fn log(&self) -> &[(f64, String)] {
+        &self.log
+    }
+
+    fn flange_for_tcp(&self, base_from_tcp: &Isometry3<f64>) -> Isometry3<f64> {
+        base_from_tcp * self.config.flange_from_tcp.inverse()
+    }
+
+    fn ik(&self, base_from_flange: &Isometry3<f64>, seed: &Joints) -> Option<Joints> {
+        self.model
+            .ik_near(base_from_flange, seed, &IkOptions::default())
+    }
+
+    /// The top-grasp TCP pose over the detected box, of the two symmetric yaws the one whose
+    /// IK lies nearest `seed`, and the IK of its pre-grasp.
+    fn grasp_tcp(&self, seed: &Joints) -> Option<(Isometry3<f64>, Joints)> {
+        let c = &self.config;
+        let tcp_from_box = top_grasp_tcp_from_box(&c.box_size);
+        // A box is symmetric under a half turn about its vertical axis: of the two aligned
+        // grasps take the one whose IK is nearer (it also picks the arm's branch).
+        let flip = Isometry3::rotation(Vector3::new(0.0, 0.0, std::f64::consts::PI));
+        [Isometry3::identity(), flip]
+            .iter()
+            .filter_map(|f| {
+                let tcp = c.base_from_box * f * tcp_from_box.inverse();
+                let lip = tcp * Isometry3::translation(0.0, 0.0, -c.standoff - PRE_GRASP_HEIGHT);
+                self.ik(&self.flange_for_tcp(&lip), seed).map(|q| (tcp, q))
+            })
+            .min_by(|a, b| {
+                robots::joint_distance(&a.1, seed).total_cmp(&robots::joint_distance(&b.1, seed))
+            })
+    }
+
+    /// TCP pose at the start of the push: the box beside the peg, its y axis along the push.
+    fn probe_start_tcp(&self) -> Isometry3<f64> {
+        let c = &self.config;
+        let u = Vector3::new(c.approach.x, c.approach.y, 0.0);
+        let centre = Vector3::new(c.peg_xy.x, c.peg_xy.y, 0.0)
+            - u * (c.box_size.y / 2.0 + c.peg_radius + c.start_gap);
+        let top = c.contact_z + c.box_size.z / 2.0;
+        // TCP z down, TCP x across the push (along the box's long side).
+        let z = Vector3::new(0.0, 0.0, -1.0);
+        let x = Vector3::new(-u.y, u.x, 0.0);
+        let y = z.cross(&x);
+        let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+        Isometry3::from_parts(
+            Translation3::new(centre.x, centre.y, top),
+            UnitQuaternion::from_rotation_matrix(&r),
+        )
+    }
+
+    fn enter(&mut self, phase: Phase, time: f64) {
+        let name = format!("{phase:?}");
+        let name = name.split(['(', ' ', '{']).next().unwrap_or("").to_string();
+        self.log.push((time, name));
+        self.phase = phase;
+    }
+
+    /// The step for this period.
+    pub fn update(&mut self, obs: &Observation) -> Step {
+        self.wrenches.push(obs.wrench);
+        if self.wrenches.len() > 64 {
+            self.wrenches.drain(..32);
+        }
+        let t = obs.time();
+        let vacuum = 1u8 << io::DO_VACUUM_ON;
+        loop {
+            match &mut self.phase {
+                Phase::Start => {
+                    // Without a motion planner, reach the box from above the robot's mount
+                    // (the tool over the box, high), then descend in a straight line.
+                    let Some((tcp, _)) = self.grasp_tcp(&obs.q) else {
+                        return Step::Failed("the box is out of reach: no pre-grasp IK".into());
+                    };
+                    let lift = (TRANSFER_HEIGHT - tcp.translation.z).max(PRE_GRASP_HEIGHT);
+                    let high = Isometry3::translation(0.0, 0.0, lift) * tcp;
+                    let Some(q) = self.ik(&self.flange_for_tcp(&high), &obs.q) else {
+                        return Step::Failed("no IK above the box".into());
+                    };
+                    self.enter(Phase::PreGrasp(JointMove::to(q)), t);
+                }
+                Phase::PreGrasp(m) => match m.update(obs, self.outputs) {
+                    Step::Done => {
+                        let Some((tcp, _)) = self.grasp_tcp(&obs.q) else {
+                            return Step::Failed("lost the grasp IK".into());
+                        };
+                        let lip = tcp * Isometry3::translation(0.0, 0.0, -self.config.standoff);
+                        let mv = CartesianMove::new(
+                            obs.base_from_flange,
+                            self.flange_for_tcp(&lip),
+                            TRANSFER_SPEED,
+                        );
+                        self.enter(Phase::Descend(mv), t);
+                    }
+                    other => return other,
+                },
+                Phase::Descend(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        self.outputs = vacuum;
+                        self.enter(Phase::Seal { since: t }, t);
+                    }
+                    other => return other,
+                },
+                Phase::Seal { since } => {
+                    if obs.input(io::DI_PART_PRESENT) {
+                        let tcp_z = (obs.base_from_flange * self.config.flange_from_tcp)
+                            .translation
+                            .z;
+                        let lift = (TRANSFER_HEIGHT - tcp_z).max(LIFT);
+                        let up = Isometry3::translation(0.0, 0.0, lift) * obs.base_from_flange;
+                        let mv = CartesianMove::new(obs.base_from_flange, up, TRANSFER_SPEED);
+                        self.enter(Phase::Lift(mv), t);
+                        continue;
+                    }
+                    if obs.input(io::DI_VACUUM_ERROR) || t - *since > SEAL_TIMEOUT {
+                        return Step::Failed("no vacuum on the box (DI1 never rose)".into());
+                    }
+                    return Step::Command(Command::servo(obs.q, self.outputs));
+                }
+                Phase::Lift(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        let start = self.probe_start_tcp();
+                        let lift = (TRANSFER_HEIGHT - start.translation.z).max(PRE_GRASP_HEIGHT);
+                        let above = Isometry3::translation(0.0, 0.0, lift) * start;
+                        // A straight line at the transfer height keeps the arm in one branch,
+                        // so the upper arm does not dip into the peg or the cart on the way.
+                        let mv = CartesianMove::new(
+                            obs.base_from_flange,
+                            self.flange_for_tcp(&above),
+                            TRANSFER_SPEED,
+                        );
+                        self.enter(Phase::AbovePeg(mv), t);
+                    }
+                    other => return other,
+                },
+                Phase::AbovePeg(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        let start = self.flange_for_tcp(&self.probe_start_tcp());
+                        let mv = CartesianMove::new(obs.base_from_flange, start, TRANSFER_SPEED);
+                        self.enter(Phase::Lower(mv), t);
+                    }
+                    other => return other,
+                },
+                Phase::Lower(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => self.enter(
+                        Phase::Settle {
+                            since: t,
+                            zeroed: false,
+                        },
+                        t,
+                    ),
+                    other => return other,
+                },
+                Phase::Settle { since, zeroed } => {
+                    if t - *since < SETTLE {
+                        return Step::Command(Command::servo(obs.q, self.outputs));
+                    }
+                    if !*zeroed {
+                        *zeroed = true;
+                        self.wrenches.clear();
+                        return Step::ZeroFtSensor;
+                    }
+                    let u = Vector3::new(self.config.approach.x, self.config.approach.y, 0.0);
+                    let end = Isometry3::translation(
+                        u.x * self.config.max_travel,
+                        u.y * self.config.max_travel,
+                        0.0,
+                    ) * obs.base_from_flange;
+                    let mv = CartesianMove::new(obs.base_from_flange, end, self.config.probe_speed);
+                    self.enter(Phase::Collide(mv), t);
+                }
+                Phase::Collide(m) => {
+                    let tau = lowpass_torque(&self.wrenches, 5);
+                    let tau_h = (tau.x * tau.x + tau.y * tau.y).sqrt();
+                    if tau_h > self.config.tau_max {
+                        let start = m.pose_at(0.0);
+                        let p = obs.base_from_flange.translation.vector;
+                        let tcp = obs.base_from_flange * self.config.flange_from_tcp;
+                        let peg = nalgebra::Point3::new(
+                            self.config.peg_xy.x,
+                            self.config.peg_xy.y,
+                            self.config.contact_z,
+                        );
+                        let c = tcp.inverse() * peg;
+                        self.result = Some(ProbeResult {
+                            flange_at_contact: [p.x, p.y, p.z],
+                            travel: (p - start.translation.vector).norm(),
+                            torque: tau_h,
+                            time: t,
+                            contact_in_tcp: [c.x, c.y, c.z],
+                        });
+                        let dir = m.direction();
+                        let back =
+                            Isometry3::translation(-dir.x * BACK_OFF, -dir.y * BACK_OFF, 0.0)
+                                * obs.base_from_flange;
+                        let mv = CartesianMove::new(
+                            obs.base_from_flange,
+                            back,
+                            2.0 * self.config.probe_speed,
+                        );
+                        self.enter(Phase::BackOff(mv), t);
+                        continue;
+                    }
+                    match m.update(&self.model, obs, self.outputs) {
+                        Step::Done => {
+                            return Step::Failed(format!(
+                                "no contact within {:.0} mm of push (torque {tau_h:.2} N m)",
+                                self.config.max_travel * 1e3
+                            ));
+                        }
+                        other => return other,
+                    }
+                }
+                Phase::BackOff(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => self.enter(Phase::Hold { since: t }, t),
+                    other => return other,
+                },
+                Phase::Hold { since } => {
+                    if t - *since >= HOLD {
+                        self.enter(Phase::Done, t);
+                        continue;
+                    }
+                    return Step::Command(Command::servo(obs.q, self.outputs));
+                }
+                Phase::Done => return Step::Done,
+            }
+        }
+    }
+
+    /// The outputs the routine holds (DO0 once the vacuum is on).
+    pub fn outputs(&self) -> u8 {
+        self.outputs
+    }
+
+    /// Speed used between poses (m/s).
+    pub fn transfer_speed() -> f64 {
+        TRANSFER_SPEED
+    }
+}
+
+impl Routine for PickAndProbe {
+    fn update(&mut self, obs: &Observation) -> Step {
+        PickAndProbe::update(self, obs)
+    }
+
+    fn name(&self) -> &'static str {
+        "pick-and-probe"
+    }
+}

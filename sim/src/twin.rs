@@ -1,0 +1,1160 @@
+//! The twin: a Rapier world built from a resolved scenario, stepped once per robot control
+//! period, implementing `Robot`. Ground truth (box poses, the true grasp offset, contacts) is
+//! available only through `Twin`'s own methods, never through `Observation`.
+
+use std::collections::HashSet;
+
+use nalgebra::{Isometry3, Vector2, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::{
+    ActiveCollisionTypes, ColliderBuilder, ColliderHandle, Group, ImpulseJointHandle,
+    InteractionGroups, InteractionTestMode, JointAxis, MassProperties, MotorModel, PhysicsWorld,
+    QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle,
+};
+use serde::Serialize;
+
+use robots::{
+    Command, DOF, EndEffector, Joints, Motion, Observation, Robot, RobotError, RobotMode,
+    RobotModel, RobotSpec, SafetyMode, Wrench, actuator::actuate, io, robot_spec,
+    top_grasp_tcp_from_box,
+};
+use world::{GraspOffsetConfig, Role, Scenario, Scene, Shape};
+
+use crate::SimError;
+use crate::convert::{to_iso, to_pose, to_vector, to_vector3};
+use crate::ft::{FtParams, FtSensor};
+use crate::suction::{
+    GraspStiffness, VacuumGenerator, VacuumParams, cup_holds, cup_loads, seal_reach,
+};
+
+/// Physics step (s): the e-Series control period, 500 Hz. CB3 models run several per period.
+pub const PHYSICS_DT: f64 = 0.002;
+const GRAVITY: f64 = 9.81;
+
+const ARM: Group = Group::GROUP_1;
+const BOXES: Group = Group::GROUP_2;
+const FIXED: Group = Group::GROUP_3;
+
+/// Friction of each material; Rapier averages the two of a pair (physics-model.md §3):
+/// cardboard-cardboard 0.45, cardboard-steel 0.30.
+const CARDBOARD_FRICTION: f32 = 0.45;
+const WOOD_FRICTION: f32 = 0.45;
+const STEEL_FRICTION: f32 = 0.15;
+/// Corrugated board barely bounces.
+const BOX_RESTITUTION: f32 = 0.05;
+/// An arm or gripper collider this deep in fixed geometry raises a protective stop (m).
+const STOP_PENETRATION: f32 = 0.002;
+/// A joint speed or box speed beyond this means the simulation blew up.
+const RUNAWAY_SPEED: f32 = 50.0;
+
+/// Something that happened in the twin, for reports and recordings.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Event {
+    /// Cups sealed on a box and the grasp joint was created.
+    Grasp {
+        /// Simulated time (s).
+        time: f64,
+        /// The box.
+        object: String,
+        /// Sealed cups.
+        cups: usize,
+    },
+    /// One cup lost its hold (peeled, slipped or twisted off).
+    CupPeeled {
+        /// Simulated time (s).
+        time: f64,
+        /// The box.
+        object: String,
+        /// Cup index on the gripper.
+        cup: usize,
+    },
+    /// The box left the gripper.
+    Detach {
+        /// Simulated time (s).
+        time: f64,
+        /// The box.
+        object: String,
+        /// `released` (vacuum off or blow-off) or `overload` (the vacuum could not hold it).
+        reason: String,
+    },
+    /// The arm hit fixed geometry and stopped.
+    ProtectiveStop {
+        /// Simulated time (s).
+        time: f64,
+        /// Which arm or gripper part hit what.
+        what: String,
+    },
+    /// The zero of the force-torque sensor was set.
+    FtZeroed {
+        /// Simulated time (s).
+        time: f64,
+    },
+}
+
+/// A box's ground truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxState {
+    /// Name (`source/0`).
+    pub name: String,
+    /// Full size (m).
+    pub size: Vector3<f64>,
+    /// `world_from_box`.
+    pub world_from_box: Isometry3<f64>,
+    /// Resting and asleep in the solver.
+    pub sleeping: bool,
+    /// In the gripper.
+    pub held: bool,
+}
+
+/// A contact point, for recordings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactPoint {
+    /// World position (m).
+    pub point: Vector3<f64>,
+    /// Force on the first object (N), world axes (normal part).
+    pub force: Vector3<f64>,
+}
+
+#[derive(Debug, Clone)]
+struct BoxBody {
+    name: String,
+    size: Vector3<f64>,
+    mass: f64,
+    inertia: Vector3<f64>,
+    body: RigidBodyHandle,
+    collider: ColliderHandle,
+    /// The displacement a grasp at the detected pose produces (x, y, theta in the TCP frame).
+    grasp_offset: (f64, f64, f64),
+}
+
+#[derive(Debug, Clone)]
+struct CupState {
+    /// Seal quality from the last rim-ray test, 0..1.
+    quality: f64,
+    sealed: bool,
+    peeled: bool,
+    /// How long the cup's limits have been exceeded (s).
+    overloaded_for: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Grasp {
+    joint: ImpulseJointHandle,
+    box_index: usize,
+    /// The joint wrench on the gripper at the TCP, TCP axes, from the last step.
+    load: Wrench,
+}
+
+/// The digital twin.
+pub struct Twin {
+    scenario: Scenario,
+    scene: Scene,
+    model: RobotModel,
+    gripper: EndEffector,
+    spec: RobotSpec,
+    world: PhysicsWorld,
+    world_from_base: Isometry3<f64>,
+    /// One kinematic body per chain frame (0 = base .. 6 = last joint).
+    frame_bodies: Vec<RigidBodyHandle>,
+    flange_body: RigidBodyHandle,
+    /// Arm and gripper colliders with a name, checked against fixed geometry.
+    arm_colliders: Vec<(ColliderHandle, String, usize)>,
+    fixed_colliders: Vec<(ColliderHandle, String, Role)>,
+    boxes: Vec<BoxBody>,
+    cups: Vec<CupState>,
+    grasp: Option<Grasp>,
+    vacuum: VacuumGenerator,
+    blow_off_since: Option<f64>,
+    ft: FtSensor,
+    payload_mass: f64,
+    true_wrench: Wrench,
+    q: Joints,
+    qd: Joints,
+    time_ns: u64,
+    physics_steps: u64,
+    digital_outputs: u8,
+    safety: SafetyMode,
+    events: Vec<Event>,
+    last: Observation,
+    max_penetration: f64,
+}
+
+fn groups(member: Group, filter: Group) -> InteractionGroups {
+    InteractionGroups::new(member, filter, InteractionTestMode::And)
+}
+
+fn solid_box_inertia(mass: f64, size: &Vector3<f64>) -> Vector3<f64> {
+    let (x2, y2, z2) = (size.x * size.x, size.y * size.y, size.z * size.z);
+    Vector3::new(y2 + z2, x2 + z2, x2 + y2) * (mass / 12.0)
+}
+
+fn flange_z_extent(part_pose: &Isometry3<f64>, size: &Vector3<f64>) -> f64 {
+    // Highest z (towards the part) of an axis-aligned part.
+    part_pose.translation.z + size.z / 2.0
+}
+
+impl Twin {
+    /// Build the twin of a resolved scenario. The arm starts at the scenario's home.
+    pub fn build(scenario: &Scenario) -> Result<Twin, SimError> {
+        let model = RobotModel::load(scenario.robot.model)?;
+        let gripper = EndEffector::new(scenario.gripper.model, scenario.gripper.cup());
+        let scene = Scene::build(scenario);
+        let spec = robot_spec(&model);
+        let mut world = PhysicsWorld::new();
+        world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -GRAVITY as f32);
+        let params = &mut world.integration_parameters;
+        params.dt = PHYSICS_DT as f32;
+        params.num_solver_iterations = scenario.sim.substeps as usize;
+        // Recycled contacts kept stale normals while a box tilted on the peg (physics-model.md
+        // §1.5); the scene is small, so recompute them.
+        params.contact_recycling = false;
+        // The default 5 mm of allowed penetration per contact lets a 6-layer stack sink ~11 mm.
+        params.normalized_allowed_linear_error = 0.0001;
+        // Rapier's soft contacts (30 Hz, 60 Hz against fixed bodies, damping ratio 10) settle so
+        // slowly that stacked boxes fall asleep still ~1 mm deep per contact. Four times stiffer
+        // and less damped, a 6-layer stack sinks 0.4 mm (measured: examples/stack_debug).
+        params.contact_softness.natural_frequency = 120.0;
+        params.contact_softness.damping_ratio = 5.0;
+        params.static_contact_softness.natural_frequency = 240.0;
+        params.static_contact_softness.damping_ratio = 5.0;
+
+        // Floor: a thick slab whose top is z = 0.
+        let floor = world.insert_body(RigidBodyBuilder::fixed());
+        let floor_collider = world.insert_collider(
+            ColliderBuilder::cuboid(20.0, 20.0, 0.5)
+                .translation(rapier3d::math::Vector::new(0.0, 0.0, -0.5))
+                .friction(WOOD_FRICTION)
+                .collision_groups(groups(FIXED, ARM | BOXES)),
+            Some(floor),
+        );
+        let mut fixed_colliders = vec![(floor_collider, "floor".to_string(), Role::Cart)];
+        let fixed_body = world.insert_body(RigidBodyBuilder::fixed());
+        for object in &scene.objects {
+            let friction = match object.role {
+                Role::Peg => STEEL_FRICTION,
+                Role::Pallet => WOOD_FRICTION,
+                _ => STEEL_FRICTION,
+            };
+            let builder = match object.shape {
+                Shape::Cuboid { half_extents: h } => {
+                    ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+                        .position(to_pose(&object.world_from_object))
+                }
+                Shape::Cylinder {
+                    radius,
+                    half_height,
+                } => ColliderBuilder::cylinder(half_height as f32, radius as f32)
+                    .position(to_pose(&(object.world_from_object * y_to_z()))),
+            };
+            let handle = world.insert_collider(
+                builder
+                    .friction(friction)
+                    .collision_groups(groups(FIXED, ARM | BOXES)),
+                Some(fixed_body),
+            );
+            fixed_colliders.push((handle, object.name.clone(), object.role));
+        }
+
+        let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed ^ 0x0067_7261_7370);
+        let mut boxes = Vec::with_capacity(scene.boxes.len());
+        for b in &scene.boxes {
+            let volume = b.size.x * b.size.y * b.size.z;
+            // An empty box is a shell: ~1.6x the inertia of a solid of the same mass.
+            let shell = b.mass / volume < 50.0;
+            let inertia = solid_box_inertia(b.mass, &b.size) * if shell { 1.6 } else { 1.0 };
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(to_pose(&b.world_from_box))
+                    .can_sleep(scenario.sim.sleeping),
+            );
+            let collider = world.insert_collider(
+                ColliderBuilder::cuboid(
+                    (b.size.x / 2.0) as f32,
+                    (b.size.y / 2.0) as f32,
+                    (b.size.z / 2.0) as f32,
+                )
+                .mass_properties(MassProperties::new(
+                    rapier3d::math::Vector::ZERO,
+                    b.mass as f32,
+                    to_vector(&inertia),
+                ))
+                .friction(CARDBOARD_FRICTION)
+                .restitution(BOX_RESTITUTION)
+                .restitution_combine_rule(rapier3d::prelude::CoefficientCombineRule::Min)
+                .collision_groups(groups(BOXES, ARM | BOXES | FIXED)),
+                Some(body),
+            );
+            let grasp_offset = match &scenario.grasp_offset {
+                None => (0.0, 0.0, 0.0),
+                Some(GraspOffsetConfig::Fixed { x, y, theta }) => (*x, *y, *theta),
+                Some(GraspOffsetConfig::Mode { mode }) => mode.draw(&mut rng),
+            };
+            boxes.push(BoxBody {
+                name: b.name.clone(),
+                size: b.size,
+                mass: b.mass,
+                inertia,
+                body,
+                collider,
+                grasp_offset,
+            });
+        }
+
+        // The arm: one kinematic body per chain frame, colliders from the URDF capsules.
+        let world_from_base = scene.world_from_robot_base;
+        let q = scenario.robot.home();
+        let frames = model.chain.frames(&q);
+        let mut frame_bodies = Vec::new();
+        for k in 0..=DOF {
+            frame_bodies.push(
+                world.insert_body(
+                    RigidBodyBuilder::kinematic_position_based()
+                        .pose(to_pose(&(world_from_base * frames.base_from_frame[k]))),
+                ),
+            );
+        }
+        let arm_groups = groups(ARM, BOXES | FIXED);
+        let arm_types = ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED;
+        let mut arm_colliders = Vec::new();
+        for link in &model.chain.links {
+            for (i, c) in link.collisions.iter().enumerate() {
+                let pose = link.frame_from_link * c.link_from_shape;
+                let builder = match c.shape {
+                    robots::CollisionShape::Capsule { radius, length } => {
+                        ColliderBuilder::capsule_z((length / 2.0) as f32, radius as f32)
+                            .position(to_pose(&pose))
+                    }
+                    robots::CollisionShape::Sphere { radius } => {
+                        ColliderBuilder::ball(radius as f32).position(to_pose(&pose))
+                    }
+                    robots::CollisionShape::Cuboid { size } => ColliderBuilder::cuboid(
+                        (size.x / 2.0) as f32,
+                        (size.y / 2.0) as f32,
+                        (size.z / 2.0) as f32,
+                    )
+                    .position(to_pose(&pose)),
+                    robots::CollisionShape::Cylinder { radius, length } => {
+                        ColliderBuilder::cylinder((length / 2.0) as f32, radius as f32)
+                            .position(to_pose(&(pose * y_to_z())))
+                    }
+                };
+                let handle = world.insert_collider(
+                    builder
+                        .collision_groups(arm_groups)
+                        .active_collision_types(arm_types)
+                        .mass(0.0),
+                    Some(frame_bodies[link.frame]),
+                );
+                arm_colliders.push((handle, format!("{}#{i}", link.name), link.frame));
+            }
+        }
+        let flange_body = world.insert_body(
+            RigidBodyBuilder::kinematic_position_based()
+                .pose(to_pose(&(world_from_base * frames.base_from_flange))),
+        );
+        // Gripper parts stop 3 mm short of the cup lips: the soft lip is what touches the part.
+        let lip_z = gripper
+            .cups
+            .iter()
+            .map(|c| c.flange_from_cup.translation.z)
+            .fold(f64::INFINITY, f64::min);
+        for (i, part) in gripper.parts.iter().enumerate() {
+            let mut size = part.size;
+            let mut pose = part.flange_from_part;
+            let top = flange_z_extent(&pose, &size);
+            if top > lip_z - 0.003 {
+                let cut = top - (lip_z - 0.003);
+                size.z -= cut;
+                pose.translation.z -= cut / 2.0;
+            }
+            let handle = world.insert_collider(
+                ColliderBuilder::cuboid(
+                    (size.x / 2.0) as f32,
+                    (size.y / 2.0) as f32,
+                    (size.z / 2.0) as f32,
+                )
+                .position(to_pose(&pose))
+                .collision_groups(arm_groups)
+                .active_collision_types(arm_types)
+                .mass(0.0),
+                Some(flange_body),
+            );
+            arm_colliders.push((handle, format!("gripper/part{i}"), DOF + 1));
+        }
+        let base_of_cups = gripper
+            .parts
+            .iter()
+            .map(|p| flange_z_extent(&p.flange_from_part, &p.size))
+            .filter(|z| *z < lip_z)
+            .fold(0.0, f64::max);
+        for (i, cup) in gripper.cups.iter().enumerate() {
+            let length = lip_z - 0.003 - base_of_cups;
+            if length <= 0.0 {
+                continue;
+            }
+            let centre =
+                cup.flange_from_cup * Isometry3::translation(0.0, 0.0, -(0.003 + length / 2.0));
+            let handle = world.insert_collider(
+                ColliderBuilder::cylinder((length / 2.0) as f32, (cup.spec.diameter / 2.0) as f32)
+                    .position(to_pose(&(centre * y_to_z())))
+                    .collision_groups(arm_groups)
+                    .active_collision_types(arm_types)
+                    .mass(0.0),
+                Some(flange_body),
+            );
+            arm_colliders.push((handle, format!("gripper/cup{i}"), DOF + 1));
+        }
+
+        let payload_mass = scenario.sim.payload_mass.unwrap_or(gripper.mass);
+        let cups = vec![
+            CupState {
+                quality: 0.0,
+                sealed: false,
+                peeled: false,
+                overloaded_for: 0.0,
+            };
+            gripper.cups.len()
+        ];
+        let mut twin = Twin {
+            scenario: scenario.clone(),
+            scene,
+            model,
+            gripper,
+            spec,
+            world,
+            world_from_base,
+            frame_bodies,
+            flange_body,
+            arm_colliders,
+            fixed_colliders,
+            boxes,
+            cups,
+            grasp: None,
+            vacuum: VacuumGenerator::new(VacuumParams::default()),
+            blow_off_since: None,
+            ft: FtSensor::new(FtParams::default(), scenario.seed ^ 0x6674),
+            payload_mass,
+            true_wrench: Wrench::default(),
+            q,
+            qd: [0.0; DOF],
+            time_ns: 0,
+            physics_steps: 0,
+            digital_outputs: 0,
+            safety: SafetyMode::Normal,
+            events: Vec::new(),
+            last: placeholder_observation(),
+            max_penetration: 0.0,
+        };
+        twin.true_wrench = twin.gripper_gravity_error();
+        twin.last = twin.make_observation(twin.true_wrench);
+        Ok(twin)
+    }
+
+    /// The scenario it was built from.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The static scene (world frame).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The end effector.
+    pub fn gripper(&self) -> &EndEffector {
+        &self.gripper
+    }
+
+    /// `world_from_robot_base`.
+    pub fn world_from_base(&self) -> Isometry3<f64> {
+        self.world_from_base
+    }
+
+    /// Simulated time (s).
+    pub fn sim_time(&self) -> f64 {
+        self.time_ns as f64 * 1e-9
+    }
+
+    /// Physics steps taken.
+    pub fn physics_steps(&self) -> u64 {
+        self.physics_steps
+    }
+
+    /// Everything that happened so far.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// Deepest contact penetration seen between boxes, pallets and fixtures so far (m).
+    pub fn max_penetration(&self) -> f64 {
+        self.max_penetration
+    }
+
+    /// Vacuum below ambient (Pa).
+    pub fn vacuum_pressure(&self) -> f64 {
+        self.vacuum.pressure()
+    }
+
+    /// Seal quality of each cup (0 open .. 1 sealed).
+    pub fn cup_seal(&self) -> Vec<f64> {
+        self.cups
+            .iter()
+            .map(|c| if c.sealed { 1.0 } else { c.quality })
+            .collect()
+    }
+
+    /// The true flange wrench (flange frame, payload compensated, no noise).
+    pub fn true_wrench(&self) -> Wrench {
+        self.true_wrench
+    }
+
+    /// The load on the grasp joint (TCP axes, at the TCP), if a box is held.
+    pub fn grasp_load(&self) -> Option<Wrench> {
+        self.grasp.as_ref().map(|g| g.load)
+    }
+
+    /// `world_from_frame` of every link body (chain frames 0..6, then the flange).
+    pub fn link_frames(&self) -> Vec<Isometry3<f64>> {
+        let frames = self.model.chain.frames(&self.q);
+        frames
+            .base_from_frame
+            .iter()
+            .chain(std::iter::once(&frames.base_from_flange))
+            .map(|f| self.world_from_base * f)
+            .collect()
+    }
+
+    /// Ground truth of every box.
+    pub fn boxes(&self) -> Vec<BoxState> {
+        let held = self.grasp.as_ref().map(|g| g.box_index);
+        self.boxes
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let body = &self.world.bodies[b.body];
+                BoxState {
+                    name: b.name.clone(),
+                    size: b.size,
+                    world_from_box: to_iso(body.position()),
+                    sleeping: body.is_sleeping(),
+                    held: held == Some(i),
+                }
+            })
+            .collect()
+    }
+
+    /// Ground truth of one box.
+    pub fn box_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        let b = self.boxes.iter().find(|b| b.name == name)?;
+        Some(to_iso(self.world.bodies[b.body].position()))
+    }
+
+    /// The held box's name.
+    pub fn held_box(&self) -> Option<&str> {
+        self.grasp
+            .as_ref()
+            .map(|g| self.boxes[g.box_index].name.as_str())
+    }
+
+    /// The simulated eye-in-hand detection of a box: its pose as the camera reports it. The
+    /// detection error is what turns into the scenario's grasp offset: a top grasp at the
+    /// detected pose holds the box displaced by exactly `grasp_offset` in the TCP frame.
+    pub fn detect_box(&self, name: &str) -> Option<Isometry3<f64>> {
+        let b = self.boxes.iter().find(|b| b.name == name)?;
+        let truth = to_iso(self.world.bodies[b.body].position());
+        let a = top_grasp_tcp_from_box(&b.size);
+        let (x, y, theta) = b.grasp_offset;
+        let d = Isometry3::new(Vector3::new(x, y, 0.0), Vector3::new(0.0, 0.0, theta));
+        Some(truth * a.inverse() * d.inverse() * a)
+    }
+
+    /// The grasp offset the twin will produce for `name` (x, y in m, theta in rad), for a grasp
+    /// aligned with the box's x; a grasp turned by a half turn sees x and y change sign.
+    pub fn planned_grasp_offset(&self, name: &str) -> Option<(f64, f64, f64)> {
+        self.boxes
+            .iter()
+            .find(|b| b.name == name)
+            .map(|b| b.grasp_offset)
+    }
+
+    /// The true displacement of the held box in the gripper, against a centred aligned top
+    /// grasp: (x, y, theta) in the TCP frame.
+    pub fn true_grasp_offset(&self) -> Option<(f64, f64, f64)> {
+        let g = self.grasp.as_ref()?;
+        let b = &self.boxes[g.box_index];
+        let world_from_tcp = self.world_from_flange() * self.gripper.flange_from_tcp;
+        let tcp_from_box = world_from_tcp.inverse() * to_iso(self.world.bodies[b.body].position());
+        // The box looks the same after a half turn about its vertical axis: measure against the
+        // nearer of the two aligned grasps (against the other, x and y change sign).
+        let aligned = top_grasp_tcp_from_box(&b.size);
+        let half_turn = Isometry3::rotation(Vector3::new(0.0, 0.0, std::f64::consts::PI));
+        let d = [aligned, half_turn * aligned]
+            .iter()
+            .map(|a| tcp_from_box * a.inverse())
+            .min_by(|a, b| a.rotation.angle().total_cmp(&b.rotation.angle()))?;
+        let t = d.translation.vector;
+        let (_, _, yaw) = d.rotation.euler_angles();
+        Some((t.x, t.y, yaw))
+    }
+
+    /// `world_from_flange` now.
+    pub fn world_from_flange(&self) -> Isometry3<f64> {
+        self.world_from_base * self.model.flange_pose(&self.q)
+    }
+
+    /// Active contacts of awake boxes (normal force), for recordings.
+    pub fn contacts(&self) -> Vec<ContactPoint> {
+        let dt = self.world.integration_parameters.dt as f64;
+        let mut out = Vec::new();
+        for b in &self.boxes {
+            if self.world.bodies[b.body].is_sleeping() {
+                continue;
+            }
+            for pair in self.world.narrow_phase.contact_pairs_with(b.collider) {
+                let Some(co1) = self.world.colliders.get(pair.collider1) else {
+                    continue;
+                };
+                let on_box = if pair.collider1 == b.collider {
+                    1.0
+                } else {
+                    -1.0
+                };
+                for m in pair.manifolds() {
+                    let n = to_vector3(m.data.normal);
+                    for p in &m.points {
+                        if p.dist > 0.0 {
+                            continue;
+                        }
+                        // The solver pushes collider 1 along -normal.
+                        out.push(ContactPoint {
+                            point: to_vector3(co1.position().transform_point(p.local_p1)),
+                            force: -n * (p.data.impulse as f64 / dt) * on_box,
+                        });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Clear a protective stop (the dashboard's `unlock protective stop`).
+    pub fn unlock_protective_stop(&mut self) {
+        self.safety = SafetyMode::Normal;
+        self.last.safety_mode = SafetyMode::Normal;
+    }
+
+    fn time(&self) -> f64 {
+        self.time_ns as f64 * 1e-9
+    }
+
+    fn set_arm_pose(&mut self, q: &Joints) {
+        let frames = self.model.chain.frames(q);
+        for (k, body) in self.frame_bodies.iter().enumerate() {
+            let pose = to_pose(&(self.world_from_base * frames.base_from_frame[k]));
+            self.world.bodies[*body].set_next_kinematic_position(pose);
+        }
+        let pose = to_pose(&(self.world_from_base * frames.base_from_flange));
+        self.world.bodies[self.flange_body].set_next_kinematic_position(pose);
+    }
+
+    /// Rim-ray seal test of each free cup at the flange pose `world_from_flange`: the fraction
+    /// of rays that hit one box's face within the lip's reach and angle, and which box.
+    fn seal_test(&mut self, world_from_flange: &Isometry3<f64>) -> Option<usize> {
+        let n = self.vacuum.params().seal_rays;
+        let filter = QueryFilter::only_dynamic();
+        let mut target: Option<usize> = None;
+        for (ci, cup) in self.gripper.cups.iter().enumerate() {
+            if self.cups[ci].sealed || self.cups[ci].peeled {
+                continue;
+            }
+            let (reach, angle) = seal_reach(&cup.spec);
+            let world_from_cup = world_from_flange * cup.flange_from_cup;
+            let axis = world_from_cup.rotation * Vector3::z();
+            let r = 0.45 * cup.spec.diameter;
+            let back = 0.005;
+            let mut hits = 0usize;
+            let mut hit_box: Option<ColliderHandle> = None;
+            let mut consistent = true;
+            for k in 0..n {
+                let a = k as f64 * std::f64::consts::TAU / n as f64;
+                let origin =
+                    world_from_cup * nalgebra::Point3::new(r * a.cos(), r * a.sin(), -back);
+                let ray = Ray::new(to_vector(&origin.coords), to_vector(&axis));
+                let hit =
+                    self.world
+                        .cast_ray_and_get_normal(&ray, (reach + back) as f32, true, filter);
+                if let Some((handle, hit)) = hit {
+                    let normal = to_vector3(hit.normal);
+                    if hit.time_of_impact > 0.0 && normal.dot(&-axis) >= angle.cos() {
+                        if hit_box.is_some_and(|h| h != handle) {
+                            consistent = false;
+                        }
+                        hit_box = Some(handle);
+                        hits += 1;
+                    }
+                }
+            }
+            let quality = if consistent {
+                hits as f64 / n as f64
+            } else {
+                0.0
+            };
+            self.cups[ci].quality = quality;
+            if quality >= 1.0 {
+                let index = hit_box.and_then(|h| self.boxes.iter().position(|b| b.collider == h));
+                if target.is_none() {
+                    target = index;
+                }
+            }
+        }
+        target
+    }
+
+    fn seal_mean(&self) -> f64 {
+        let n = self.cups.len().max(1) as f64;
+        self.cups
+            .iter()
+            .map(|c| {
+                if c.sealed {
+                    1.0
+                } else if c.peeled {
+                    0.0
+                } else {
+                    c.quality
+                }
+            })
+            .sum::<f64>()
+            / n
+    }
+
+    fn create_grasp(&mut self, box_index: usize, world_from_flange: &Isometry3<f64>) {
+        let b = self.boxes[box_index].clone();
+        let stiffness = GraspStiffness::for_gripper(&self.gripper);
+        let world_from_box = to_iso(self.world.bodies[b.body].position());
+        let world_from_tcp = world_from_flange * self.gripper.flange_from_tcp;
+        let box_from_tcp = world_from_box.inverse() * world_from_tcp;
+        // Damping c = 2 zeta sqrt(k m_eff): the box mass for the linear axes, its inertia about
+        // the TCP for the angular ones (centre of mass half a box height away).
+        let tcp_from_box = box_from_tcp.inverse();
+        let d = tcp_from_box.translation.vector;
+        let r_box = tcp_from_box.rotation;
+        let inertia_tcp = {
+            let i = r_box.to_rotation_matrix().matrix()
+                * nalgebra::Matrix3::from_diagonal(&b.inertia)
+                * r_box.to_rotation_matrix().matrix().transpose();
+            let parallel =
+                (nalgebra::Matrix3::identity() * d.norm_squared() - d * d.transpose()) * b.mass;
+            (i + parallel).diagonal()
+        };
+        let z = stiffness.damping_ratio;
+        let mut joint =
+            rapier3d::prelude::GenericJointBuilder::new(rapier3d::prelude::JointAxesMask::empty())
+                .local_frame1(to_pose(&self.gripper.flange_from_tcp))
+                .local_frame2(to_pose(&box_from_tcp))
+                .contacts_enabled(false);
+        let axes = [
+            (JointAxis::LinX, stiffness.linear.x, b.mass),
+            (JointAxis::LinY, stiffness.linear.y, b.mass),
+            (JointAxis::LinZ, stiffness.linear.z, b.mass),
+            (JointAxis::AngX, stiffness.angular.x, inertia_tcp.x),
+            (JointAxis::AngY, stiffness.angular.y, inertia_tcp.y),
+            (JointAxis::AngZ, stiffness.angular.z, inertia_tcp.z),
+        ];
+        for (axis, k, m) in axes {
+            let c = 2.0 * z * (k * m).sqrt();
+            joint = joint
+                .motor_model(axis, MotorModel::ForceBased)
+                .motor_position(axis, 0.0, k as f32, c as f32);
+        }
+        let stop = stiffness.bend_stop as f32;
+        joint = joint
+            .limits(JointAxis::AngX, [-stop, stop])
+            .limits(JointAxis::AngY, [-stop, stop]);
+        let handle = self
+            .world
+            .insert_impulse_joint(self.flange_body, b.body, joint.build());
+        let mut sealed = 0;
+        for c in &mut self.cups {
+            if !c.peeled && c.quality >= 1.0 {
+                c.sealed = true;
+                c.overloaded_for = 0.0;
+                sealed += 1;
+            }
+        }
+        self.grasp = Some(Grasp {
+            joint: handle,
+            box_index,
+            load: Wrench::default(),
+        });
+        self.events.push(Event::Grasp {
+            time: self.time(),
+            object: b.name,
+            cups: sealed,
+        });
+    }
+
+    fn release(&mut self, reason: &str) {
+        if let Some(g) = self.grasp.take() {
+            self.world.remove_impulse_joint(g.joint);
+            self.world.wake_up(self.boxes[g.box_index].body, true);
+            self.events.push(Event::Detach {
+                time: self.time(),
+                object: self.boxes[g.box_index].name.clone(),
+                reason: reason.into(),
+            });
+        }
+        for c in &mut self.cups {
+            c.sealed = false;
+            c.overloaded_for = 0.0;
+        }
+    }
+
+    /// Read the grasp joint's load on the gripper from the solver's impulses of the last
+    /// substep (physics-model.md A.3): force = impulse * substeps / dt, frame-1 (TCP) axes.
+    fn read_grasp_load(&mut self) {
+        let Some(g) = self.grasp.as_mut() else {
+            return;
+        };
+        let Some(joint) = self.world.impulse_joints.get(g.joint) else {
+            return;
+        };
+        let p = &self.world.integration_parameters;
+        let scale = p.num_solver_iterations as f64 / p.dt as f64;
+        let mut w = [0.0f64; 6];
+        for (i, wi) in w.iter_mut().enumerate() {
+            *wi = (joint.impulses[i] + joint.data.motors[i].impulse + joint.data.limits[i].impulse)
+                as f64
+                * scale;
+        }
+        g.load = Wrench {
+            force: Vector3::new(w[0], w[1], w[2]),
+            torque: Vector3::new(w[3], w[4], w[5]),
+        };
+    }
+
+    /// Per-cup detachment check (physics-model.md §1.2) and the release rules of the GCPi.
+    fn check_grasp(&mut self, dt: f64) {
+        let Some(g) = self.grasp.as_ref() else {
+            return;
+        };
+        let load = g.load;
+        let box_name = self.boxes[g.box_index].name.clone();
+        let pressure = self.vacuum.pressure();
+        if let Some(since) = self.blow_off_since
+            && self.time() - since >= self.vacuum.params().blow_off_release
+        {
+            self.release("released");
+            return;
+        }
+        if pressure < self.vacuum.params().seal_level / 4.0 {
+            self.release("released");
+            return;
+        }
+        let tcp_from_flange = self.gripper.flange_from_tcp.inverse();
+        let sealed: Vec<usize> = (0..self.cups.len())
+            .filter(|&i| self.cups[i].sealed)
+            .collect();
+        let positions: Vec<Vector2<f64>> = sealed
+            .iter()
+            .map(|&i| {
+                let p = (tcp_from_flange * self.gripper.cups[i].flange_from_cup)
+                    .translation
+                    .vector;
+                Vector2::new(p.x, p.y)
+            })
+            .collect();
+        let loads = cup_loads(&load.force, &load.torque, &positions);
+        let params = *self.vacuum.params();
+        for (k, &ci) in sealed.iter().enumerate() {
+            let spec = self.gripper.cups[ci].spec;
+            let holds = cup_holds(
+                &loads[k],
+                spec.holding_force(pressure),
+                spec.diameter / 2.0,
+                &params,
+            );
+            let cup = &mut self.cups[ci];
+            cup.overloaded_for = if holds { 0.0 } else { cup.overloaded_for + dt };
+            if cup.overloaded_for >= params.detach_after {
+                cup.sealed = false;
+                cup.peeled = true;
+                self.events.push(Event::CupPeeled {
+                    time: self.time(),
+                    object: box_name.clone(),
+                    cup: ci,
+                });
+            }
+        }
+        if self.cups.iter().all(|c| !c.sealed) {
+            let reason = if self.blow_off_since.is_some() || !self.output(io::DO_VACUUM_ON) {
+                "released"
+            } else {
+                "overload"
+            };
+            self.release(reason);
+        }
+    }
+
+    fn output(&self, k: u8) -> bool {
+        self.digital_outputs & (1 << k) != 0
+    }
+
+    fn check_protective_stop(&mut self) -> Option<String> {
+        let mount: HashSet<ColliderHandle> = self
+            .fixed_colliders
+            .iter()
+            .filter(|(_, _, role)| matches!(role, Role::Cart | Role::MobileBase))
+            .map(|(h, _, _)| *h)
+            .collect();
+        for (arm, arm_name, frame) in &self.arm_colliders {
+            for pair in self.world.narrow_phase.contact_pairs_with(*arm) {
+                let other = if pair.collider1 == *arm {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                let Some((_, other_name, _)) =
+                    self.fixed_colliders.iter().find(|(h, _, _)| *h == other)
+                else {
+                    continue;
+                };
+                // The base and shoulder sit on their mount by design.
+                if *frame <= 1 && mount.contains(&other) {
+                    continue;
+                }
+                let deep = pair
+                    .manifolds()
+                    .iter()
+                    .flat_map(|m| m.points.iter())
+                    .any(|p| p.dist < -STOP_PENETRATION);
+                if deep {
+                    return Some(format!("{arm_name} hit {other_name}"));
+                }
+            }
+        }
+        None
+    }
+
+    fn update_penetration(&mut self) {
+        let mut deepest = 0.0f64;
+        for b in &self.boxes {
+            if self.world.bodies[b.body].is_sleeping() {
+                continue;
+            }
+            for pair in self.world.narrow_phase.contact_pairs_with(b.collider) {
+                for m in pair.manifolds() {
+                    if m.data
+                        .rigid_body1
+                        .is_some_and(|h| self.world.bodies[h].is_kinematic())
+                        || m.data
+                            .rigid_body2
+                            .is_some_and(|h| self.world.bodies[h].is_kinematic())
+                    {
+                        // Being pressed by the infinite-mass arm is not a resting contact.
+                        continue;
+                    }
+                    for p in &m.points {
+                        deepest = deepest.max(-p.dist as f64);
+                    }
+                }
+            }
+        }
+        self.max_penetration = self.max_penetration.max(deepest);
+    }
+
+    /// The gravity the F/T compensation gets wrong: the gripper's true weight minus the
+    /// configured payload, both at the gripper's centre of mass (flange frame).
+    fn gripper_gravity_error(&self) -> Wrench {
+        let world_from_flange = self.world_from_flange();
+        let g_flange = world_from_flange.rotation.inverse() * Vector3::new(0.0, 0.0, -GRAVITY);
+        let com = self.gripper.flange_from_tcp.translation.vector / 2.0;
+        let force = g_flange * (self.gripper.mass - self.payload_mass);
+        Wrench {
+            force,
+            torque: com.cross(&force),
+        }
+    }
+
+    fn compute_true_wrench(&self) -> Wrench {
+        let mut w = self.gripper_gravity_error();
+        if let Some(g) = &self.grasp {
+            // The load is at the TCP in TCP axes: move it to the flange, flange axes.
+            let flange_from_tcp = self.gripper.flange_from_tcp;
+            let f = flange_from_tcp.rotation * g.load.force;
+            let t = flange_from_tcp.rotation * g.load.torque
+                + flange_from_tcp.translation.vector.cross(&f);
+            w.force += f;
+            w.torque += t;
+        }
+        w
+    }
+
+    fn make_observation(&self, measured_flange: Wrench) -> Observation {
+        let base_from_flange = self.model.flange_pose(&self.q);
+        let r = base_from_flange.rotation;
+        let mut inputs = 0u8;
+        if self.vacuum.error() {
+            inputs |= 1 << io::DI_VACUUM_ERROR;
+        }
+        if self.vacuum.part_present() {
+            inputs |= 1 << io::DI_PART_PRESENT;
+        }
+        Observation {
+            time_ns: self.time_ns,
+            q: self.q,
+            qd: self.qd,
+            base_from_flange,
+            wrench: Wrench {
+                force: r * measured_flange.force,
+                torque: r * measured_flange.torque,
+            },
+            digital_inputs: inputs,
+            digital_outputs: self.digital_outputs,
+            robot_mode: RobotMode::Running,
+            safety_mode: self.safety,
+        }
+    }
+
+    fn check_divergence(&self) -> Result<(), RobotError> {
+        for b in &self.boxes {
+            let body = &self.world.bodies[b.body];
+            let p = body.position();
+            if !p.is_finite()
+                || !body.linvel().is_finite()
+                || body.linvel().length() > RUNAWAY_SPEED
+            {
+                return Err(RobotError::Diverged(format!(
+                    "box {} at {:?} moving at {:?} m/s",
+                    b.name,
+                    p.translation,
+                    body.linvel()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn placeholder_observation() -> Observation {
+    Observation {
+        time_ns: 0,
+        q: [0.0; DOF],
+        qd: [0.0; DOF],
+        base_from_flange: Isometry3::identity(),
+        wrench: Wrench::default(),
+        digital_inputs: 0,
+        digital_outputs: 0,
+        robot_mode: RobotMode::Running,
+        safety_mode: SafetyMode::Normal,
+    }
+}
+
+/// Rapier cylinders stand along local y; palletwin's along z.
+fn y_to_z() -> Isometry3<f64> {
+    Isometry3::rotation(Vector3::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
+}
+
+impl Robot for Twin {
+    fn spec(&self) -> &RobotSpec {
+        &self.spec
+    }
+
+    fn observe(&self) -> Observation {
+        self.last.clone()
+    }
+
+    fn step(&mut self, command: &Command) -> Result<Observation, RobotError> {
+        if !command.is_finite() {
+            return Err(RobotError::InvalidCommand(format!(
+                "non-finite number in {command:?}"
+            )));
+        }
+        let motion = if self.safety == SafetyMode::ProtectiveStop {
+            Motion::Stop
+        } else {
+            command.motion
+        };
+        let (q_next, qd_next) = if self.safety == SafetyMode::ProtectiveStop {
+            (self.q, [0.0; DOF])
+        } else {
+            actuate(&self.spec, &self.q, &self.qd, &motion)
+        };
+        let rising_blow =
+            command.digital_outputs & (1 << io::DO_BLOW_OFF) != 0 && !self.output(io::DO_BLOW_OFF);
+        self.digital_outputs = command.digital_outputs;
+        if rising_blow {
+            self.blow_off_since = Some(self.time());
+        }
+        if !self.output(io::DO_BLOW_OFF) {
+            self.blow_off_since = None;
+        }
+        if !self.output(io::DO_VACUUM_ON) {
+            for c in &mut self.cups {
+                c.peeled = false;
+            }
+        }
+
+        let steps = (self.spec.period / PHYSICS_DT).round().max(1.0) as usize;
+        let q_prev = self.q;
+        for k in 1..=steps {
+            let s = k as f64 / steps as f64;
+            let q: Joints = std::array::from_fn(|i| q_prev[i] + (q_next[i] - q_prev[i]) * s);
+            self.set_arm_pose(&q);
+            let world_from_flange = self.world_from_base * self.model.flange_pose(&q);
+            let vacuum_on = self.output(io::DO_VACUUM_ON);
+            if vacuum_on && self.grasp.is_none() && !self.output(io::DO_BLOW_OFF) {
+                let target = self.seal_test(&world_from_flange);
+                if let Some(index) = target
+                    && self.vacuum.pressure() >= self.vacuum.params().seal_level
+                {
+                    self.create_grasp(index, &world_from_flange);
+                }
+            } else if !vacuum_on && self.grasp.is_none() {
+                for c in &mut self.cups {
+                    c.quality = 0.0;
+                }
+            }
+            let seal = self.seal_mean();
+            self.vacuum
+                .update(PHYSICS_DT, vacuum_on, self.output(io::DO_BLOW_OFF), seal);
+            self.world.step();
+            self.physics_steps += 1;
+            self.read_grasp_load();
+            self.check_grasp(PHYSICS_DT);
+            if self.safety != SafetyMode::ProtectiveStop
+                && let Some(what) = self.check_protective_stop()
+            {
+                self.safety = SafetyMode::ProtectiveStop;
+                self.events.push(Event::ProtectiveStop {
+                    time: self.time(),
+                    what,
+                });
+            }
+        }
+        self.q = q_next;
+        self.qd = qd_next;
+        if self.safety == SafetyMode::ProtectiveStop {
+            self.qd = [0.0; DOF];
+        }
+        self.time_ns += self.spec.period_ns();
+        self.update_penetration();
+        self.check_divergence()?;
+        self.true_wrench = self.compute_true_wrench();
+        let measured = self.ft.measure(&self.true_wrench, self.spec.period);
+        self.last = self.make_observation(measured);
+        Ok(self.last.clone())
+    }
+
+    fn zero_ft_sensor(&mut self) -> Result<(), RobotError> {
+        self.ft.zero(&self.true_wrench);
+        self.events.push(Event::FtZeroed { time: self.time() });
+        Ok(())
+    }
+}

@@ -1,0 +1,4 @@
+//! The palletwin application layer: the episode runner (backend, controller, loop, report) and
+//! the Rerun recorder, shared by the `palletwin` binary and the end-to-end tests.
+
+pub mod episode;

@@ -1,0 +1,311 @@
+//! The physics twin end to end: suction holds and lets go as the model says, the F/T sensor reads
+//! what hangs on it, the peg tilts the box, stacks do not sink, episodes repeat bit for bit, and
+//! randomized episodes never blow up.
+
+use control::{PickAndProbe, Step};
+use palletwin::episode::{self, Outcome};
+use robots::{Command, Observation, Robot, io};
+use sim::{Event, Twin};
+use world::Scenario;
+
+fn scenario_from(toml: &str) -> Scenario {
+    Scenario::from_toml_str(toml, std::path::Path::new("test.toml")).expect("valid scenario")
+}
+
+fn default_with(extra: &str) -> Scenario {
+    scenario_from(&format!("{}\n{extra}", world::DEFAULT_SCENARIO_TOML))
+}
+
+fn with_box_mass(mut scenario: Scenario, mass: f64) -> Scenario {
+    for p in &mut scenario.pallets {
+        if let Some(l) = p.load.as_mut() {
+            l.box_mass = mass;
+        }
+    }
+    scenario
+}
+
+/// Run the default routine until `stop` says so or it ends.
+fn run_until(
+    scenario: &Scenario,
+    mut stop: impl FnMut(&mut Twin, &PickAndProbe) -> bool,
+    max_time: f64,
+) -> (Twin, PickAndProbe) {
+    let mut twin = Twin::build(scenario).unwrap();
+    let (mut routine, _) = episode::controller_for(&twin).unwrap();
+    let mut obs = twin.observe();
+    while obs.time() < max_time && !stop(&mut twin, &routine) {
+        let c = match routine.update(&obs) {
+            Step::Command(c) => c,
+            Step::ZeroFtSensor => {
+                twin.zero_ft_sensor().unwrap();
+                continue;
+            }
+            _ => break,
+        };
+        obs = twin.step(&c).unwrap();
+    }
+    (twin, routine)
+}
+
+fn phase(r: &PickAndProbe) -> &str {
+    r.log().last().map(|(_, p)| p.as_str()).unwrap_or("")
+}
+
+fn hold(twin: &mut Twin, outputs: u8, seconds: f64) -> Vec<Observation> {
+    let q = twin.observe().q;
+    (0..(seconds / 0.002).round() as usize)
+        .map(|_| twin.step(&Command::servo(q, outputs)).unwrap())
+        .collect()
+}
+
+const VACUUM: u8 = 1 << io::DO_VACUUM_ON;
+const BLOW: u8 = 1 << io::DO_BLOW_OFF;
+
+/// Pick the first box and stop once it is lifted (the routine is about to carry it).
+fn picked(scenario: &Scenario, zero_first: bool) -> Twin {
+    let mut first = true;
+    let (twin, _) = run_until(
+        scenario,
+        |twin, r| {
+            if first && zero_first {
+                twin.zero_ft_sensor().unwrap();
+            }
+            first = false;
+            phase(r) == "AbovePeg"
+        },
+        40.0,
+    );
+    twin
+}
+
+#[test]
+fn a_held_heavy_box_stays_on_spb1_50_cups_and_the_sensor_reads_its_weight() {
+    let scenario = with_box_mass(default_with(""), 1.6);
+    let mut twin = picked(&scenario, true);
+    assert_eq!(twin.held_box(), Some("source/0"), "{:?}", twin.events());
+    hold(&mut twin, VACUUM, 0.5);
+    let obs = hold(&mut twin, VACUUM, 1.0);
+    assert_eq!(twin.held_box(), Some("source/0"), "{:?}", twin.events());
+    assert!(
+        obs.iter()
+            .all(|o| o.input(io::DI_PART_PRESENT) && !o.input(io::DI_VACUUM_ERROR))
+    );
+    let n = obs.len() as f64;
+    let mean = obs
+        .iter()
+        .map(|o| o.wrench.force)
+        .sum::<nalgebra::Vector3<f64>>()
+        / n;
+    let weight = 1.6 * 9.81;
+    assert!(
+        (mean.norm() - weight).abs() < 1.0 && mean.z < 0.0,
+        "sensor mean {mean:?}, weight {weight} N"
+    );
+}
+
+#[test]
+fn an_overloaded_box_falls_off_one_pspf_33_cup() {
+    let toml = world::DEFAULT_SCENARIO_TOML
+        .replace("model = \"schmalz-pxt\"", "model = \"vacuum-block\"")
+        .replace("cup = \"spb1-50\"", "cup = \"pspf-33\"");
+    let scenario = with_box_mass(scenario_from(&toml), 30.0);
+    let (twin, _) = run_until(
+        &scenario,
+        |twin, _| {
+            twin.events()
+                .iter()
+                .any(|e| matches!(e, Event::Detach { .. }))
+        },
+        40.0,
+    );
+    let detach = twin.events().iter().find_map(|e| match e {
+        Event::Detach { reason, .. } => Some(reason.clone()),
+        _ => None,
+    });
+    assert_eq!(detach.as_deref(), Some("overload"), "{:?}", twin.events());
+    assert!(twin.held_box().is_none());
+}
+
+#[test]
+fn blow_off_releases_the_box_within_100_ms() {
+    let mut twin = picked(&default_with(""), false);
+    assert!(twin.held_box().is_some());
+    let mut steps = 0;
+    while twin.held_box().is_some() && steps < 200 {
+        twin.step(&Command::stop(BLOW)).unwrap();
+        steps += 1;
+    }
+    assert!(steps as f64 * 0.002 <= 0.1, "released after {steps} steps");
+    let obs = hold(&mut twin, 0, 0.3);
+    assert!(!obs.last().unwrap().input(io::DI_PART_PRESENT));
+    assert!(
+        twin.events()
+            .iter()
+            .any(|e| matches!(e, Event::Detach { reason, .. } if reason == "released"))
+    );
+}
+
+#[test]
+fn part_present_and_error_inputs_follow_the_gcpi() {
+    // Vacuum in free air: no DI1, DI0 once 1 s has passed, cleared with DO0.
+    let mut twin = Twin::build(&default_with("")).unwrap();
+    let obs = hold(&mut twin, VACUUM, 0.9);
+    assert!(
+        obs.iter()
+            .all(|o| !o.input(io::DI_PART_PRESENT) && !o.input(io::DI_VACUUM_ERROR))
+    );
+    let obs = hold(&mut twin, VACUUM, 0.2);
+    assert!(obs.last().unwrap().input(io::DI_VACUUM_ERROR));
+    let obs = hold(&mut twin, 0, 0.01);
+    assert!(!obs.last().unwrap().input(io::DI_VACUUM_ERROR));
+    // On a box: DI1 within the vacuum's rise time, no error.
+    let twin = picked(&default_with(""), false);
+    let o = twin.observe();
+    assert!(o.input(io::DI_PART_PRESENT) && !o.input(io::DI_VACUUM_ERROR));
+    let seal_time = twin
+        .events()
+        .iter()
+        .find_map(|e| match e {
+            Event::Grasp { time, cups, .. } => Some((*time, *cups)),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(seal_time.1, 4, "all four PXT cups seal on the top face");
+}
+
+#[test]
+fn a_push_on_the_peg_tilts_the_box_and_the_torque_passes_1_nm() {
+    let mut max_tilt: f64 = 0.0;
+    let mut max_load_torque: f64 = 0.0;
+    let (twin, routine) = run_until(
+        &default_with(""),
+        |twin, r| {
+            if phase(r) == "Collide"
+                && let (Some(pose), Some(load)) = (twin.box_pose("source/0"), twin.grasp_load())
+            {
+                let up = pose.rotation * nalgebra::Vector3::z();
+                max_tilt = max_tilt.max(up.z.clamp(-1.0, 1.0).acos());
+                max_load_torque = max_load_torque.max(load.torque.xy().norm());
+            }
+            phase(r) == "Done"
+        },
+        60.0,
+    );
+    let probe = routine.result().expect("the peg was detected");
+    assert!(probe.torque > 1.0, "{probe:?}");
+    assert_eq!(twin.held_box(), Some("source/0"), "{:?}", twin.events());
+    // The tilt is what the grasp joint's bending stiffness gives for the moment it carries:
+    // between the softer (17) and the stiffer (24 N m/rad) axis, within the 0.05 rad stop.
+    assert!(
+        max_tilt > 1e-3 && max_tilt <= 0.05 + 1e-3,
+        "tilt {max_tilt} rad"
+    );
+    let (lo, hi) = (max_load_torque / 24.0, max_load_torque / 17.0);
+    assert!(
+        max_tilt > 0.5 * lo && max_tilt < 2.0 * hi + 2e-3,
+        "tilt {max_tilt} rad for {max_load_torque} N m (model {lo}..{hi})"
+    );
+}
+
+#[test]
+fn a_settled_high_pallet_sinks_less_than_1_mm() {
+    let scenario = Scenario::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/bench-high-pallet.toml"
+    )))
+    .unwrap();
+    let mut twin = Twin::build(&scenario).unwrap();
+    let before: Vec<_> = twin.boxes().iter().map(|b| b.world_from_box).collect();
+    hold(&mut twin, 0, 1.5);
+    let after = twin.boxes();
+    let sink = before
+        .iter()
+        .zip(&after)
+        .map(|(a, b)| a.translation.z - b.world_from_box.translation.z)
+        .fold(0.0, f64::max);
+    assert_eq!(after.len(), 168);
+    assert!(sink <= 1e-3, "a box sank {sink} m");
+    assert!(twin.max_penetration() <= 1e-3, "{}", twin.max_penetration());
+    assert!(
+        after.iter().filter(|b| b.sleeping).count() > 150,
+        "a settled stack sleeps"
+    );
+}
+
+fn report_json(seed: u64) -> serde_json::Value {
+    let mut scenario = default_with("[grasp_offset]\nmode = \"e-det\"\n");
+    scenario.seed = seed;
+    let mut twin = Twin::build(&scenario).unwrap();
+    let (mut routine, target) = episode::controller_for(&twin).unwrap();
+    let report = episode::run(&mut twin, &mut routine, &target, 60.0, None).unwrap();
+    let mut v = serde_json::to_value(&report).unwrap();
+    for k in ["wall_time_s", "real_time_factor"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    v
+}
+
+#[test]
+fn the_same_seed_gives_the_same_report() {
+    let a = report_json(5);
+    assert_eq!(a["outcome"], "completed", "{a}");
+    assert_eq!(a, report_json(5));
+    assert_ne!(a["grasp_offset_true"], report_json(6)["grasp_offset_true"]);
+}
+
+#[test]
+fn a_fixed_grasp_offset_is_what_the_gripper_holds() {
+    let scenario = default_with("[grasp_offset]\nx = 0.012\ny = -0.008\ntheta = 0.05\n");
+    let twin = picked(&scenario, false);
+    let (x, y, theta) = twin.true_grasp_offset().unwrap();
+    // A half-turned grasp sees x and y with the other sign.
+    let s = x.signum() * 0.012_f64.signum();
+    assert!(
+        (x - s * 0.012).abs() < 1.5e-3 && (y + s * 0.008).abs() < 1.5e-3,
+        "{x} {y}"
+    );
+    assert!((theta - 0.05).abs() < 0.01, "{theta}");
+}
+
+#[test]
+fn randomized_episodes_never_blow_up() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+    let modes = ["e-det", "h-det", "e-man", "h-man"];
+    for k in 0..100 {
+        let mode = modes[k % 4];
+        let mut scenario = with_box_mass(
+            default_with(&format!("[grasp_offset]\nmode = \"{mode}\"\n")),
+            rng.random_range(0.1..3.0),
+        );
+        scenario.seed = rng.random();
+        let mut twin = Twin::build(&scenario).unwrap();
+        let (mut routine, target) = episode::controller_for(&twin).unwrap();
+        // The pick and the carry: long enough to grasp, lift and move.
+        let report = episode::run(&mut twin, &mut routine, &target, 12.0, None).unwrap();
+        // A large manual offset can put a cup off the face: a failed pick, not a blow-up.
+        let no_seal = report.failure.as_deref().is_some_and(|f| f.contains("DI1"));
+        assert!(
+            matches!(report.outcome, Outcome::TimedOut | Outcome::Completed) || no_seal,
+            "episode {k}: {:?} {:?}",
+            report.outcome,
+            report.failure
+        );
+        for b in twin.boxes() {
+            let p = b.world_from_box.translation.vector;
+            assert!(
+                p.iter().all(|v| v.is_finite()) && p.norm() < 10.0,
+                "episode {k}: {b:?}"
+            );
+        }
+        assert!(twin.observe().wrench.force.iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn the_twin_passes_the_robot_conformance_suite() {
+    let scenario = default_with("");
+    let model = robots::RobotModel::load(scenario.robot.model).unwrap();
+    robots::conformance::run_all(&model, || Twin::build(&scenario).unwrap()).unwrap();
+}
