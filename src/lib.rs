@@ -2,3 +2,4 @@
 //! the Rerun recorder, shared by the `palletwin` binary and the end-to-end tests.
 
 pub mod episode;
+pub mod record;

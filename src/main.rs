@@ -12,7 +12,8 @@ mod commands;
 
 /// Digital twin of collaborative robots that build and break down pallets.
 ///
-/// With no command, checks and shows the embedded default scenario (scenarios/default.toml).
+/// With no command, runs the embedded default scenario's episode (scenarios/default.toml) and
+/// records it to recordings/default.rrd.
 #[derive(Debug, Parser)]
 #[command(name = "palletwin", version, about, long_about = None)]
 struct Cli {
@@ -41,14 +42,26 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
         /// Give up after this much simulated time (s).
-        #[arg(long, default_value_t = 60.0)]
+        #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
         max_time: f64,
         /// Write the JSON report here.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// Save a Rerun recording (.rrd) here.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Stream live to a Rerun viewer: spawn `rerun` from PATH, or connect to URL
+        /// (e.g. rerun+http://127.0.0.1:9876/proxy).
+        #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "spawn")]
+        viewer: Option<String>,
         /// Print the JSON report instead of a summary.
         #[arg(long)]
         json: bool,
+    },
+    /// Benchmarks (release build): `bench twin` times the physics twin.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
     },
     /// Validate and print scenario files.
     Scenario {
@@ -92,6 +105,16 @@ enum KinCommand {
 }
 
 #[derive(Debug, Subcommand)]
+enum BenchCommand {
+    /// Real-time factor of the twin, recording off and on.
+    Twin {
+        /// Simulated seconds of the rack-cell sweep.
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+    },
+}
+
+#[derive(Debug, Subcommand)]
 enum ScenarioCommand {
     /// Validate a scenario and print a summary.
     Check {
@@ -120,7 +143,7 @@ pub enum Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => commands::scenario::show_default(),
+        None => commands::run::default_episode(),
         Some(Command::Robots { json }) => commands::robots::list(json),
         Some(Command::Kin { command }) => match command {
             KinCommand::Fk {
@@ -141,8 +164,21 @@ fn main() -> ExitCode {
             seed,
             max_time,
             report,
+            record,
+            viewer,
             json,
-        }) => commands::run::run(scenario.as_deref(), seed, max_time, report.as_deref(), json),
+        }) => commands::run::run(&commands::run::RunArgs {
+            scenario,
+            seed,
+            max_time,
+            report,
+            record,
+            viewer: viewer.map(|v| if v == "spawn" { None } else { Some(v) }),
+            json,
+        }),
+        Some(Command::Bench { command }) => match command {
+            BenchCommand::Twin { seconds } => commands::bench::twin(seconds),
+        },
         Some(Command::Scenario { command }) => match command {
             ScenarioCommand::Check { file } => commands::scenario::check(&file),
             ScenarioCommand::Show { file, resolved } => commands::scenario::show(&file, resolved),

@@ -45,3 +45,29 @@ fn urdf_rs_is_used_only_by_the_urdf_module() {
         }
     }
 }
+
+#[test]
+fn sim_and_control_stay_apart() {
+    let sim = manifest_deps("sim");
+    let control = manifest_deps("control");
+    assert!(
+        !sim.iter().any(|d| d == "control" || d == "plan"),
+        "sim: {sim:?}"
+    );
+    assert!(!control.iter().any(|d| d == "sim"), "control: {control:?}");
+}
+
+#[test]
+fn only_sim_sees_rapier_and_only_the_root_sees_rerun() {
+    for krate in ["world", "robots", "control"] {
+        let deps = manifest_deps(krate);
+        assert!(
+            !deps
+                .iter()
+                .any(|d| d.starts_with("rapier") || d == "parry3d"),
+            "{krate}: {deps:?}"
+        );
+        assert!(!deps.iter().any(|d| d == "rerun"), "{krate}: {deps:?}");
+    }
+    assert!(!manifest_deps("sim").iter().any(|d| d == "rerun"));
+}

@@ -28,15 +28,50 @@ fn repo(p: &str) -> PathBuf {
 }
 
 #[test]
-fn no_arguments_checks_and_shows_the_default_scenario() {
+fn no_arguments_runs_and_records_the_default_episode() {
     let o = palletwin(&[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
+    assert!(out.contains("scenario default seed 1: Completed"), "{out}");
+    assert!(out.contains("peg contact"), "{out}");
+    let rrd = repo("recordings/default.rrd");
     assert!(
-        out.contains("default scenario") && out.contains("ur10e"),
-        "{out}"
+        std::fs::metadata(&rrd)
+            .map(|m| m.len() > 10_000)
+            .unwrap_or(false)
     );
-    assert!(out.contains("[cell.cart]"), "{out}");
+}
+
+#[test]
+fn run_writes_a_json_report_and_rejects_bad_arguments() {
+    let dir = std::env::temp_dir().join(format!("palletwin-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report = dir.join("report.json");
+    let o = palletwin(&["run", "--seed", "4", "--report", report.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    for key in [
+        "outcome",
+        "seed",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "events",
+        "max_penetration_m",
+    ] {
+        assert!(v.get(key).is_some(), "report lacks {key}: {v}");
+    }
+    assert_eq!(v["outcome"], "completed");
+    assert_eq!(v["seed"], 4);
+    let o = palletwin(&["run", "--max-time", "-3"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-time"));
+    // A rack cell has no peg for the default episode: a clear input error.
+    let o = palletwin(&["run", "scenarios/rack-low.toml"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no peg"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

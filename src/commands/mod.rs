@@ -1,5 +1,6 @@
 //! One module per command group.
 
+pub mod bench;
 pub mod kin;
 pub mod robots;
 pub mod run;

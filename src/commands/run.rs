@@ -1,44 +1,128 @@
 //! `palletwin run`: a headless episode on the twin, with an optional recording and report.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+use palletwin::episode::{self, EpisodeReport, Observer, Outcome};
+use palletwin::record::Recorder;
+use robots::Observation;
+use sim::Twin;
 
 use crate::Failure;
-use palletwin::episode::{self, Outcome};
 
-/// Run the episode of `scenario` (the embedded default when `None`).
-pub fn run(
-    scenario: Option<&Path>,
-    seed: Option<u64>,
-    max_time: f64,
-    report_path: Option<&Path>,
-    json: bool,
-) -> Result<String, Failure> {
-    let mut scenario = match scenario {
+/// What `palletwin run` was asked to do.
+#[derive(Debug, Clone, Default)]
+pub struct RunArgs {
+    /// Scenario file; the embedded default when `None`.
+    pub scenario: Option<PathBuf>,
+    /// Seed override.
+    pub seed: Option<u64>,
+    /// Simulated time limit (s).
+    pub max_time: f64,
+    /// JSON report path.
+    pub report: Option<PathBuf>,
+    /// `.rrd` recording path.
+    pub record: Option<PathBuf>,
+    /// Stream to a viewer: `Some(None)` spawns one, `Some(Some(url))` connects.
+    pub viewer: Option<Option<String>>,
+    /// Print the JSON report.
+    pub json: bool,
+}
+
+/// Progress over simulated time on stderr (hidden when stderr is not a terminal).
+struct Progress {
+    bar: indicatif::ProgressBar,
+    inner: Vec<Box<dyn Observer>>,
+}
+
+impl Observer for Progress {
+    fn start(&mut self, twin: &Twin) -> Result<(), String> {
+        self.inner.iter_mut().try_for_each(|o| o.start(twin))
+    }
+
+    fn tick(&mut self, twin: &Twin, obs: &Observation, tick: u64) -> Result<(), String> {
+        if tick.is_multiple_of(250) {
+            self.bar.set_position((obs.time() * 10.0) as u64);
+        }
+        self.inner
+            .iter_mut()
+            .try_for_each(|o| o.tick(twin, obs, tick))
+    }
+
+    fn finish(&mut self, twin: &Twin, report: &EpisodeReport) -> Result<(), String> {
+        self.bar.finish_and_clear();
+        self.inner
+            .iter_mut()
+            .try_for_each(|o| o.finish(twin, report))
+    }
+}
+
+/// Run the episode.
+pub fn run(args: &RunArgs) -> Result<String, Failure> {
+    let mut scenario = match &args.scenario {
         Some(p) => world::Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
-    if let Some(s) = seed {
+    if let Some(s) = args.seed {
         scenario.seed = s;
     }
-    if !(max_time.is_finite() && max_time > 0.0) {
+    if !(args.max_time.is_finite() && args.max_time > 0.0) {
         return Err(Failure::Input(format!(
-            "--max-time: {max_time} is not a positive number of seconds"
+            "--max-time: {} is not a positive number of seconds",
+            args.max_time
         )));
     }
-    let mut twin = sim::Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
+    let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
     let (mut routine, target) = episode::controller_for(&twin).map_err(Failure::Input)?;
-    let report =
-        episode::run(&mut twin, &mut routine, &target, max_time, None).map_err(Failure::Job)?;
+    let recording_id = format!("{}-seed{}", scenario.name, scenario.seed);
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    if let Some(path) = &args.record {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::Input(format!("--record {}: {e}", path.display())))?;
+        }
+        observers.push(Box::new(
+            Recorder::to_file(path, &recording_id).map_err(Failure::Input)?,
+        ));
+    }
+    if let Some(url) = &args.viewer {
+        observers.push(Box::new(
+            Recorder::live(url.as_deref(), &recording_id).map_err(Failure::Input)?,
+        ));
+    }
+    let bar = indicatif::ProgressBar::new((args.max_time * 10.0) as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} simulating {bar:30} {msg} [{elapsed_precise}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_message(scenario.name.clone());
+    let mut progress = Progress {
+        bar,
+        inner: observers,
+    };
+    let report = episode::run(
+        &mut twin,
+        &mut routine,
+        &target,
+        args.max_time,
+        Some(&mut progress),
+    )
+    .map_err(Failure::Job)?;
     let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::Job(e.to_string()))?;
-    if let Some(p) = report_path {
+    if let Some(p) = &args.report {
         std::fs::write(p, format!("{text}\n"))
             .map_err(|e| Failure::Input(format!("--report {}: {e}", p.display())))?;
     }
-    let summary = if json {
+    let mut summary = if args.json {
         format!("{text}\n")
     } else {
         summarize(&report)
     };
+    if let Some(p) = &args.record
+        && !args.json
+    {
+        summary += &format!("recording: {}\n", p.display());
+    }
     match report.outcome {
         Outcome::Completed => Ok(summary),
         _ => Err(Failure::Job(format!(
@@ -50,7 +134,7 @@ pub fn run(
     }
 }
 
-fn summarize(r: &episode::EpisodeReport) -> String {
+fn summarize(r: &EpisodeReport) -> String {
     let mut s = format!(
         "scenario {} seed {}: {:?} after {:.2} s simulated in {:.2} s ({:.1}x real time), {} events, max penetration {:.2} mm\n",
         r.scenario,
@@ -83,4 +167,13 @@ fn summarize(r: &episode::EpisodeReport) -> String {
         );
     }
     s
+}
+
+/// `palletwin` with no arguments: the default episode, recorded to `recordings/default.rrd`.
+pub fn default_episode() -> Result<String, Failure> {
+    run(&RunArgs {
+        max_time: 60.0,
+        record: Some(Path::new("recordings/default.rrd").to_path_buf()),
+        ..RunArgs::default()
+    })
 }

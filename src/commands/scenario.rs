@@ -47,28 +47,6 @@ pub fn show(path: &Path, resolved: bool) -> Result<String, Failure> {
     Ok(out_text)
 }
 
-/// No arguments: check and show the embedded default scenario.
-pub fn show_default() -> Result<String, Failure> {
-    let mut out_text = String::new();
-    let scenario = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
-    let model = load_model(scenario.robot.model)?;
-    model
-        .check_home(&scenario.robot.home())
-        .map_err(|p| Failure::Job(format!("default scenario: {}: {}", p.field, p.message)))?;
-    let _ = writeln!(
-        out_text,
-        "palletwin: the embedded default scenario (scenarios/default.toml) is valid."
-    );
-    out_text.push_str(&summary(&scenario));
-    out_text.push('\n');
-    let _ = writeln!(
-        out_text,
-        "# resolved form (`palletwin scenario show scenarios/default.toml --resolved`):"
-    );
-    out_text.push_str(&toml_text(scenario.to_toml())?);
-    Ok(out_text)
-}
-
 fn toml_text(result: Result<String, toml::ser::Error>) -> Result<String, Failure> {
     result.map_err(|e| Failure::Job(format!("cannot write the scenario as TOML: {e}")))
 }

@@ -1,0 +1,385 @@
+//! The Rerun recorder: the only place that sees Rerun. It logs the static cell once, then per
+//! tick the link frames, the boxes (one batched entity), the vacuum and the flange wrench as time
+//! series, the contacts and the twin's events, on the timelines `tick` and `sim_time`. The
+//! resolved scenario and the seed go into the recording, and the wall clock stays out of it so
+//! the same scenario and seed give the same recording.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Vector3};
+use rerun::{
+    Boxes3D, Capsules3D, Color, Points3D, Quaternion, RecordingStream, RecordingStreamBuilder,
+    Scalars, SeriesLines, TextDocument, TextLog, TextLogLevel, Transform3D, ViewCoordinates,
+};
+
+use robots::{CollisionShape, Observation};
+use sim::{Event, Twin};
+use world::{Role, Shape};
+
+use crate::episode::{EpisodeReport, Observer};
+
+/// Records an episode to a file or a live viewer.
+pub struct Recorder {
+    rec: RecordingStream,
+    events_logged: usize,
+}
+
+/// The application id of every palletwin recording.
+pub const APP_ID: &str = "palletwin";
+
+fn quat(iso: &Isometry3<f64>) -> Quaternion {
+    let q = iso.rotation.quaternion();
+    Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+fn v3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    format!("rerun: {e}")
+}
+
+fn role_color(role: Role) -> Color {
+    match role {
+        Role::Rack => Color::from_rgb(150, 150, 160),
+        Role::Pallet => Color::from_rgb(190, 150, 90),
+        Role::MobileBase => Color::from_rgb(60, 90, 140),
+        Role::Cart => Color::from_rgb(90, 90, 100),
+        Role::Peg => Color::from_rgb(200, 200, 210),
+        Role::DepositFixture => Color::from_rgb(80, 160, 80),
+    }
+}
+
+impl Recorder {
+    /// Record into `path` (an `.rrd` file).
+    pub fn to_file(path: &Path, recording_id: &str) -> Result<Recorder, String> {
+        let rec = RecordingStreamBuilder::new(APP_ID)
+            .recording_id(recording_id)
+            .save(path)
+            .map_err(|e| format!("--record {}: {e}", path.display()))?;
+        Ok(Recorder::new(rec))
+    }
+
+    /// Stream to a viewer: connect to one listening at `url`, or spawn `rerun` from PATH.
+    pub fn live(url: Option<&str>, recording_id: &str) -> Result<Recorder, String> {
+        let builder = RecordingStreamBuilder::new(APP_ID).recording_id(recording_id);
+        let rec = match url {
+            Some(u) => builder.connect_grpc_opts(u.to_string()),
+            None => builder.spawn(),
+        }
+        .map_err(|e| {
+            format!("--viewer: {e} (install the viewer with `pip install rerun-sdk==0.36.3`)")
+        })?;
+        Ok(Recorder::new(rec))
+    }
+
+    fn new(rec: RecordingStream) -> Recorder {
+        // Reproducible recordings: no wall-clock timeline.
+        rec.set_log_time_enabled(false);
+        Recorder {
+            rec,
+            events_logged: 0,
+        }
+    }
+
+    fn log_static_scene(&self, twin: &Twin) -> Result<(), rerun::RecordingStreamError> {
+        let rec = &self.rec;
+        rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        let scenario = twin.scenario();
+        let toml = scenario.to_toml().unwrap_or_default();
+        rec.log_static("scenario", &TextDocument::new(toml))?;
+        rec.send_property(
+            "episode",
+            &TextDocument::new(format!(
+                "scenario = \"{}\"\nseed = {}\nrobot = \"{}\"",
+                scenario.name, scenario.seed, scenario.robot.model
+            )),
+        )?;
+        // Static solids, one batched entity per role.
+        for role in [
+            Role::Rack,
+            Role::Pallet,
+            Role::MobileBase,
+            Role::Cart,
+            Role::DepositFixture,
+        ] {
+            let parts: Vec<_> = twin
+                .scene()
+                .objects
+                .iter()
+                .filter(|o| o.role == role)
+                .filter_map(|o| match o.shape {
+                    Shape::Cuboid { half_extents } => Some((o.world_from_object, half_extents)),
+                    Shape::Cylinder { .. } => None,
+                })
+                .collect();
+            if parts.is_empty() {
+                continue;
+            }
+            let name = format!("{role:?}").to_lowercase();
+            rec.log_static(
+                format!("world/cell/{name}"),
+                &Boxes3D::from_centers_and_half_sizes(
+                    parts.iter().map(|(p, _)| v3(&p.translation.vector)),
+                    parts.iter().map(|(_, h)| v3(h)),
+                )
+                .with_quaternions(parts.iter().map(|(p, _)| quat(p)))
+                .with_colors([role_color(role)])
+                .with_fill_mode(rerun::FillMode::Solid),
+            )?;
+        }
+        for o in twin.scene().objects.iter().filter(|o| o.role == Role::Peg) {
+            if let Shape::Cylinder {
+                radius,
+                half_height,
+            } = o.shape
+            {
+                let bottom = o.world_from_object * Isometry3::translation(0.0, 0.0, -half_height);
+                rec.log_static(
+                    format!("world/cell/{}", o.name),
+                    &Capsules3D::from_lengths_and_radii(
+                        [(2.0 * half_height) as f32],
+                        [radius as f32],
+                    )
+                    .with_translations([v3(&bottom.translation.vector)])
+                    .with_colors([role_color(Role::Peg)]),
+                )?;
+            }
+        }
+        // Robot links: capsules in each chain frame's own coordinates, moved per tick.
+        let chain = &twin.model().chain;
+        for k in 0..=robots::DOF {
+            let caps: Vec<(Isometry3<f64>, f64, f64)> = chain
+                .links
+                .iter()
+                .filter(|l| l.frame == k)
+                .flat_map(|l| {
+                    l.collisions.iter().filter_map(move |c| match c.shape {
+                        CollisionShape::Capsule { radius, length } => {
+                            let p = l.frame_from_link
+                                * c.link_from_shape
+                                * Isometry3::translation(0.0, 0.0, -length / 2.0);
+                            Some((p, length, radius))
+                        }
+                        _ => None,
+                    })
+                })
+                .collect();
+            if caps.is_empty() {
+                continue;
+            }
+            rec.log_static(
+                format!("world/robot/frame{k}/links"),
+                &Capsules3D::from_lengths_and_radii(
+                    caps.iter().map(|c| c.1 as f32),
+                    caps.iter().map(|c| c.2 as f32),
+                )
+                .with_translations(caps.iter().map(|c| v3(&c.0.translation.vector)))
+                .with_quaternions(caps.iter().map(|c| quat(&c.0)))
+                .with_colors([Color::from_rgb(120, 170, 220)]),
+            )?;
+        }
+        let g = twin.gripper();
+        rec.log_static(
+            "world/robot/flange/gripper",
+            &Boxes3D::from_centers_and_half_sizes(
+                g.parts
+                    .iter()
+                    .map(|p| v3(&p.flange_from_part.translation.vector)),
+                g.parts.iter().map(|p| v3(&(p.size / 2.0))),
+            )
+            .with_colors([Color::from_rgb(220, 120, 40)]),
+        )?;
+        rec.log_static(
+            "world/robot/flange/cups",
+            &Points3D::new(
+                g.cups
+                    .iter()
+                    .map(|c| v3(&c.flange_from_cup.translation.vector)),
+            )
+            .with_radii(g.cups.iter().map(|c| (c.spec.diameter / 2.0) as f32)),
+        )?;
+        for (path, name, color) in [
+            (
+                "plots/vacuum_kpa",
+                "vacuum (kPa)",
+                Color::from_rgb(40, 120, 220),
+            ),
+            (
+                "plots/part_present",
+                "DI1 part present",
+                Color::from_rgb(40, 180, 80),
+            ),
+        ] {
+            rec.log_static(
+                path,
+                &SeriesLines::new().with_names([name]).with_colors([color]),
+            )?;
+        }
+        for (axis, color) in [
+            ("x", Color::from_rgb(220, 60, 60)),
+            ("y", Color::from_rgb(60, 180, 60)),
+            ("z", Color::from_rgb(60, 60, 220)),
+        ] {
+            rec.log_static(
+                format!("plots/force/{axis}"),
+                &SeriesLines::new()
+                    .with_names([format!("F{axis} (N)")])
+                    .with_colors([color]),
+            )?;
+            rec.log_static(
+                format!("plots/torque/{axis}"),
+                &SeriesLines::new()
+                    .with_names([format!("T{axis} (N m)")])
+                    .with_colors([color]),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn log_tick(
+        &mut self,
+        twin: &Twin,
+        obs: &Observation,
+        tick: u64,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let rec = &self.rec;
+        rec.set_time_sequence("tick", tick as i64);
+        rec.set_duration_secs("sim_time", twin.sim_time());
+        let frames = twin.link_frames();
+        for (k, f) in frames.iter().enumerate() {
+            let path = if k <= robots::DOF {
+                format!("world/robot/frame{k}")
+            } else {
+                "world/robot/flange".to_string()
+            };
+            rec.log(
+                path,
+                &Transform3D::from_translation_rotation(v3(&f.translation.vector), quat(f)),
+            )?;
+        }
+        let boxes = twin.boxes();
+        rec.log(
+            "world/boxes",
+            &Boxes3D::from_centers_and_half_sizes(
+                boxes
+                    .iter()
+                    .map(|b| v3(&b.world_from_box.translation.vector)),
+                boxes.iter().map(|b| v3(&(b.size / 2.0))),
+            )
+            .with_quaternions(boxes.iter().map(|b| quat(&b.world_from_box)))
+            .with_colors(boxes.iter().map(|b| {
+                if b.held {
+                    Color::from_rgb(240, 200, 60)
+                } else {
+                    Color::from_rgb(170, 120, 70)
+                }
+            }))
+            .with_fill_mode(rerun::FillMode::Solid),
+        )?;
+        rec.log(
+            "plots/vacuum_kpa",
+            &Scalars::single(twin.vacuum_pressure() / 1e3),
+        )?;
+        rec.log(
+            "plots/part_present",
+            &Scalars::single(if obs.input(robots::io::DI_PART_PRESENT) {
+                1.0
+            } else {
+                0.0
+            }),
+        )?;
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            rec.log(
+                format!("plots/force/{axis}"),
+                &Scalars::single(obs.wrench.force[i]),
+            )?;
+            rec.log(
+                format!("plots/torque/{axis}"),
+                &Scalars::single(obs.wrench.torque[i]),
+            )?;
+        }
+        let contacts = twin.contacts();
+        rec.log(
+            "world/contacts",
+            &Points3D::new(contacts.iter().map(|c| v3(&c.point)))
+                .with_radii([0.006f32])
+                .with_colors([Color::from_rgb(230, 30, 30)]),
+        )?;
+        for e in &twin.events()[self.events_logged..] {
+            let (level, text) = describe(e);
+            rec.log("log/events", &TextLog::new(text).with_level(level))?;
+        }
+        self.events_logged = twin.events().len();
+        Ok(())
+    }
+
+    /// Write everything out (the file sink flushes on drop too; this reports errors).
+    pub fn flush(&self) -> Result<(), String> {
+        self.rec.flush_blocking().map_err(err)
+    }
+}
+
+fn describe(e: &Event) -> (TextLogLevel, String) {
+    match e {
+        Event::Grasp { time, object, cups } => (
+            TextLogLevel::INFO.into(),
+            format!("{time:.3} s: grasped {object} with {cups} cups"),
+        ),
+        Event::CupPeeled { time, object, cup } => (
+            TextLogLevel::WARN.into(),
+            format!("{time:.3} s: cup {cup} lost its hold on {object}"),
+        ),
+        Event::Detach {
+            time,
+            object,
+            reason,
+        } => (
+            if reason == "released" {
+                TextLogLevel::INFO.into()
+            } else {
+                TextLogLevel::ERROR.into()
+            },
+            format!("{time:.3} s: {object} left the gripper ({reason})"),
+        ),
+        Event::ProtectiveStop { time, what } => (
+            TextLogLevel::ERROR.into(),
+            format!("{time:.3} s: protective stop: {what}"),
+        ),
+        Event::FtZeroed { time } => (
+            TextLogLevel::INFO.into(),
+            format!("{time:.3} s: force-torque sensor zeroed"),
+        ),
+    }
+}
+
+impl Observer for Recorder {
+    fn start(&mut self, twin: &Twin) -> Result<(), String> {
+        self.log_static_scene(twin).map_err(err)?;
+        let obs = robots::Robot::observe(twin);
+        self.log_tick(twin, &obs, 0).map_err(err)
+    }
+
+    fn tick(&mut self, twin: &Twin, obs: &Observation, tick: u64) -> Result<(), String> {
+        self.log_tick(twin, obs, tick).map_err(err)
+    }
+
+    fn finish(&mut self, _twin: &Twin, report: &EpisodeReport) -> Result<(), String> {
+        let json = serde_json::to_string_pretty(&reproducible(report)).map_err(err)?;
+        self.rec
+            .log_static("report", &TextDocument::new(json))
+            .map_err(err)?;
+        self.flush()
+    }
+}
+
+/// The report without its wall-clock fields, for recordings that repeat bit for bit.
+fn reproducible(report: &EpisodeReport) -> serde_json::Value {
+    let mut v = serde_json::to_value(report).unwrap_or_default();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("wall_time_s");
+        o.remove("real_time_factor");
+    }
+    v
+}
