@@ -6,7 +6,9 @@ use std::time::Instant;
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
-use control::{PickAndProbe, ProbeConfig, ProbeResult, Routine, Step};
+use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
+
+use control::{PickAndPlace, PickAndProbe, PickTask, ProbeConfig, ProbeResult, Routine, Step};
 use robots::{Command, Observation, Robot};
 use sim::{Event, Twin};
 
@@ -49,12 +51,18 @@ pub struct EpisodeReport {
     pub events: Vec<Event>,
     /// Deepest box contact penetration seen (m).
     pub max_penetration_m: f64,
+    /// The two objects of that contact.
+    pub max_penetration_between: Option<(String, String)>,
     /// Box displacement in the gripper the scenario asked for (x m, y m, theta rad).
     pub grasp_offset_planned: Option<[f64; 3]>,
     /// Box displacement in the gripper at the end of the pick, measured in the twin.
     pub grasp_offset_true: Option<[f64; 3]>,
     /// What the peg probe found.
     pub probe: Option<ProbeResult>,
+    /// Boxes put down (rack episodes).
+    pub placed: Vec<String>,
+    /// Boxes given up, with the reason (rack episodes).
+    pub skipped: Vec<(String, String)>,
     /// Controller phases with their start times (s).
     pub phases: Vec<(f64, String)>,
 }
@@ -69,8 +77,148 @@ pub trait Observer {
     fn finish(&mut self, twin: &Twin, report: &EpisodeReport) -> Result<(), String>;
 }
 
-/// The controller of a scenario: the peg probe on cells with a peg.
-pub fn controller_for(twin: &Twin) -> Result<(PickAndProbe, String), String> {
+/// The controller an episode runs.
+#[derive(Debug, Clone)]
+pub enum Controller {
+    /// Cart cell with a peg: pick one box, probe the peg with it, hold it.
+    Probe(PickAndProbe),
+    /// Rack cell: pull exposed boxes out from the front and stack them on the deposit spot.
+    Place(PickAndPlace),
+}
+
+impl Routine for Controller {
+    fn update(&mut self, obs: &Observation) -> Step {
+        match self {
+            Controller::Probe(r) => r.update(obs),
+            Controller::Place(r) => r.update(obs),
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        match self {
+            Controller::Probe(r) => Routine::name(r),
+            Controller::Place(r) => Routine::name(r),
+        }
+    }
+}
+
+impl Controller {
+    fn log(&self) -> Vec<(f64, String)> {
+        match self {
+            Controller::Probe(r) => r.log().to_vec(),
+            Controller::Place(r) => r.log().to_vec(),
+        }
+    }
+}
+
+/// Most boxes a rack episode handles (the top layer's front row has 7).
+pub const RACK_EPISODE_BOXES: usize = 7;
+
+/// The controller of a scenario: the peg probe where there is a peg, else pick and place from
+/// the rack. Returns the controller and the first box it goes for.
+pub fn controller_for(twin: &Twin) -> Result<(Controller, String), String> {
+    if twin.scenario().pegs.is_empty() {
+        return rack_controller(twin);
+    }
+    let (p, name) = probe_controller(twin)?;
+    Ok((Controller::Probe(p), name))
+}
+
+/// Front-grasp TCP on the face of `b` that looks along `normal` (world): TCP z into the box,
+/// TCP x up.
+fn face_tcp(
+    world_from_box: &Isometry3<f64>,
+    size: &Vector3<f64>,
+    normal: &Vector3<f64>,
+) -> Isometry3<f64> {
+    let r = world_from_box.rotation;
+    let half = (0..3)
+        .map(|i| {
+            let axis = r * Vector3::ith(i, 1.0);
+            (axis.dot(normal).abs(), size[i] / 2.0)
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, h)| h)
+        .unwrap_or(0.0);
+    let p = world_from_box.translation.vector + normal * half;
+    let z = -normal;
+    let x = Vector3::z();
+    let y = z.cross(&x);
+    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Isometry3::from_parts(p.into(), UnitQuaternion::from_rotation_matrix(&rot))
+}
+
+fn rack_controller(twin: &Twin) -> Result<(Controller, String), String> {
+    let scene = twin.scene();
+    let world_from_deposit = scene
+        .world_from_deposit
+        .ok_or("the scenario has no peg and no deposit spot: nothing for an episode to do")?;
+    let base_from_world = twin.world_from_base().inverse();
+    // Exposed boxes: the top layer's row nearest the robot (the rack opening is at x = 0, the
+    // robot stands at -x), centre first.
+    let top = scene
+        .boxes
+        .iter()
+        .map(|b| b.world_from_box.translation.z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let layer: Vec<_> = scene
+        .boxes
+        .iter()
+        .filter(|b| b.world_from_box.translation.z > top - 0.01)
+        .collect();
+    let front = layer
+        .iter()
+        .map(|b| b.world_from_box.translation.x)
+        .fold(f64::INFINITY, f64::min);
+    let mut row: Vec<_> = layer
+        .into_iter()
+        .filter(|b| b.world_from_box.translation.x < front + 0.01)
+        .collect();
+    row.sort_by(|a, b| {
+        a.world_from_box
+            .translation
+            .y
+            .abs()
+            .total_cmp(&b.world_from_box.translation.y.abs())
+    });
+    let normal = -Vector3::x();
+    let half_turn = Isometry3::rotation(Vector3::new(0.0, 0.0, std::f64::consts::PI));
+    let tasks: Vec<PickTask> = row
+        .iter()
+        .take(RACK_EPISODE_BOXES)
+        .enumerate()
+        .map(|(k, b)| {
+            let world_from_tcp = face_tcp(&b.world_from_box, &b.size, &normal);
+            let _ = (k, &world_from_deposit, &half_turn);
+            // Without a motion planner (issue 3) the carry to the deposit spot behind the robot
+            // sweeps the arm through the rack: pull the box 0.1 m out of its slot (its centre of mass
+            // still over the box below), push it back
+            // and let go, box after box.
+            PickTask {
+                name: b.name.clone(),
+                base_from_grasp_tcp: base_from_world * world_from_tcp,
+                base_from_place_tcp: base_from_world * world_from_tcp,
+                retreat: base_from_world.rotation * (normal * 0.1),
+                straight_back: true,
+            }
+        })
+        .collect();
+    let first = tasks
+        .first()
+        .map(|t| t.name.clone())
+        .ok_or("the rack has no boxes")?;
+    Ok((
+        Controller::Place(PickAndPlace::new(
+            twin.model().clone(),
+            twin.gripper().flange_from_tcp,
+            tasks,
+        )),
+        first,
+    ))
+}
+
+/// The peg probe on the first box of the first loaded pallet.
+fn probe_controller(twin: &Twin) -> Result<(PickAndProbe, String), String> {
     let scenario = twin.scenario();
     let peg = scenario
         .pegs
@@ -88,13 +236,12 @@ pub fn controller_for(twin: &Twin) -> Result<(PickAndProbe, String), String> {
         .detect_box(&target.name)
         .ok_or("the target box vanished")?;
     let peg_world = peg.pose.isometry();
-    let peg_axis = base_from_world * peg_world.translation.vector;
-    let peg_base = base_from_world * nalgebra::Point3::from(peg_axis);
     let peg_bottom = base_from_world * nalgebra::Point3::from(peg_world.translation.vector);
     let peg_xy = Vector2::new(peg_bottom.x, peg_bottom.y);
-    let _ = peg_base;
-    // Touch the peg at 80 % of its height; push from the robot's side, away from the base.
-    let contact_z = peg_bottom.z + 0.8 * peg.height;
+    // The box hangs from its top face, so a push tilts it about the cups and its face leans onto
+    // the highest point of contact: the peg's top rim, half a box height below the cup plane
+    // (physics-model.md §1.4). Push from the robot's side, away from the base.
+    let contact_z = peg_bottom.z + peg.height;
     let approach = peg_xy;
     let tau_max = if target.mass < 1.0 { 1.0 } else { 3.0 };
     let config = ProbeConfig::new(
@@ -116,7 +263,7 @@ pub fn controller_for(twin: &Twin) -> Result<(PickAndProbe, String), String> {
 /// Run `routine` on `twin` for at most `max_time` simulated seconds.
 pub fn run(
     twin: &mut Twin,
-    routine: &mut PickAndProbe,
+    routine: &mut Controller,
     target: &str,
     max_time: f64,
     mut observer: Option<&mut dyn Observer>,
@@ -151,7 +298,7 @@ pub fn run(
         ticks += 1;
         if obs.safety_mode == robots::SafetyMode::ProtectiveStop {
             // Hold still for the record, then stop: the controller cannot clear it.
-            let _ = twin.step(&Command::stop(routine.outputs()));
+            let _ = twin.step(&Command::stop(obs.digital_outputs));
             break (Outcome::Failed, Some("protective stop".into()));
         }
         if grasp_offset_true.is_none() && obs.input(robots::io::DI_PART_PRESENT) {
@@ -176,10 +323,22 @@ pub fn run(
         physics_steps: twin.physics_steps(),
         events: twin.events().to_vec(),
         max_penetration_m: twin.max_penetration(),
+        max_penetration_between: twin.deepest_contact().cloned(),
         grasp_offset_planned: twin.planned_grasp_offset(target).map(|(x, y, t)| [x, y, t]),
         grasp_offset_true,
-        probe: routine.result().cloned(),
-        phases: routine.log().to_vec(),
+        probe: match routine {
+            Controller::Probe(r) => r.result().cloned(),
+            Controller::Place(_) => None,
+        },
+        placed: match routine {
+            Controller::Place(r) => r.placed().to_vec(),
+            Controller::Probe(_) => Vec::new(),
+        },
+        skipped: match routine {
+            Controller::Place(r) => r.skipped().to_vec(),
+            Controller::Probe(_) => Vec::new(),
+        },
+        phases: routine.log(),
     };
     if let Some(o) = observer {
         o.finish(twin, &report)?;

@@ -107,11 +107,7 @@ enum KinCommand {
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// Real-time factor of the twin, recording off and on.
-    Twin {
-        /// Simulated seconds of the rack-cell sweep.
-        #[arg(long, default_value_t = 20.0)]
-        seconds: f64,
-    },
+    Twin,
 }
 
 #[derive(Debug, Subcommand)]
@@ -177,7 +173,7 @@ fn main() -> ExitCode {
             json,
         }),
         Some(Command::Bench { command }) => match command {
-            BenchCommand::Twin { seconds } => commands::bench::twin(seconds),
+            BenchCommand::Twin => commands::bench::twin(),
         },
         Some(Command::Scenario { command }) => match command {
             ScenarioCommand::Check { file } => commands::scenario::check(&file),

@@ -32,7 +32,10 @@ fn run_until(
     max_time: f64,
 ) -> (Twin, PickAndProbe) {
     let mut twin = Twin::build(scenario).unwrap();
-    let (mut routine, _) = episode::controller_for(&twin).unwrap();
+    let (controller, _) = episode::controller_for(&twin).unwrap();
+    let episode::Controller::Probe(mut routine) = controller else {
+        panic!("a cart cell with a peg runs the probe");
+    };
     let mut obs = twin.observe();
     while obs.time() < max_time && !stop(&mut twin, &routine) {
         let c = match routine.update(&obs) {
@@ -308,4 +311,46 @@ fn the_twin_passes_the_robot_conformance_suite() {
     let scenario = default_with("");
     let model = robots::RobotModel::load(scenario.robot.model).unwrap();
     robots::conformance::run_all(&model, || Twin::build(&scenario).unwrap()).unwrap();
+}
+
+#[test]
+fn the_rack_episode_pulls_boxes_out_and_puts_them_back() {
+    let scenario = Scenario::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/bench-high-pallet.toml"
+    )))
+    .unwrap();
+    let mut twin = Twin::build(&scenario).unwrap();
+    let before: Vec<_> = twin.boxes();
+    let (mut controller, target) = episode::controller_for(&twin).unwrap();
+    let report = episode::run(&mut twin, &mut controller, &target, 120.0, None).unwrap();
+    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+    assert!(
+        report.placed.len() >= 3,
+        "{:?} {:?}",
+        report.placed,
+        report.skipped
+    );
+    let grasps = report
+        .events
+        .iter()
+        .filter(|e| matches!(e, Event::Grasp { .. }))
+        .count();
+    assert_eq!(grasps, report.placed.len());
+    // Every box it moved is back in its slot within a few millimetres.
+    for name in &report.placed {
+        let a = before
+            .iter()
+            .find(|b| &b.name == name)
+            .unwrap()
+            .world_from_box;
+        let b = twin.box_pose(name).unwrap();
+        let d = (a.translation.vector - b.translation.vector).norm();
+        assert!(d < 0.01, "{name} is {d} m from its slot");
+    }
+    assert!(
+        report.max_penetration_m < 0.005,
+        "{}",
+        report.max_penetration_m
+    );
 }

@@ -5,7 +5,9 @@
 //! A routine is `update(&Observation) -> Step`: no clock (time comes from observations), no I/O.
 
 pub mod motion;
+pub mod pick;
 pub mod probe;
 
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
+pub use pick::{PickAndPlace, PickTask};
 pub use probe::{PickAndProbe, ProbeConfig, ProbeResult};

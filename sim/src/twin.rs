@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::{
     ActiveCollisionTypes, ColliderBuilder, ColliderHandle, Group, ImpulseJointHandle,
     InteractionGroups, InteractionTestMode, JointAxis, MassProperties, MotorModel, PhysicsWorld,
-    QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle,
+    QueryFilter, Ray, RigidBodyBuilder, RigidBodyHandle, RigidBodyType,
 };
 use serde::Serialize;
 
@@ -45,6 +45,20 @@ const STEEL_FRICTION: f32 = 0.15;
 const BOX_RESTITUTION: f32 = 0.05;
 /// An arm or gripper collider this deep in fixed geometry raises a protective stop (m).
 const STOP_PENETRATION: f32 = 0.002;
+/// An arm link (not the gripper) this deep in a box raises a protective stop (m): the box is
+/// being shoved by the arm rather than touched.
+const ARM_BOX_PENETRATION: f32 = 0.005;
+/// Rapier wakes a whole island when one of its bodies moves, and a pallet stack is one island:
+/// pulling one box would keep all 168 awake. Boxes at rest farther than `FREEZE_DISTANCE` from
+/// the gripper and from every moving box become fixed bodies, and turn dynamic again once the
+/// gripper or a moving box comes within `WAKE_DISTANCE` (m). Only with `[sim] sleeping`.
+const FREEZE_DISTANCE: f64 = 0.6;
+const WAKE_DISTANCE: f64 = 0.45;
+/// Speed below which a box counts as at rest (m/s, rad/s): above the solver's jitter in an
+/// awake stack.
+const REST_SPEED: f32 = 0.02;
+/// A box this fast (a falling or pushed box) wakes the boxes around it (m/s).
+const MOVING_SPEED: f32 = 0.1;
 /// A joint speed or box speed beyond this means the simulation blew up.
 const RUNAWAY_SPEED: f32 = 50.0;
 
@@ -179,6 +193,7 @@ pub struct Twin {
     events: Vec<Event>,
     last: Observation,
     max_penetration: f64,
+    deepest_contact: Option<(String, String)>,
 }
 
 fn groups(member: Group, filter: Group) -> InteractionGroups {
@@ -208,8 +223,9 @@ impl Twin {
         params.dt = PHYSICS_DT as f32;
         params.num_solver_iterations = scenario.sim.substeps as usize;
         // Recycled contacts kept stale normals while a box tilted on the peg (physics-model.md
-        // §1.5); the scene is small, so recompute them.
-        params.contact_recycling = false;
+        // §1.5): recompute them in cells with a peg (small scenes). Elsewhere recycling saves a
+        // third of the step on a 168-box stack (narrow phase, measured with perf).
+        params.contact_recycling = scenario.pegs.is_empty();
         // The default 5 mm of allowed penetration per contact lets a 6-layer stack sink ~11 mm.
         params.normalized_allowed_linear_error = 0.0001;
         // Rapier's soft contacts (30 Hz, 60 Hz against fixed bodies, damping ratio 10) settle so
@@ -446,6 +462,7 @@ impl Twin {
             events: Vec::new(),
             last: placeholder_observation(),
             max_penetration: 0.0,
+            deepest_contact: None,
         };
         twin.true_wrench = twin.gripper_gravity_error();
         twin.last = twin.make_observation(twin.true_wrench);
@@ -543,7 +560,7 @@ impl Twin {
                     name: b.name.clone(),
                     size: b.size,
                     world_from_box: to_iso(body.position()),
-                    sleeping: body.is_sleeping(),
+                    sleeping: body.is_sleeping() || body.is_fixed(),
                     held: held == Some(i),
                 }
             })
@@ -920,20 +937,32 @@ impl Twin {
                 } else {
                     pair.collider1
                 };
-                let Some((_, other_name, _)) =
-                    self.fixed_colliders.iter().find(|(h, _, _)| *h == other)
-                else {
-                    continue;
+                // Fixed geometry, or a box pressed by an arm link (the gripper presses boxes
+                // to grasp them): a real UR stops on the force either would take.
+                let other_name = match self.fixed_colliders.iter().find(|(h, _, _)| *h == other) {
+                    Some((_, name, _)) => name.clone(),
+                    None if *frame <= DOF => {
+                        match self.boxes.iter().find(|b| b.collider == other) {
+                            Some(b) => format!("box {}", b.name),
+                            None => continue,
+                        }
+                    }
+                    None => continue,
                 };
                 // The base and shoulder sit on their mount by design.
                 if *frame <= 1 && mount.contains(&other) {
                     continue;
                 }
+                let limit = if other_name.starts_with("box ") {
+                    ARM_BOX_PENETRATION
+                } else {
+                    STOP_PENETRATION
+                };
                 let deep = pair
                     .manifolds()
                     .iter()
                     .flat_map(|m| m.points.iter())
-                    .any(|p| p.dist < -STOP_PENETRATION);
+                    .any(|p| p.dist < -limit);
                 if deep {
                     return Some(format!("{arm_name} hit {other_name}"));
                 }
@@ -942,10 +971,82 @@ impl Twin {
         None
     }
 
+    fn collider_name(&self, h: ColliderHandle) -> String {
+        if let Some(b) = self.boxes.iter().find(|b| b.collider == h) {
+            return b.name.clone();
+        }
+        if let Some((_, name, _)) = self.fixed_colliders.iter().find(|(c, _, _)| *c == h) {
+            return name.clone();
+        }
+        if let Some((_, name, _)) = self.arm_colliders.iter().find(|(c, _, _)| *c == h) {
+            return name.clone();
+        }
+        "?".into()
+    }
+
+    /// Freeze resting boxes far from the action, thaw them when it comes near (see
+    /// `FREEZE_DISTANCE`).
+    fn update_activity(&mut self) {
+        if !self.scenario.sim.sleeping {
+            return;
+        }
+        let tcp = (self.world_from_flange() * self.gripper.flange_from_tcp)
+            .translation
+            .vector;
+        let held = self.grasp.as_ref().map(|g| g.box_index);
+        // The arm itself: frame origins and the midpoints between them, and the TCP.
+        let frames: Vec<Vector3<f64>> = self
+            .link_frames()
+            .iter()
+            .map(|f| f.translation.vector)
+            .collect();
+        let mut active = vec![tcp];
+        for w in frames.windows(2) {
+            active.push(w[0]);
+            active.push((w[0] + w[1]) / 2.0);
+        }
+        for b in &self.boxes {
+            let body = &self.world.bodies[b.body];
+            if body.is_dynamic() && !body.is_sleeping() && body.linvel().length() > MOVING_SPEED {
+                active.push(to_vector3(body.position().translation));
+            }
+        }
+        for (i, b) in self.boxes.iter().enumerate() {
+            let body = &mut self.world.bodies[b.body];
+            let p = to_vector3(body.position().translation);
+            let d = active
+                .iter()
+                .map(|a| (a - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            // A frozen box leaves the arm's collision filter too: the arm is never near one
+            // (that is what thaws it), and kinematic-fixed pairs would cost a narrow-phase
+            // test per arm part and box every step.
+            if body.is_fixed() {
+                if d < WAKE_DISTANCE {
+                    body.set_body_type(RigidBodyType::Dynamic, true);
+                    if let Some(c) = self.world.colliders.get_mut(b.collider) {
+                        c.set_collision_groups(groups(BOXES, ARM | BOXES | FIXED));
+                    }
+                }
+            } else if held != Some(i)
+                && d > FREEZE_DISTANCE
+                && body.linvel().length() < REST_SPEED
+                && body.angvel().length() < REST_SPEED
+            {
+                body.set_body_type(RigidBodyType::Fixed, false);
+                if let Some(c) = self.world.colliders.get_mut(b.collider) {
+                    c.set_collision_groups(groups(BOXES, BOXES | FIXED));
+                }
+            }
+        }
+    }
+
     fn update_penetration(&mut self) {
         let mut deepest = 0.0f64;
+        let mut pair_of_deepest = None;
         for b in &self.boxes {
-            if self.world.bodies[b.body].is_sleeping() {
+            let body = &self.world.bodies[b.body];
+            if body.is_sleeping() || body.is_fixed() {
                 continue;
             }
             for pair in self.world.narrow_phase.contact_pairs_with(b.collider) {
@@ -961,12 +1062,25 @@ impl Twin {
                         continue;
                     }
                     for p in &m.points {
-                        deepest = deepest.max(-p.dist as f64);
+                        if -p.dist as f64 > deepest {
+                            deepest = -p.dist as f64;
+                            pair_of_deepest = Some((pair.collider1, pair.collider2));
+                        }
                     }
                 }
             }
         }
-        self.max_penetration = self.max_penetration.max(deepest);
+        if deepest > self.max_penetration {
+            self.max_penetration = deepest;
+            if let Some((a, b)) = pair_of_deepest {
+                self.deepest_contact = Some((self.collider_name(a), self.collider_name(b)));
+            }
+        }
+    }
+
+    /// The two objects of the deepest contact so far.
+    pub fn deepest_contact(&self) -> Option<&(String, String)> {
+        self.deepest_contact.as_ref()
     }
 
     /// The gravity the F/T compensation gets wrong: the gripper's true weight minus the
@@ -1145,6 +1259,7 @@ impl Robot for Twin {
         }
         self.time_ns += self.spec.period_ns();
         self.update_penetration();
+        self.update_activity();
         self.check_divergence()?;
         self.true_wrench = self.compute_true_wrench();
         let measured = self.ft.measure(&self.true_wrench, self.spec.period);
