@@ -180,6 +180,13 @@ impl Recorder {
                 .with_colors([Color::from_rgb(120, 170, 220)]),
             )?;
         }
+        let boxes = twin.boxes();
+        rec.log_static(
+            "world/boxes",
+            &Boxes3D::update_fields()
+                .with_half_sizes(boxes.iter().map(|b| v3(&(b.size / 2.0))))
+                .with_fill_mode(rerun::FillMode::Solid),
+        )?;
         let g = twin.gripper();
         rec.log_static(
             "world/robot/flange/gripper",
@@ -260,23 +267,23 @@ impl Recorder {
             )?;
         }
         let boxes = twin.boxes();
+        // Sizes and fill mode are static (logged once); per tick only what moves or changes.
         rec.log(
             "world/boxes",
-            &Boxes3D::from_centers_and_half_sizes(
-                boxes
-                    .iter()
-                    .map(|b| v3(&b.world_from_box.translation.vector)),
-                boxes.iter().map(|b| v3(&(b.size / 2.0))),
-            )
-            .with_quaternions(boxes.iter().map(|b| quat(&b.world_from_box)))
-            .with_colors(boxes.iter().map(|b| {
-                if b.held {
-                    Color::from_rgb(240, 200, 60)
-                } else {
-                    Color::from_rgb(170, 120, 70)
-                }
-            }))
-            .with_fill_mode(rerun::FillMode::Solid),
+            &Boxes3D::update_fields()
+                .with_centers(
+                    boxes
+                        .iter()
+                        .map(|b| v3(&b.world_from_box.translation.vector)),
+                )
+                .with_quaternions(boxes.iter().map(|b| quat(&b.world_from_box)))
+                .with_colors(boxes.iter().map(|b| {
+                    if b.held {
+                        Color::from_rgb(240, 200, 60)
+                    } else {
+                        Color::from_rgb(170, 120, 70)
+                    }
+                })),
         )?;
         rec.log(
             "plots/vacuum_kpa",

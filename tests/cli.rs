@@ -69,7 +69,11 @@ fn run_writes_a_json_report_and_rejects_bad_arguments() {
     assert!(stderr(&o).contains("--max-time"));
     // A cart without its peg leaves an episode nothing to do: a clear input error.
     let no_peg = dir.join("no-peg.toml");
-    std::fs::write(&no_peg, "name = \"no-peg\"\npegs = []\n[robot]\nmodel = \"ur10e\"\n[cell.cart]\nmount = \"B\"\n").unwrap();
+    std::fs::write(
+        &no_peg,
+        "name = \"no-peg\"\npegs = []\n[robot]\nmodel = \"ur10e\"\n[cell.cart]\nmount = \"B\"\n",
+    )
+    .unwrap();
     let o = palletwin(&["run", no_peg.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("no peg"), "{}", stderr(&o));
