@@ -1,4 +1,6 @@
-//! Debug: how a settled stack sinks.
+//! How far the 168 boxes of `scenarios/bench-high-pallet.toml` sink as they settle: the worst
+//! sink per layer (keyed by the layer's initial height in cm), the boxes asleep per layer and the
+//! deepest contact, every 0.3 s for 1.5 s. `cargo run --release --example stack_debug`
 use robots::{Command, Robot};
 fn main() {
     let s =

@@ -194,6 +194,8 @@ pub struct Twin {
     last: Observation,
     max_penetration: f64,
     deepest_contact: Option<(String, String)>,
+    /// The joints the arm bodies were last posed at.
+    posed_q: Option<Joints>,
 }
 
 fn groups(member: Group, filter: Group) -> InteractionGroups {
@@ -463,6 +465,7 @@ impl Twin {
             last: placeholder_observation(),
             max_penetration: 0.0,
             deepest_contact: None,
+            posed_q: Some(q),
         };
         twin.true_wrench = twin.gripper_gravity_error();
         twin.last = twin.make_observation(twin.true_wrench);
@@ -672,6 +675,11 @@ impl Twin {
     }
 
     fn set_arm_pose(&mut self, q: &Joints) {
+        // An arm at rest is left alone, so Rapier can let its bodies and their contacts rest.
+        if self.posed_q == Some(*q) {
+            return;
+        }
+        self.posed_q = Some(*q);
         let frames = self.model.chain.frames(q);
         for (k, body) in self.frame_bodies.iter().enumerate() {
             let pose = to_pose(&(self.world_from_base * frames.base_from_frame[k]));
