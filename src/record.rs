@@ -1,6 +1,7 @@
 //! The Rerun recorder: the only place that sees Rerun. It logs the static cell once, then per
-//! tick the link frames, the boxes (one batched entity), the vacuum and the flange wrench as time
-//! series, the contacts and the twin's events, on the timelines `tick` and `sim_time`. The
+//! tick the link frames and the boxes (one batched entity) when they moved, the vacuum and the
+//! flange wrench as time series, the contacts (at 50 Hz) and the twin's events, on the
+//! timelines `tick` and `sim_time`. The
 //! resolved scenario and the seed go into the recording, and the wall clock stays out of it so
 //! the same scenario and seed give the same recording.
 
@@ -22,7 +23,19 @@ use crate::episode::{EpisodeReport, Observer};
 pub struct Recorder {
     rec: RecordingStream,
     events_logged: usize,
+    /// Box poses and held flags as last logged: unchanged boxes are not logged again (the
+    /// viewer shows the latest value), which keeps a 168-box recording affordable.
+    last_boxes: Vec<([f32; 3], [f32; 4], bool)>,
+    last_q: Option<robots::Joints>,
+    /// The arm's capsules: chain frame, `frame_from_capsule` (base of the +z capsule), length,
+    /// radius.
+    capsules: Vec<(usize, Isometry3<f64>, f64, f64)>,
 }
+
+/// A box counts as moved once it is this far from its logged pose (m; quaternion components).
+const BOX_LOG_TOLERANCE: f32 = 5e-4;
+/// Contact points are logged every this many ticks (50 Hz at 500 Hz control).
+const CONTACT_LOG_EVERY: u64 = 10;
 
 /// The application id of every palletwin recording.
 pub const APP_ID: &str = "palletwin";
@@ -80,6 +93,9 @@ impl Recorder {
         Recorder {
             rec,
             events_logged: 0,
+            last_boxes: Vec::new(),
+            last_q: None,
+            capsules: Vec::new(),
         }
     }
 
@@ -147,39 +163,14 @@ impl Recorder {
                 )?;
             }
         }
-        // Robot links: capsules in each chain frame's own coordinates, moved per tick.
-        let chain = &twin.model().chain;
-        for k in 0..=robots::DOF {
-            let caps: Vec<(Isometry3<f64>, f64, f64)> = chain
-                .links
-                .iter()
-                .filter(|l| l.frame == k)
-                .flat_map(|l| {
-                    l.collisions.iter().filter_map(move |c| match c.shape {
-                        CollisionShape::Capsule { radius, length } => {
-                            let p = l.frame_from_link
-                                * c.link_from_shape
-                                * Isometry3::translation(0.0, 0.0, -length / 2.0);
-                            Some((p, length, radius))
-                        }
-                        _ => None,
-                    })
-                })
-                .collect();
-            if caps.is_empty() {
-                continue;
-            }
-            rec.log_static(
-                format!("world/robot/frame{k}/links"),
-                &Capsules3D::from_lengths_and_radii(
-                    caps.iter().map(|c| c.1 as f32),
-                    caps.iter().map(|c| c.2 as f32),
-                )
-                .with_translations(caps.iter().map(|c| v3(&c.0.translation.vector)))
-                .with_quaternions(caps.iter().map(|c| quat(&c.0)))
+        // Robot links: every capsule in one entity, sizes static, poses per tick (world frame).
+        rec.log_static(
+            "world/robot/links",
+            &Capsules3D::update_fields()
+                .with_lengths(self.capsules.iter().map(|c| c.2 as f32))
+                .with_radii(self.capsules.iter().map(|c| c.3 as f32))
                 .with_colors([Color::from_rgb(120, 170, 220)]),
-            )?;
-        }
+        )?;
         let boxes = twin.boxes();
         rec.log_static(
             "world/boxes",
@@ -224,24 +215,23 @@ impl Recorder {
                 &SeriesLines::new().with_names([name]).with_colors([color]),
             )?;
         }
-        for (axis, color) in [
-            ("x", Color::from_rgb(220, 60, 60)),
-            ("y", Color::from_rgb(60, 180, 60)),
-            ("z", Color::from_rgb(60, 60, 220)),
-        ] {
-            rec.log_static(
-                format!("plots/force/{axis}"),
-                &SeriesLines::new()
-                    .with_names([format!("F{axis} (N)")])
-                    .with_colors([color]),
-            )?;
-            rec.log_static(
-                format!("plots/torque/{axis}"),
-                &SeriesLines::new()
-                    .with_names([format!("T{axis} (N m)")])
-                    .with_colors([color]),
-            )?;
-        }
+        let xyz = [
+            Color::from_rgb(220, 60, 60),
+            Color::from_rgb(60, 180, 60),
+            Color::from_rgb(60, 60, 220),
+        ];
+        rec.log_static(
+            "plots/force",
+            &SeriesLines::new()
+                .with_names(["Fx (N)", "Fy (N)", "Fz (N)"])
+                .with_colors(xyz),
+        )?;
+        rec.log_static(
+            "plots/torque",
+            &SeriesLines::new()
+                .with_names(["Tx (N m)", "Ty (N m)", "Tz (N m)"])
+                .with_colors(xyz),
+        )?;
         Ok(())
     }
 
@@ -254,37 +244,68 @@ impl Recorder {
         let rec = &self.rec;
         rec.set_time_sequence("tick", tick as i64);
         rec.set_duration_secs("sim_time", twin.sim_time());
-        let frames = twin.link_frames();
-        for (k, f) in frames.iter().enumerate() {
-            let path = if k <= robots::DOF {
-                format!("world/robot/frame{k}")
-            } else {
-                "world/robot/flange".to_string()
-            };
+        if self.last_q != Some(obs.q) {
+            self.last_q = Some(obs.q);
+            let frames = twin.link_frames();
+            let poses: Vec<Isometry3<f64>> = self
+                .capsules
+                .iter()
+                .map(|(k, frame_from_capsule, _, _)| frames[*k] * frame_from_capsule)
+                .collect();
             rec.log(
-                path,
-                &Transform3D::from_translation_rotation(v3(&f.translation.vector), quat(f)),
+                "world/robot/links",
+                &Capsules3D::update_fields()
+                    .with_translations(poses.iter().map(|p| v3(&p.translation.vector)))
+                    .with_quaternions(poses.iter().map(quat)),
             )?;
+            if let Some(f) = frames.last() {
+                rec.log(
+                    "world/robot/flange",
+                    &Transform3D::from_translation_rotation(v3(&f.translation.vector), quat(f)),
+                )?;
+            }
         }
-        let boxes = twin.boxes();
-        // Sizes and fill mode are static (logged once); per tick only what moves or changes.
-        rec.log(
-            "world/boxes",
-            &Boxes3D::update_fields()
-                .with_centers(
-                    boxes
-                        .iter()
-                        .map(|b| v3(&b.world_from_box.translation.vector)),
+        let now: Vec<([f32; 3], [f32; 4], bool)> = twin
+            .boxes()
+            .iter()
+            .map(|b| {
+                let q = b.world_from_box.rotation.quaternion();
+                (
+                    v3(&b.world_from_box.translation.vector),
+                    [q.i as f32, q.j as f32, q.k as f32, q.w as f32],
+                    b.held,
                 )
-                .with_quaternions(boxes.iter().map(|b| quat(&b.world_from_box)))
-                .with_colors(boxes.iter().map(|b| {
-                    if b.held {
-                        Color::from_rgb(240, 200, 60)
-                    } else {
-                        Color::from_rgb(170, 120, 70)
-                    }
-                })),
-        )?;
+            })
+            .collect();
+        let moved = now.len() != self.last_boxes.len()
+            || now.iter().zip(&self.last_boxes).any(|(a, b)| {
+                a.2 != b.2
+                    || a.0
+                        .iter()
+                        .zip(&b.0)
+                        .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)
+                    || a.1
+                        .iter()
+                        .zip(&b.1)
+                        .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)
+            });
+        if moved {
+            // Sizes and fill mode are static (logged once); here only what moves or changes.
+            rec.log(
+                "world/boxes",
+                &Boxes3D::update_fields()
+                    .with_centers(now.iter().map(|b| b.0))
+                    .with_quaternions(now.iter().map(|b| Quaternion::from_xyzw(b.1)))
+                    .with_colors(now.iter().map(|b| {
+                        if b.2 {
+                            Color::from_rgb(240, 200, 60)
+                        } else {
+                            Color::from_rgb(170, 120, 70)
+                        }
+                    })),
+            )?;
+            self.last_boxes = now;
+        }
         rec.log(
             "plots/vacuum_kpa",
             &Scalars::single(twin.vacuum_pressure() / 1e3),
@@ -297,23 +318,18 @@ impl Recorder {
                 0.0
             }),
         )?;
-        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+        let (f, tq) = (obs.wrench.force, obs.wrench.torque);
+        rec.log("plots/force", &Scalars::new([f.x, f.y, f.z]))?;
+        rec.log("plots/torque", &Scalars::new([tq.x, tq.y, tq.z]))?;
+        if tick.is_multiple_of(CONTACT_LOG_EVERY) {
+            let contacts = twin.contacts();
             rec.log(
-                format!("plots/force/{axis}"),
-                &Scalars::single(obs.wrench.force[i]),
-            )?;
-            rec.log(
-                format!("plots/torque/{axis}"),
-                &Scalars::single(obs.wrench.torque[i]),
+                "world/contacts",
+                &Points3D::new(contacts.iter().map(|c| v3(&c.point)))
+                    .with_radii([0.006f32])
+                    .with_colors([Color::from_rgb(230, 30, 30)]),
             )?;
         }
-        let contacts = twin.contacts();
-        rec.log(
-            "world/contacts",
-            &Points3D::new(contacts.iter().map(|c| v3(&c.point)))
-                .with_radii([0.006f32])
-                .with_colors([Color::from_rgb(230, 30, 30)]),
-        )?;
         for e in &twin.events()[self.events_logged..] {
             let (level, text) = describe(e);
             rec.log("log/events", &TextLog::new(text).with_level(level))?;
@@ -363,6 +379,25 @@ fn describe(e: &Event) -> (TextLogLevel, String) {
 
 impl Observer for Recorder {
     fn start(&mut self, twin: &Twin) -> Result<(), String> {
+        self.capsules = twin
+            .model()
+            .chain
+            .links
+            .iter()
+            .flat_map(|l| {
+                l.collisions.iter().filter_map(move |c| match c.shape {
+                    CollisionShape::Capsule { radius, length } => Some((
+                        l.frame,
+                        l.frame_from_link
+                            * c.link_from_shape
+                            * Isometry3::translation(0.0, 0.0, -length / 2.0),
+                        length,
+                        radius,
+                    )),
+                    _ => None,
+                })
+            })
+            .collect();
         self.log_static_scene(twin).map_err(err)?;
         let obs = robots::Robot::observe(twin);
         self.log_tick(twin, &obs, 0).map_err(err)

@@ -83,14 +83,15 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
     }
     for entity in [
         "/world/boxes",
-        "/world/robot/frame6",
+        "/world/robot/links",
         "/world/robot/flange",
         "/world/robot/flange/gripper",
         "/world/cell/cart",
         "/world/cell/pallet",
         "/world/cell/peg/peg",
         "/plots/vacuum_kpa",
-        "/plots/torque/x",
+        "/plots/torque",
+        "/plots/force",
         "/log/events",
         "/scenario",
         "/report",
@@ -101,10 +102,17 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
             rows.keys()
         );
     }
+    // Boxes are logged on the ticks they moved (the carried box moves on most), the signals on
+    // every tick.
     assert!(
-        rows["/world/boxes"] > 10_000,
-        "one row per tick: {}",
+        rows["/world/boxes"] > 1_000,
+        "box rows: {}",
         rows["/world/boxes"]
+    );
+    assert!(
+        rows["/plots/vacuum_kpa"] > 15_000,
+        "one row per tick: {}",
+        rows["/plots/vacuum_kpa"]
     );
     assert!(
         timelines.contains("tick") && timelines.contains("sim_time"),
