@@ -54,6 +54,9 @@ const ARM_BOX_PENETRATION: f32 = 0.005;
 /// gripper or a moving box comes within `WAKE_DISTANCE` (m). Only with `[sim] sleeping`.
 const FREEZE_DISTANCE: f64 = 0.6;
 const WAKE_DISTANCE: f64 = 0.45;
+/// Frozen boxes farther than this have their collider disabled: more than a box spacing
+/// (0.33 m) beyond `WAKE_DISTANCE`, so no live box rests on a disabled one.
+const DISABLE_DISTANCE: f64 = 0.85;
 /// Speed below which a box counts as at rest (m/s, rad/s): above the solver's jitter in an
 /// awake stack.
 const REST_SPEED: f32 = 0.02;
@@ -1033,8 +1036,13 @@ impl Twin {
                 if d < WAKE_DISTANCE {
                     body.set_body_type(RigidBodyType::Dynamic, true);
                     if let Some(c) = self.world.colliders.get_mut(b.collider) {
+                        c.set_enabled(true);
                         c.set_collision_groups(groups(BOXES, ARM | BOXES | FIXED));
                     }
+                } else if let Some(c) = self.world.colliders.get_mut(b.collider) {
+                    // Deep inside the frozen zone no live box can touch it: take its collider
+                    // out of the broad phase, whose pairs cost time even between fixed bodies.
+                    c.set_enabled(d < DISABLE_DISTANCE);
                 }
             } else if held != Some(i)
                 && d > FREEZE_DISTANCE
