@@ -77,6 +77,28 @@ impl Recorder {
     /// Stream to a viewer: connect to one listening at `url`, or spawn `rerun` from PATH.
     pub fn live(url: Option<&str>, recording_id: &str) -> Result<Recorder, String> {
         let builder = RecordingStreamBuilder::new(APP_ID).recording_id(recording_id);
+        if let Some(u) = url {
+            // A gRPC sink with nobody listening never lets the process exit (rerun issue #9909):
+            // check that something accepts connections first.
+            let addr = u
+                .split("://")
+                .nth(1)
+                .and_then(|rest| rest.split('/').next())
+                .unwrap_or("");
+            let listening = std::net::ToSocketAddrs::to_socket_addrs(addr)
+                .ok()
+                .and_then(|mut a| a.next())
+                .is_some_and(|a| {
+                    std::net::TcpStream::connect_timeout(&a, std::time::Duration::from_secs(1))
+                        .is_ok()
+                });
+            if !listening {
+                return Err(format!(
+                    "--viewer {u}: nothing listens at `{addr}`; start a viewer there first \
+                     (`rerun --port PORT`), or give --viewer without a URL to spawn one"
+                ));
+            }
+        }
         let rec = match url {
             Some(u) => builder.connect_grpc_opts(u.to_string()),
             None => builder.spawn(),

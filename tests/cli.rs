@@ -64,6 +64,10 @@ fn run_writes_a_json_report_and_rejects_bad_arguments() {
     }
     assert_eq!(v["outcome"], "completed");
     assert_eq!(v["seed"], 4);
+    // A viewer URL nobody listens at is refused up front (a gRPC sink would hang at exit).
+    let o = palletwin(&["run", "--viewer", "rerun+http://127.0.0.1:1/proxy"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing listens"), "{}", stderr(&o));
     let o = palletwin(&["run", "--max-time", "-3"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--max-time"));
