@@ -301,7 +301,11 @@ pub fn run(
             let _ = twin.step(&Command::stop(obs.digital_outputs));
             break (Outcome::Failed, Some("protective stop".into()));
         }
-        if grasp_offset_true.is_none() && obs.input(robots::io::DI_PART_PRESENT) {
+        // The offset is defined for top grasps (the probe episode); rack picks grasp a side.
+        if grasp_offset_true.is_none()
+            && matches!(routine, Controller::Probe(_))
+            && obs.input(robots::io::DI_PART_PRESENT)
+        {
             grasp_offset_true = twin.true_grasp_offset().map(|(x, y, t)| [x, y, t]);
         }
         if let Some(o) = observer.as_deref_mut() {

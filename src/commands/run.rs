@@ -146,6 +146,12 @@ fn summarize(r: &EpisodeReport) -> String {
         r.events.len(),
         r.max_penetration_m * 1e3
     );
+    if !r.placed.is_empty() || !r.skipped.is_empty() {
+        s += &format!("boxes handled: {}\n", r.placed.join(", "));
+        for (name, why) in &r.skipped {
+            s += &format!("skipped {name}: {why}\n");
+        }
+    }
     if let Some(p) = &r.probe {
         s += &format!(
             "peg contact: {:.2} N m after {:.1} mm of push, contact at ({:.1}, {:.1}) mm in the gripper\n",
