@@ -1042,7 +1042,10 @@ impl Twin {
                 } else if let Some(c) = self.world.colliders.get_mut(b.collider) {
                     // Deep inside the frozen zone no live box can touch it: take its collider
                     // out of the broad phase, whose pairs cost time even between fixed bodies.
-                    c.set_enabled(d < DISABLE_DISTANCE);
+                    let enabled = d < DISABLE_DISTANCE;
+                    if c.is_enabled() != enabled {
+                        c.set_enabled(enabled);
+                    }
                 }
             } else if held != Some(i)
                 && d > FREEZE_DISTANCE
