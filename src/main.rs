@@ -58,6 +58,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Estimate a held box's displacement from induced contacts (thesis §4.2.2).
+    Estimate {
+        /// JSON file: {"vertices":[[x,y]x4], "contacts":[[x,y],...], "regularization":[ex,ey,et]}
+        /// in the gripper frame (m).
+        #[arg(long)]
+        input: PathBuf,
+        /// Print `{"displacement":{"x","y","theta"},"determined":[..],"residual":..}`.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks (release build): `bench twin` times the physics twin.
     Bench {
         #[command(subcommand)]
@@ -172,6 +182,7 @@ fn main() -> ExitCode {
             viewer: viewer.map(|v| if v == "spawn" { None } else { Some(v) }),
             json,
         }),
+        Some(Command::Estimate { input, json }) => commands::estimate::run(&input, json),
         Some(Command::Bench { command }) => match command {
             BenchCommand::Twin => commands::bench::twin(),
         },

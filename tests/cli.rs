@@ -287,3 +287,58 @@ fn a_reader_that_closes_the_pipe_early_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.status.success(), "{err}");
 }
+
+#[test]
+fn estimate_reads_contacts_and_rejects_bad_files() {
+    let dir = std::env::temp_dir().join(format!("palletwin-est-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let outline = "[[-0.1575,-0.115],[0.1575,-0.115],[0.1575,0.115],[-0.1575,0.115]]";
+    // Three contacts on a box shifted by (5, -3) mm: on the bottom edge twice and the right edge.
+    let good = dir.join("good.json");
+    std::fs::write(
+        &good,
+        format!(
+            "{{\"vertices\":{outline},\"contacts\":[[-0.05,-0.118],[0.05,-0.118],[0.1625,0.02]],\"regularization\":[1e-7,1e-7,1e-7]}}"
+        ),
+    )
+    .unwrap();
+    let o = palletwin(&["estimate", "--input", good.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let d = &v["displacement"];
+    assert!((d["x"].as_f64().unwrap() - 0.005).abs() < 1e-6, "{v}");
+    assert!((d["y"].as_f64().unwrap() + 0.003).abs() < 1e-6, "{v}");
+    assert!(d["theta"].as_f64().unwrap().abs() < 1e-6, "{v}");
+    assert_eq!(v["determined"], serde_json::json!(["x", "y", "theta"]));
+    for (name, body, expect) in [
+        (
+            "none.json",
+            format!("{{\"vertices\":{outline},\"contacts\":[]}}"),
+            "at least 1 contact",
+        ),
+        (
+            "flat.json",
+            "{\"vertices\":[[0,0],[1,0],[2,0],[3,0]],\"contacts\":[[0,0]]}".to_string(),
+            "degenerate",
+        ),
+        (
+            "three.json",
+            "{\"vertices\":[[0,0],[1,0],[1,1]],\"contacts\":[[0,0]]}".to_string(),
+            "vertices",
+        ),
+        (
+            "typo.json",
+            format!("{{\"vertices\":{outline},\"contact\":[[0,0]]}}"),
+            "contact",
+        ),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, body).unwrap();
+        let o = palletwin(&["estimate", "--input", p.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.contains(name) && err.contains(expect), "{name}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{name}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,69 @@
+//! `palletwin estimate`: the in-hand displacement estimator on contact points from a file.
+
+use std::path::Path;
+
+use nalgebra::Vector2;
+use serde::Deserialize;
+
+use control::estimate::{DEFAULT_REGULARIZATION, EstimateInput, estimate};
+
+use crate::Failure;
+
+/// The input file: the ideal outline and the contacts in the gripper frame (m).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InputFile {
+    vertices: [[f64; 2]; 4],
+    contacts: Vec<[f64; 2]>,
+    #[serde(default)]
+    regularization: Option<[f64; 3]>,
+}
+
+const FORMAT: &str = "expected {\"vertices\":[[x,y],[x,y],[x,y],[x,y]], \"contacts\":[[x,y],...], \"regularization\":[eps_x,eps_y,eps_theta]} (m; regularization optional)";
+
+/// Run the estimator on `path`.
+pub fn run(path: &Path, json: bool) -> Result<String, Failure> {
+    let name = path.display();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::Input(format!("{name}: cannot read: {e}")))?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    let file: InputFile = serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let inner = e.into_inner();
+        Failure::Input(format!(
+            "{name}:{}:{}: field `{field}`: {inner}; fix: {FORMAT}",
+            inner.line(),
+            inner.column()
+        ))
+    })?;
+    let input = EstimateInput {
+        vertices: file.vertices.map(|[x, y]| Vector2::new(x, y)),
+        contacts: file
+            .contacts
+            .iter()
+            .map(|[x, y]| Vector2::new(*x, *y))
+            .collect(),
+        regularization: file.regularization.unwrap_or(DEFAULT_REGULARIZATION),
+    };
+    let e = estimate(&input).map_err(|err| Failure::Input(format!("{name}: {err}")))?;
+    if json {
+        return serde_json::to_string_pretty(&e)
+            .map(|s| format!("{s}\n"))
+            .map_err(|err| Failure::Job(err.to_string()));
+    }
+    let d = e.displacement;
+    Ok(format!(
+        "displacement: x {:.2} mm, y {:.2} mm, theta {:.3} deg (the actual outline is this applied to the ideal one)\n\
+         determined by the {} contacts: {}\nresidual: {:.3} mm\n",
+        d.x * 1e3,
+        d.y * 1e3,
+        d.theta.to_degrees(),
+        input.contacts.len(),
+        if e.determined.is_empty() {
+            "nothing".to_string()
+        } else {
+            e.determined.join(", ")
+        },
+        e.residual * 1e3
+    ))
+}
