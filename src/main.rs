@@ -68,6 +68,19 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Contact plans for the estimator: reference points p1-p12, configurations M1-M24, and
+    /// the Move/Rotate/Collide sequence for one of them.
+    Contacts {
+        /// Plan this configuration (M1 .. M24).
+        #[arg(long)]
+        config: Option<String>,
+        /// Plan these reference points (1 .. 12, comma separated).
+        #[arg(long)]
+        points: Option<String>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks (release build): `bench twin` times the physics twin.
     Bench {
         #[command(subcommand)]
@@ -183,6 +196,11 @@ fn main() -> ExitCode {
             json,
         }),
         Some(Command::Estimate { input, json }) => commands::estimate::run(&input, json),
+        Some(Command::Contacts {
+            config,
+            points,
+            json,
+        }) => commands::contacts::run(config.as_deref(), points.as_deref(), json),
         Some(Command::Bench { command }) => match command {
             BenchCommand::Twin => commands::bench::twin(),
         },

@@ -342,3 +342,31 @@ fn estimate_reads_contacts_and_rejects_bad_files() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn contacts_lists_the_configurations_and_plans_one() {
+    let o = palletwin(&["contacts"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("| p12 |") && out.contains("| M24 |"), "{out}");
+    let o = palletwin(&["contacts", "--config", "M22", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let collides = v["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["action"] == "collide")
+        .count();
+    assert_eq!(collides, 6);
+    assert!(v["duration"].as_f64().unwrap() > 0.0);
+    for args in [
+        &["contacts", "--config", "M25"][..],
+        &["contacts", "--points", "0,3"][..],
+        &["contacts", "--config", "M1", "--points", "1"][..],
+    ] {
+        let o = palletwin(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{args:?}");
+    }
+}

@@ -4,6 +4,7 @@
 //!
 //! A routine is `update(&Observation) -> Step`: no clock (time comes from observations), no I/O.
 
+pub mod contacts;
 pub mod estimate;
 pub mod motion;
 pub mod pick;

@@ -1,0 +1,414 @@
+//! Contact plans of the induced-collision estimation (thesis §4.3.2, Fig. 4.10): the 12 reference
+//! points p1-p12 (three per side of the box outline), the 24 configurations M1-M24, and the order
+//! of *Move*, *Rotate* and *Collide* actions that visits a configuration's points in the least time.
+//!
+//! The thesis gives only the configurations' sizes and a few hints, not their members; the sets
+//! below are this project's, chosen to keep those hints (documented per set). Frames: the ideal
+//! box outline in the gripper frame, centred, x along the box's length.
+//!
+//! Reference points, counter-clockwise from the +x side, each at 25 %, 50 % and 75 % along its
+//! side: p1-p3 on the +x side (x = +l/2, y = -w/4, 0, +w/4), p4-p6 on the +y side, p7-p9 on the -x
+//! side, p10-p12 on the -y side.
+
+use nalgebra::Vector2;
+use serde::Serialize;
+
+/// A reference contact point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReferencePoint {
+    /// 1..=12.
+    pub index: usize,
+    /// Side 0 (+x), 1 (+y), 2 (-x), 3 (-y).
+    pub side: usize,
+    /// Position on the ideal outline, gripper frame (m).
+    pub position: [f64; 2],
+}
+
+/// The 12 reference points of an outline `length` x `width` (m).
+pub fn reference_points(length: f64, width: f64) -> [ReferencePoint; 12] {
+    let (l, w) = (length / 2.0, width / 2.0);
+    // Corners counter-clockwise starting at the -y end of the +x side.
+    let corners = [
+        Vector2::new(l, -w),
+        Vector2::new(l, w),
+        Vector2::new(-l, w),
+        Vector2::new(-l, -w),
+    ];
+    std::array::from_fn(|i| {
+        let side = i / 3;
+        let t = [0.25, 0.5, 0.75][i % 3];
+        let (a, b) = (corners[side], corners[(side + 1) % 4]);
+        let p = a + (b - a) * t;
+        ReferencePoint {
+            index: i + 1,
+            side,
+            position: [p.x, p.y],
+        }
+    })
+}
+
+/// The 24 configurations, `(name, reference point indices, why)`.
+pub const CONFIGURATIONS: [(&str, &[usize], &str); 24] = [
+    ("M1", &[5], "one point, middle of a long side"),
+    (
+        "M2",
+        &[2],
+        "one point on the gripper's x axis, on a side parallel to y: fixes x only (§4.3.2)",
+    ),
+    ("M3", &[2, 5], "two adjacent sides"),
+    ("M4", &[2, 8], "two points on opposite sides (§4.3.2)"),
+    ("M5", &[5, 11], "two points on opposite sides (§4.3.2)"),
+    ("M6", &[4, 6, 2], "two on a long side, one on a short side"),
+    ("M7", &[1, 3, 5], "two on a short side, one on a long side"),
+    (
+        "M8",
+        &[1, 5, 7],
+        "three sides, the short sides off-centre in opposite senses: fixes all three dofs",
+    ),
+    ("M9", &[5, 2, 11], "three sides, middles"),
+    ("M10", &[1, 2, 3], "one short side"),
+    ("M11", &[4, 5, 6], "one long side"),
+    ("M12", &[1, 6, 9], "off-centre points on three sides"),
+    (
+        "M13",
+        &[4, 6, 1, 3],
+        "two on a long side, two on a short side",
+    ),
+    ("M14", &[2, 5, 8, 11], "all four sides, middles"),
+    ("M15", &[4, 6, 10, 12], "both long sides, two each"),
+    ("M16", &[1, 3, 7, 9], "both short sides, two each"),
+    ("M17", &[4, 6, 2, 8], "two on a long side, both short sides"),
+    ("M18", &[4, 5, 6, 2], "a full long side and a short side"),
+    (
+        "M19",
+        &[4, 5, 6, 1, 3],
+        "a full long side, two on a short side",
+    ),
+    (
+        "M20",
+        &[2, 4, 6, 8, 11],
+        "five points on all four sides (§4.3.2)",
+    ),
+    ("M21", &[1, 2, 3, 4, 5, 6], "two full adjacent sides"),
+    (
+        "M22",
+        &[1, 3, 4, 6, 7, 9],
+        "two points on each of three sides (§4.3.2)",
+    ),
+    (
+        "M23",
+        &[1, 3, 4, 6, 7, 9, 10, 12],
+        "two points on each side",
+    ),
+    (
+        "M24",
+        &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12],
+        "all twelve",
+    ),
+];
+
+/// The points of configuration `name` (`M1`..`M24`).
+pub fn configuration(name: &str) -> Option<&'static [usize]> {
+    CONFIGURATIONS
+        .iter()
+        .find(|(n, _, _)| n.eq_ignore_ascii_case(name))
+        .map(|(_, points, _)| *points)
+}
+
+/// One action of the induced-collision sequence (§4.2.1), in the gripper frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "action", rename_all = "snake_case")]
+pub enum Action {
+    /// Turn the box about the vertical axis (rad) so another side faces the peg.
+    Rotate {
+        /// Angle (rad), a multiple of 90 deg.
+        angle: f64,
+    },
+    /// Shift the box across the approach direction (m) to line a point up with the peg.
+    Move {
+        /// Lateral distance (m).
+        distance: f64,
+    },
+    /// Push towards the peg until contact, then back off.
+    Collide {
+        /// Reference point (1..=12).
+        point: usize,
+    },
+}
+
+/// Durations the planner weighs (s, m/s, rad/s): rotations cost more than moves (§4.3.3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActionCosts {
+    /// Fixed cost of a rotation (s): retreat from the peg, turn, come back.
+    pub rotate_overhead: f64,
+    /// Rotation speed about the vertical (rad/s).
+    pub rotate_speed: f64,
+    /// Fixed cost of a lateral move (s).
+    pub move_overhead: f64,
+    /// Lateral move speed (m/s).
+    pub move_speed: f64,
+    /// One collide and back-off (s): a 30 mm gap at 10 mm/s and the way back.
+    pub collide: f64,
+}
+
+impl Default for ActionCosts {
+    fn default() -> Self {
+        ActionCosts {
+            rotate_overhead: 2.0,
+            rotate_speed: 0.5,
+            move_overhead: 0.5,
+            move_speed: 0.05,
+            collide: 5.0,
+        }
+    }
+}
+
+/// A planned sequence with its estimated duration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ActionPlan {
+    /// The actions, in order.
+    pub actions: Vec<Action>,
+    /// Estimated duration (s).
+    pub duration: f64,
+}
+
+/// Position of a point along its side, in the direction the side is traversed
+/// counter-clockwise (m).
+fn along(p: &ReferencePoint) -> f64 {
+    let [x, y] = p.position;
+    match p.side {
+        0 => y,
+        1 => -x,
+        2 => -y,
+        _ => x,
+    }
+}
+
+/// The fastest order of actions that induces a contact at each of `points` (indices into
+/// `reference_points(length, width)`), starting with side 0 facing the peg and the peg lined
+/// up with the middle of that side. Exhaustive over the order of the sides visited and the
+/// direction each side is swept: at most 4! x 2^4 = 384 candidates.
+pub fn plan_actions(points: &[usize], length: f64, width: f64, costs: &ActionCosts) -> ActionPlan {
+    let refs = reference_points(length, width);
+    let mut by_side: [Vec<ReferencePoint>; 4] = Default::default();
+    for &i in points {
+        if let Some(p) = refs.get(i.wrapping_sub(1))
+            && !by_side[p.side].iter().any(|q| q.index == p.index)
+        {
+            by_side[p.side].push(*p);
+        }
+    }
+    for side in &mut by_side {
+        side.sort_by(|a, b| along(a).total_cmp(&along(b)));
+    }
+    let sides: Vec<usize> = (0..4).filter(|&s| !by_side[s].is_empty()).collect();
+    let mut best: Option<ActionPlan> = None;
+    for order in permutations(&sides) {
+        for mask in 0..(1u32 << order.len()) {
+            let plan = build(&order, mask, &by_side, costs);
+            if best
+                .as_ref()
+                .is_none_or(|b| plan.duration < b.duration - 1e-12)
+            {
+                best = Some(plan);
+            }
+        }
+    }
+    best.unwrap_or(ActionPlan {
+        actions: Vec::new(),
+        duration: 0.0,
+    })
+}
+
+fn build(
+    order: &[usize],
+    mask: u32,
+    by_side: &[Vec<ReferencePoint>; 4],
+    costs: &ActionCosts,
+) -> ActionPlan {
+    let mut actions = Vec::new();
+    let mut duration = 0.0;
+    let mut facing = 0usize;
+    let mut offset = 0.0; // where along the facing side the peg is lined up
+    for (k, &side) in order.iter().enumerate() {
+        if side != facing {
+            // The shorter way round: +-90 or 180 deg.
+            let steps = (side + 4 - facing) % 4;
+            let quarter = std::f64::consts::FRAC_PI_2;
+            let angle = match steps {
+                1 => quarter,
+                2 => 2.0 * quarter,
+                _ => -quarter,
+            };
+            actions.push(Action::Rotate { angle });
+            duration += costs.rotate_overhead + angle.abs() / costs.rotate_speed;
+            facing = side;
+            offset = 0.0;
+        }
+        let mut pts = by_side[side].clone();
+        if mask & (1 << k) != 0 {
+            pts.reverse();
+        }
+        for p in pts {
+            let d = along(&p) - offset;
+            if d.abs() > 1e-12 {
+                actions.push(Action::Move { distance: d });
+                duration += costs.move_overhead + d.abs() / costs.move_speed;
+                offset = along(&p);
+            }
+            actions.push(Action::Collide { point: p.index });
+            duration += costs.collide;
+        }
+    }
+    ActionPlan { actions, duration }
+}
+
+fn permutations(items: &[usize]) -> Vec<Vec<usize>> {
+    if items.len() <= 1 {
+        return vec![items.to_vec()];
+    }
+    let mut out = Vec::new();
+    for i in 0..items.len() {
+        let mut rest = items.to_vec();
+        let first = rest.remove(i);
+        for mut p in permutations(&rest) {
+            p.insert(0, first);
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::{DEFAULT_REGULARIZATION, EstimateInput, estimate};
+
+    const L: f64 = 0.315;
+    const W: f64 = 0.23;
+
+    fn sides_of(points: &[usize]) -> Vec<usize> {
+        let refs = reference_points(L, W);
+        let mut s: Vec<usize> = points.iter().map(|&i| refs[i - 1].side).collect();
+        s.sort();
+        s
+    }
+
+    #[test]
+    fn the_configurations_have_the_thesis_sizes_and_hints() {
+        let mut sizes: Vec<usize> = CONFIGURATIONS.iter().map(|(_, p, _)| p.len()).collect();
+        sizes.sort();
+        assert_eq!(
+            sizes,
+            vec![
+                1, 1, 2, 2, 2, 3, 3, 3, 3, 3, 3, 3, 4, 4, 4, 4, 4, 4, 5, 5, 6, 6, 8, 12
+            ]
+        );
+        for (name, points, _) in CONFIGURATIONS {
+            let mut sorted = points.to_vec();
+            sorted.sort();
+            sorted.dedup();
+            assert_eq!(sorted.len(), points.len(), "{name} repeats a point");
+            assert!(points.iter().all(|&i| (1..=12).contains(&i)), "{name}");
+        }
+        let opposite = |m: &str| {
+            let s = sides_of(configuration(m).unwrap());
+            s.len() == 2 && (s[1] - s[0]) == 2
+        };
+        assert!(opposite("M4") && opposite("M5"));
+        let mut m20 = sides_of(configuration("M20").unwrap());
+        m20.dedup();
+        assert_eq!((configuration("M20").unwrap().len(), m20.len()), (5, 4));
+        let m22 = sides_of(configuration("M22").unwrap());
+        let mut distinct = m22.clone();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 3);
+        assert!(
+            distinct
+                .iter()
+                .all(|s| m22.iter().filter(|x| *x == s).count() == 2)
+        );
+        assert_eq!(configuration("m24").unwrap().len(), 12);
+    }
+
+    #[test]
+    fn m2_determines_only_x_and_three_sides_determine_everything() {
+        let refs = reference_points(L, W);
+        let v = [
+            Vector2::new(-L / 2.0, -W / 2.0),
+            Vector2::new(L / 2.0, -W / 2.0),
+            Vector2::new(L / 2.0, W / 2.0),
+            Vector2::new(-L / 2.0, W / 2.0),
+        ];
+        let run = |m: &str| {
+            let contacts = configuration(m)
+                .unwrap()
+                .iter()
+                .map(|&i| Vector2::from(refs[i - 1].position))
+                .collect();
+            estimate(&EstimateInput {
+                vertices: v,
+                contacts,
+                regularization: DEFAULT_REGULARIZATION,
+            })
+            .unwrap()
+            .determined
+        };
+        assert_eq!(run("M2"), vec!["x"]);
+        assert_eq!(run("M4"), vec!["x"]);
+        assert_eq!(run("M8"), vec!["x", "y", "theta"]);
+        assert_eq!(run("M24"), vec!["x", "y", "theta"]);
+    }
+
+    #[test]
+    fn the_plan_visits_every_point_once_with_the_fewest_turns() {
+        let costs = ActionCosts::default();
+        for (name, points, _) in CONFIGURATIONS {
+            let plan = plan_actions(points, L, W, &costs);
+            let mut visited: Vec<usize> = plan
+                .actions
+                .iter()
+                .filter_map(|a| match a {
+                    Action::Collide { point } => Some(*point),
+                    _ => None,
+                })
+                .collect();
+            visited.sort();
+            let mut expected = points.to_vec();
+            expected.sort();
+            assert_eq!(visited, expected, "{name}");
+            // One rotation per extra side at most.
+            let mut sides = sides_of(points);
+            sides.dedup();
+            let turns = plan
+                .actions
+                .iter()
+                .filter(|a| matches!(a, Action::Rotate { .. }))
+                .count();
+            assert!(
+                turns <= sides.len(),
+                "{name}: {turns} turns for {} sides",
+                sides.len()
+            );
+        }
+        // A single side needs no rotation; sweeping it in order moves the least.
+        let one = plan_actions(&[1, 2, 3], L, W, &costs);
+        assert!(
+            one.actions
+                .iter()
+                .all(|a| !matches!(a, Action::Rotate { .. }))
+        );
+        let moved: f64 = one
+            .actions
+            .iter()
+            .map(|a| match a {
+                Action::Move { distance } => distance.abs(),
+                _ => 0.0,
+            })
+            .sum();
+        assert!((moved - (W / 4.0 + W / 2.0)).abs() < 1e-12, "{moved}");
+        // More points never take less time.
+        let t = |m: &str| plan_actions(configuration(m).unwrap(), L, W, &costs).duration;
+        assert!(t("M2") < t("M8") && t("M8") < t("M24"));
+    }
+}
