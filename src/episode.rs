@@ -8,7 +8,9 @@ use serde::Serialize;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
 
-use control::{PickAndPlace, PickAndProbe, PickTask, ProbeConfig, ProbeResult, Routine, Step};
+use control::{
+    PickAndPlace, PickAndProbe, PickTask, ProbeConfig, ProbeFace, ProbeResult, Routine, Step,
+};
 use robots::{Command, Observation, Robot};
 use sim::{Event, Twin};
 
@@ -120,7 +122,7 @@ pub fn controller_for(twin: &Twin) -> Result<(Controller, String), String> {
     if twin.scenario().pegs.is_empty() {
         return rack_controller(twin);
     }
-    let (p, name) = probe_controller(twin)?;
+    let (p, name) = probe_controller(twin, ProbeFace::LongSide)?;
     Ok((Controller::Probe(p), name))
 }
 
@@ -217,8 +219,9 @@ fn rack_controller(twin: &Twin) -> Result<(Controller, String), String> {
     ))
 }
 
-/// The peg probe on the first box of the first loaded pallet.
-fn probe_controller(twin: &Twin) -> Result<(PickAndProbe, String), String> {
+/// The peg probe on the first box of the first loaded pallet, pushing `face` onto the peg;
+/// tau_max 1 N m for boxes under 1 kg, else 3 N m (thesis §4.3.1).
+pub fn probe_controller(twin: &Twin, face: ProbeFace) -> Result<(PickAndProbe, String), String> {
     let scenario = twin.scenario();
     let peg = scenario
         .pegs
@@ -240,11 +243,16 @@ fn probe_controller(twin: &Twin) -> Result<(PickAndProbe, String), String> {
     let peg_xy = Vector2::new(peg_bottom.x, peg_bottom.y);
     // The box hangs from its top face, so a push tilts it about the cups and its face leans onto
     // the highest point of contact: the peg's top rim, half a box height below the cup plane
-    // (physics-model.md §1.4). Push from the robot's side, away from the base.
+    // (physics-model.md §1.4).
     let contact_z = peg_bottom.z + peg.height;
-    let approach = peg_xy;
+    // A long side goes onto the peg from the robot's side; a short side from beyond the peg
+    // (towards the robot), since the box's length along the push would reach the upper arm.
+    let approach = match face {
+        ProbeFace::LongSide => peg_xy,
+        ProbeFace::ShortSide => -peg_xy,
+    };
     let tau_max = if target.mass < 1.0 { 1.0 } else { 3.0 };
-    let config = ProbeConfig::new(
+    let mut config = ProbeConfig::new(
         base_from_world * detected,
         Vector3::new(target.size.x, target.size.y, target.size.z),
         twin.gripper().flange_from_tcp,
@@ -254,6 +262,7 @@ fn probe_controller(twin: &Twin) -> Result<(PickAndProbe, String), String> {
         approach,
         tau_max,
     );
+    config.face = face;
     Ok((
         PickAndProbe::new(twin.model().clone(), config),
         target.name.clone(),

@@ -1,5 +1,6 @@
 //! The palletwin application layer: the episode runner (backend, controller, loop, report) and
 //! the Rerun recorder, shared by the `palletwin` binary and the end-to-end tests.
 
+pub mod calibrate;
 pub mod episode;
 pub mod record;

@@ -81,6 +81,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Measure the contact-detection offsets f_x, f_y in the twin (thesis §4.3.1).
+    Calibrate {
+        /// The scenario (a cart cell with a peg); the embedded default when left out.
+        scenario: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks (release build): `bench twin` times the physics twin.
     Bench {
         #[command(subcommand)]
@@ -196,6 +204,9 @@ fn main() -> ExitCode {
             json,
         }),
         Some(Command::Estimate { input, json }) => commands::estimate::run(&input, json),
+        Some(Command::Calibrate { scenario, json }) => {
+            commands::calibrate::run(scenario.as_deref(), json)
+        }
         Some(Command::Contacts {
             config,
             points,

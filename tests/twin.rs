@@ -354,3 +354,29 @@ fn the_rack_episode_pulls_boxes_out_and_puts_them_back() {
         report.max_penetration_m
     );
 }
+
+#[test]
+fn the_contact_calibration_finds_the_tilt_overshoot_growing_with_the_load() {
+    let cal = palletwin::calibrate::calibrate(&default_with(""), &[0.25, 1.6]).unwrap();
+    assert_eq!(cal.pushes.len(), 4);
+    for p in &cal.pushes {
+        // The detected contact lies inside the box (it tilted before the torque passed
+        // tau_max), by millimetres.
+        assert!(p.depth > 0.5e-3 && p.depth < 20e-3, "{p:?}");
+    }
+    for face in [control::ProbeFace::ShortSide, control::ProbeFace::LongSide] {
+        let d = |m: f64| {
+            cal.pushes
+                .iter()
+                .find(|p| p.face == face && (p.mass - m).abs() < 1e-9)
+                .unwrap()
+                .depth
+        };
+        assert!(
+            d(1.6) > d(0.25),
+            "{face:?}: heavy {} vs empty {}",
+            d(1.6),
+            d(0.25)
+        );
+    }
+}

@@ -39,6 +39,18 @@ pub struct ProbeConfig {
     pub max_travel: f64,
     /// Cup lip stand-off above the top face when the vacuum is switched on (m).
     pub standoff: f64,
+    /// Which side of the box meets the peg.
+    pub face: ProbeFace,
+}
+
+/// The side of the held box pushed onto the peg.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProbeFace {
+    /// A long side (the box's length across the push): the contact lands on TCP +y.
+    LongSide,
+    /// A short side (the box's length along the push): the contact lands on TCP +x.
+    ShortSide,
 }
 
 impl ProbeConfig {
@@ -67,6 +79,7 @@ impl ProbeConfig {
             start_gap: 0.03,
             max_travel: 0.06,
             standoff: 0.001,
+            face: ProbeFace::LongSide,
         }
     }
 }
@@ -82,7 +95,8 @@ pub struct ProbeResult {
     pub torque: f64,
     /// Time of detection (s).
     pub time: f64,
-    /// The peg point in the TCP frame at detection (m): the contact point the estimator uses.
+    /// The peg's surface point facing the box, in the TCP frame at detection (m): the contact
+    /// point the estimator uses.
     pub contact_in_tcp: [f64; 3],
 }
 
@@ -177,16 +191,24 @@ impl PickAndProbe {
             })
     }
 
-    /// TCP pose at the start of the push: the box beside the peg, its y axis along the push.
+    /// TCP pose at the start of the push: the box beside the peg, the chosen face towards it.
     fn probe_start_tcp(&self) -> Isometry3<f64> {
         let c = &self.config;
         let u = Vector3::new(c.approach.x, c.approach.y, 0.0);
-        let centre = Vector3::new(c.peg_xy.x, c.peg_xy.y, 0.0)
-            - u * (c.box_size.y / 2.0 + c.peg_radius + c.start_gap);
+        let depth = match c.face {
+            ProbeFace::LongSide => c.box_size.y / 2.0,
+            ProbeFace::ShortSide => c.box_size.x / 2.0,
+        };
+        let centre =
+            Vector3::new(c.peg_xy.x, c.peg_xy.y, 0.0) - u * (depth + c.peg_radius + c.start_gap);
         let top = c.contact_z + c.box_size.z / 2.0;
-        // TCP z down, TCP x across the push (along the box's long side).
+        // TCP z down; TCP x across the push for a long side (TCP y = the push), along it for a
+        // short side.
         let z = Vector3::new(0.0, 0.0, -1.0);
-        let x = Vector3::new(-u.y, u.x, 0.0);
+        let x = match c.face {
+            ProbeFace::LongSide => Vector3::new(-u.y, u.x, 0.0),
+            ProbeFace::ShortSide => u,
+        };
         let y = z.cross(&x);
         let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
         Isometry3::from_parts(
@@ -322,9 +344,12 @@ impl PickAndProbe {
                         let start = m.pose_at(0.0);
                         let p = obs.base_from_flange.translation.vector;
                         let tcp = obs.base_from_flange * self.config.flange_from_tcp;
+                        // The peg's surface point facing the box: where a box that had not
+                        // tilted would touch it.
+                        let u = self.config.approach * self.config.peg_radius;
                         let peg = nalgebra::Point3::new(
-                            self.config.peg_xy.x,
-                            self.config.peg_xy.y,
+                            self.config.peg_xy.x - u.x,
+                            self.config.peg_xy.y - u.y,
                             self.config.contact_z,
                         );
                         let c = tcp.inverse() * peg;

@@ -1,6 +1,7 @@
 //! One module per command group.
 
 pub mod bench;
+pub mod calibrate;
 pub mod contacts;
 pub mod estimate;
 pub mod kin;
