@@ -269,6 +269,58 @@ pub fn probe_controller(twin: &Twin, face: ProbeFace) -> Result<(PickAndProbe, S
     ))
 }
 
+/// The contact-plan probe (thesis §4.3.2): pick the first box, then touch the peg with the
+/// reference points `points` (1..=12, `control::contacts`) in the planned order, from beyond the
+/// peg towards the robot so the box has room to turn.
+pub fn estimation_controller(
+    twin: &Twin,
+    points: &[usize],
+) -> Result<(PickAndProbe, String), String> {
+    let (probe, target) = probe_controller(twin, ProbeFace::ShortSide)?;
+    let size = twin
+        .scene()
+        .boxes
+        .iter()
+        .find(|b| b.name == target)
+        .map(|b| b.size)
+        .ok_or("the target box vanished")?;
+    let refs = control::contacts::reference_points(size.x, size.y);
+    let plan = control::contacts::plan_actions(
+        points,
+        size.x,
+        size.y,
+        &control::contacts::ActionCosts::default(),
+    );
+    let normals = [Vector2::x(), Vector2::y(), -Vector2::x(), -Vector2::y()];
+    let targets: Vec<control::ContactTarget> = plan
+        .actions
+        .iter()
+        .filter_map(|a| match a {
+            control::contacts::Action::Collide { point } => refs.get(point - 1),
+            _ => None,
+        })
+        .map(|r| control::ContactTarget {
+            point: Vector2::new(r.position[0], r.position[1]),
+            normal: normals[r.side],
+        })
+        .collect();
+    if targets.is_empty() {
+        return Err("the contact plan has no points".into());
+    }
+    let mut config = probe.config().clone();
+    config.targets = targets;
+    // Push across the line from the robot to the peg: backing off to turn the box then keeps
+    // it at the same distance from the base, clear of the upper arm and of the cart's edge.
+    let p = config.peg_xy;
+    config.approach = Vector2::new(p.y, -p.x).normalize() * APPROACH_SIDE;
+    // A displaced box can meet the peg up to its offset later than planned.
+    config.max_travel = config.start_gap + 0.07;
+    Ok((PickAndProbe::new(twin.model().clone(), config), target))
+}
+
+/// Which way round the contact-plan probe pushes (+1 or -1, see `estimation_controller`).
+const APPROACH_SIDE: f64 = 1.0;
+
 /// Run `routine` on `twin` for at most `max_time` simulated seconds.
 pub fn run(
     twin: &mut Twin,

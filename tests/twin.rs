@@ -380,3 +380,70 @@ fn the_contact_calibration_finds_the_tilt_overshoot_growing_with_the_load() {
         );
     }
 }
+
+/// One contact-plan trial: pick with the scenario's offset mode, touch the peg at the plan's
+/// points, estimate with the outline shrunk by the twin's calibration (empty box: f_x 1.6 mm,
+/// f_y 2.3 mm, `palletwin calibrate`); returns (estimate, true offset).
+fn estimation_trial(
+    config: &str,
+    mode: &str,
+    seed: u64,
+) -> (control::estimate::Estimate, [f64; 3]) {
+    let mut scenario = default_with(&format!("[grasp_offset]\nmode = \"{mode}\"\n"));
+    scenario.seed = seed;
+    let mut twin = Twin::build(&scenario).unwrap();
+    let points = control::contacts::configuration(config).unwrap();
+    let (probe, target) = episode::estimation_controller(&twin, points).unwrap();
+    let mut controller = episode::Controller::Probe(probe);
+    let report = episode::run(&mut twin, &mut controller, &target, 300.0, None).unwrap();
+    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+    let episode::Controller::Probe(probe) = &controller else {
+        unreachable!()
+    };
+    assert_eq!(probe.results().len(), points.len());
+    let (hl, hw) = (0.315 / 2.0 - 0.0016, 0.23 / 2.0 - 0.0023);
+    let v = [
+        nalgebra::Vector2::new(-hl, -hw),
+        nalgebra::Vector2::new(hl, -hw),
+        nalgebra::Vector2::new(hl, hw),
+        nalgebra::Vector2::new(-hl, hw),
+    ];
+    let contacts = probe
+        .results()
+        .iter()
+        .map(|r| nalgebra::Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
+        .collect();
+    let e = control::estimate::estimate(&control::estimate::EstimateInput {
+        vertices: v,
+        contacts,
+        regularization: control::estimate::DEFAULT_REGULARIZATION,
+    })
+    .unwrap();
+    (e, report.grasp_offset_true.unwrap())
+}
+
+#[test]
+fn twelve_contacts_in_the_twin_recover_the_grasp_offset() {
+    let (e, truth) = estimation_trial("M24", "e-det", 1);
+    let d = e.displacement;
+    let err = ((d.x - truth[0]).powi(2) + (d.y - truth[1]).powi(2)).sqrt();
+    assert!(err < 2e-3, "{d:?} vs {truth:?}: {err} m");
+    assert!(
+        (d.theta - truth[2]).abs() < 0.5f64.to_radians(),
+        "{d:?} vs {truth:?}"
+    );
+    assert_eq!(e.determined, vec!["x", "y", "theta"]);
+}
+
+#[test]
+fn one_contact_in_the_twin_reduces_the_manual_grasp_error() {
+    let (e, truth) = estimation_trial("M2", "e-man", 3);
+    let before = (truth[0].powi(2) + truth[1].powi(2)).sqrt();
+    let d = e.displacement;
+    let after = ((d.x - truth[0]).powi(2) + (d.y - truth[1]).powi(2)).sqrt();
+    assert!(
+        after < before,
+        "{after} m after one contact, {before} m before"
+    );
+    assert_eq!(e.determined, vec!["x"]);
+}

@@ -12,4 +12,4 @@ pub mod probe;
 
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
 pub use pick::{PickAndPlace, PickTask};
-pub use probe::{PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};
+pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};

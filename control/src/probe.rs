@@ -39,8 +39,20 @@ pub struct ProbeConfig {
     pub max_travel: f64,
     /// Cup lip stand-off above the top face when the vacuum is switched on (m).
     pub standoff: f64,
-    /// Which side of the box meets the peg.
+    /// Which side of the box meets the peg, when `targets` is empty.
     pub face: ProbeFace,
+    /// Points of the ideal outline to bring against the peg, in order (a contact plan); empty:
+    /// the middle of `face`.
+    pub targets: Vec<ContactTarget>,
+}
+
+/// A point of the ideal box outline to touch the peg with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactTarget {
+    /// The point, TCP frame (m).
+    pub point: Vector2<f64>,
+    /// Outward normal of its side, TCP frame (unit).
+    pub normal: Vector2<f64>,
 }
 
 /// The side of the held box pushed onto the peg.
@@ -80,6 +92,7 @@ impl ProbeConfig {
             max_travel: 0.06,
             standoff: 0.001,
             face: ProbeFace::LongSide,
+            targets: Vec::new(),
         }
     }
 }
@@ -109,7 +122,9 @@ enum Phase {
     Lift(CartesianMove),
     AbovePeg(CartesianMove),
     Lower(CartesianMove),
+    Align(CartesianMove),
     Settle { since: f64, zeroed: bool },
+    Approach(CartesianMove),
     Collide(CartesianMove),
     BackOff(CartesianMove),
     Hold { since: f64 },
@@ -124,7 +139,8 @@ pub struct PickAndProbe {
     phase: Phase,
     outputs: u8,
     wrenches: Vec<Wrench>,
-    result: Option<ProbeResult>,
+    results: Vec<ProbeResult>,
+    next: usize,
     log: Vec<(f64, String)>,
 }
 
@@ -147,14 +163,43 @@ impl PickAndProbe {
             phase: Phase::Start,
             outputs: 0,
             wrenches: Vec::new(),
-            result: None,
+            results: Vec::new(),
+            next: 0,
             log: Vec::new(),
         }
     }
 
-    /// The contact found, once the push has detected it.
+    /// The configuration.
+    pub fn config(&self) -> &ProbeConfig {
+        &self.config
+    }
+
+    /// The first contact found.
     pub fn result(&self) -> Option<&ProbeResult> {
-        self.result.as_ref()
+        self.results.first()
+    }
+
+    /// Every contact found, in the order of the targets.
+    pub fn results(&self) -> &[ProbeResult] {
+        &self.results
+    }
+
+    /// The targets the routine touches, in order.
+    pub fn targets(&self) -> Vec<ContactTarget> {
+        let c = &self.config;
+        if !c.targets.is_empty() {
+            return c.targets.clone();
+        }
+        vec![match c.face {
+            ProbeFace::LongSide => ContactTarget {
+                point: Vector2::new(0.0, c.box_size.y / 2.0),
+                normal: Vector2::y(),
+            },
+            ProbeFace::ShortSide => ContactTarget {
+                point: Vector2::new(c.box_size.x / 2.0, 0.0),
+                normal: Vector2::x(),
+            },
+        }]
     }
 
     /// Phase changes with their times (s).
@@ -191,30 +236,41 @@ impl PickAndProbe {
             })
     }
 
-    /// TCP pose at the start of the push: the box beside the peg, the chosen face towards it.
-    fn probe_start_tcp(&self) -> Isometry3<f64> {
+    /// TCP poses for target `k`: `(safe, start)`. At the start of the push the target point
+    /// is `start_gap` short of the peg's surface, its side facing the peg; the safe pose is
+    /// backed off along the push until the whole box clears the peg, so it can turn there.
+    fn target_poses(&self, k: usize) -> (Isometry3<f64>, Isometry3<f64>) {
         let c = &self.config;
-        let u = Vector3::new(c.approach.x, c.approach.y, 0.0);
-        let depth = match c.face {
-            ProbeFace::LongSide => c.box_size.y / 2.0,
-            ProbeFace::ShortSide => c.box_size.x / 2.0,
-        };
-        let centre =
-            Vector3::new(c.peg_xy.x, c.peg_xy.y, 0.0) - u * (depth + c.peg_radius + c.start_gap);
+        let target = self.targets()[k];
+        let u = Vector2::new(c.approach.x, c.approach.y);
+        let n = target.normal;
+        // TCP x axis (world, horizontal) such that the TCP-frame normal n points along u,
+        // with TCP z down (then TCP y = z x TCP x = (a.y, -a.x)).
+        let a = Vector2::new(n.x * u.x - n.y * u.y, n.y * u.x + n.x * u.y);
+        let b = Vector2::new(a.y, -a.x);
+        let surface = c.peg_xy - u * c.peg_radius;
+        let goal = surface - u * c.start_gap;
+        let p = target.point;
+        let tcp_xy = goal - (a * p.x + b * p.y);
         let top = c.contact_z + c.box_size.z / 2.0;
-        // TCP z down; TCP x across the push for a long side (TCP y = the push), along it for a
-        // short side.
-        let z = Vector3::new(0.0, 0.0, -1.0);
-        let x = match c.face {
-            ProbeFace::LongSide => Vector3::new(-u.y, u.x, 0.0),
-            ProbeFace::ShortSide => u,
-        };
-        let y = z.cross(&x);
-        let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-        Isometry3::from_parts(
-            Translation3::new(centre.x, centre.y, top),
+        let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+            Vector3::new(a.x, a.y, 0.0),
+            Vector3::new(b.x, b.y, 0.0),
+            Vector3::new(0.0, 0.0, -1.0),
+        ]));
+        let start = Isometry3::from_parts(
+            Translation3::new(tcp_xy.x, tcp_xy.y, top),
             UnitQuaternion::from_rotation_matrix(&r),
-        )
+        );
+        // Turning between targets needs the whole box clear of the peg; a single target none.
+        let back = if self.targets().len() > 1 {
+            let half_diagonal = (c.box_size.x.powi(2) + c.box_size.y.powi(2)).sqrt() / 2.0;
+            (half_diagonal - n.dot(&p)).max(0.0) + 0.02
+        } else {
+            0.0
+        };
+        let safe = Isometry3::translation(-u.x * back, -u.y * back, 0.0) * start;
+        (safe, start)
     }
 
     fn enter(&mut self, phase: Phase, time: f64) {
@@ -287,7 +343,7 @@ impl PickAndProbe {
                 }
                 Phase::Lift(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
-                        let start = self.probe_start_tcp();
+                        let (start, _) = self.target_poses(0);
                         let lift = (TRANSFER_HEIGHT - start.translation.z).max(PRE_GRASP_HEIGHT);
                         let above = Isometry3::translation(0.0, 0.0, lift) * start;
                         // A straight line at the transfer height keeps the arm in one branch,
@@ -303,13 +359,18 @@ impl PickAndProbe {
                 },
                 Phase::AbovePeg(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
-                        let start = self.flange_for_tcp(&self.probe_start_tcp());
-                        let mv = CartesianMove::new(obs.base_from_flange, start, TRANSFER_SPEED);
+                        let (safe, _) = self.target_poses(0);
+                        let mv = CartesianMove::new(
+                            obs.base_from_flange,
+                            self.flange_for_tcp(&safe),
+                            TRANSFER_SPEED,
+                        );
                         self.enter(Phase::Lower(mv), t);
                     }
                     other => return other,
                 },
-                Phase::Lower(m) => match m.update(&self.model, obs, self.outputs) {
+                Phase::Lower(m) | Phase::Align(m) => match m.update(&self.model, obs, self.outputs)
+                {
                     Step::Done => self.enter(
                         Phase::Settle {
                             since: t,
@@ -328,15 +389,28 @@ impl PickAndProbe {
                         self.wrenches.clear();
                         return Step::ZeroFtSensor;
                     }
-                    let u = Vector3::new(self.config.approach.x, self.config.approach.y, 0.0);
-                    let end = Isometry3::translation(
-                        u.x * self.config.max_travel,
-                        u.y * self.config.max_travel,
-                        0.0,
-                    ) * obs.base_from_flange;
-                    let mv = CartesianMove::new(obs.base_from_flange, end, self.config.probe_speed);
-                    self.enter(Phase::Collide(mv), t);
+                    let (_, start) = self.target_poses(self.next);
+                    let mv = CartesianMove::new(
+                        obs.base_from_flange,
+                        self.flange_for_tcp(&start),
+                        TRANSFER_SPEED / 3.0,
+                    );
+                    self.enter(Phase::Approach(mv), t);
                 }
+                Phase::Approach(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        let u = Vector3::new(self.config.approach.x, self.config.approach.y, 0.0);
+                        let end = Isometry3::translation(
+                            u.x * self.config.max_travel,
+                            u.y * self.config.max_travel,
+                            0.0,
+                        ) * obs.base_from_flange;
+                        let mv =
+                            CartesianMove::new(obs.base_from_flange, end, self.config.probe_speed);
+                        self.enter(Phase::Collide(mv), t);
+                    }
+                    other => return other,
+                },
                 Phase::Collide(m) => {
                     let tau = lowpass_torque(&self.wrenches, 5);
                     let tau_h = (tau.x * tau.x + tau.y * tau.y).sqrt();
@@ -353,17 +427,28 @@ impl PickAndProbe {
                             self.config.contact_z,
                         );
                         let c = tcp.inverse() * peg;
-                        self.result = Some(ProbeResult {
+                        self.results.push(ProbeResult {
                             flange_at_contact: [p.x, p.y, p.z],
                             travel: (p - start.translation.vector).norm(),
                             torque: tau_h,
                             time: t,
                             contact_in_tcp: [c.x, c.y, c.z],
                         });
+                        self.wrenches.clear();
                         let dir = m.direction();
-                        let back =
+                        // Back off 20 mm after the last contact; before another, all the way
+                        // to the safe distance, where the box may turn.
+                        let back = if self.next + 1 < self.targets().len() {
+                            let (safe, _) = self.target_poses(self.next);
+                            let d = safe.translation.vector
+                                - (obs.base_from_flange * self.config.flange_from_tcp)
+                                    .translation
+                                    .vector;
+                            Isometry3::translation(d.x, d.y, 0.0) * obs.base_from_flange
+                        } else {
                             Isometry3::translation(-dir.x * BACK_OFF, -dir.y * BACK_OFF, 0.0)
-                                * obs.base_from_flange;
+                                * obs.base_from_flange
+                        };
                         let mv = CartesianMove::new(
                             obs.base_from_flange,
                             back,
@@ -383,7 +468,22 @@ impl PickAndProbe {
                     }
                 }
                 Phase::BackOff(m) => match m.update(&self.model, obs, self.outputs) {
-                    Step::Done => self.enter(Phase::Hold { since: t }, t),
+                    Step::Done => {
+                        self.next += 1;
+                        if self.next >= self.targets().len() {
+                            self.enter(Phase::Hold { since: t }, t);
+                            continue;
+                        }
+                        // Out to the safe distance first, then turn and shift for the next
+                        // point well clear of the peg.
+                        let (safe_next, _) = self.target_poses(self.next);
+                        let mv = CartesianMove::new(
+                            obs.base_from_flange,
+                            self.flange_for_tcp(&safe_next),
+                            TRANSFER_SPEED / 3.0,
+                        );
+                        self.enter(Phase::Align(mv), t);
+                    }
                     other => return other,
                 },
                 Phase::Hold { since } => {

@@ -98,9 +98,16 @@ pub struct EndEffector {
 pub const VACUUM_BLOCK_SIZE: [f64; 3] = [0.1, 0.1, 0.11];
 /// PXT: flange-to-cup-lip distance (m), as assumed in the grasp-joint fit (physics-model.md §1.4).
 pub const PXT_CUP_PLANE: f64 = 0.10;
-/// PXT cup positions in the cup plane (m): on the two outer cross profiles, inside a 0.315 x
-/// 0.23 m face even with 30 mm grasp offsets. The thesis gives no drawing; a reconstruction.
-pub const PXT_CUP_XY: [[f64; 2]; 4] = [[0.10, 0.06], [0.10, -0.06], [-0.10, 0.06], [-0.10, -0.06]];
+/// PXT cup positions in the cup plane (m): on the two outer cross profiles, 140 x 90 mm apart,
+/// so all four Ø 50 mm cups stay on a 0.315 x 0.23 m face with the thesis' manual grasp offsets
+/// (E-MAN/H-MAN: 28-32 mm and 6-8 deg on average). The thesis gives no drawing; a
+/// reconstruction.
+pub const PXT_CUP_XY: [[f64; 2]; 4] = [
+    [0.07, 0.045],
+    [0.07, -0.045],
+    [-0.07, 0.045],
+    [-0.07, -0.045],
+];
 
 /// `tcp_from_box` of a box grasped on its top face, centred and aligned: the TCP at the centre
 /// of the top face, TCP z into the box (down), TCP x along the box's x.
