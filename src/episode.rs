@@ -59,8 +59,10 @@ pub struct EpisodeReport {
     pub grasp_offset_planned: Option<[f64; 3]>,
     /// Box displacement in the gripper at the end of the pick, measured in the twin.
     pub grasp_offset_true: Option<[f64; 3]>,
-    /// What the peg probe found.
+    /// What the peg probe found (its first contact).
     pub probe: Option<ProbeResult>,
+    /// The in-hand estimate, for episodes that ran a contact plan.
+    pub estimation: Option<crate::estimation::EstimationReport>,
     /// Boxes put down (rack episodes).
     pub placed: Vec<String>,
     /// Boxes given up, with the reason (rack episodes).
@@ -395,6 +397,7 @@ pub fn run(
             Controller::Probe(r) => r.result().cloned(),
             Controller::Place(_) => None,
         },
+        estimation: None,
         placed: match routine {
             Controller::Place(r) => r.placed().to_vec(),
             Controller::Probe(_) => Vec::new(),

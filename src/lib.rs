@@ -3,4 +3,5 @@
 
 pub mod calibrate;
 pub mod episode;
+pub mod estimation;
 pub mod record;

@@ -41,9 +41,9 @@ enum Command {
         /// Override the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Give up after this much simulated time (s).
-        #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
-        max_time: f64,
+        /// Give up after this much simulated time (s) [default: 60, 400 with --contacts].
+        #[arg(long, allow_hyphen_values = true)]
+        max_time: Option<f64>,
         /// Write the JSON report here.
         #[arg(long)]
         report: Option<PathBuf>,
@@ -57,6 +57,10 @@ enum Command {
         /// Print the JSON report instead of a summary.
         #[arg(long)]
         json: bool,
+        /// Touch the peg at a contact plan's points and estimate the grasp offset: a
+        /// configuration M1 .. M24 or reference points `1,5,7` (see `palletwin contacts`).
+        #[arg(long)]
+        contacts: Option<String>,
     },
     /// Estimate a held box's displacement from induced contacts (thesis §4.2.2).
     Estimate {
@@ -194,6 +198,7 @@ fn main() -> ExitCode {
             record,
             viewer,
             json,
+            contacts,
         }) => commands::run::run(&commands::run::RunArgs {
             scenario,
             seed,
@@ -202,6 +207,7 @@ fn main() -> ExitCode {
             record,
             viewer: viewer.map(|v| if v == "spawn" { None } else { Some(v) }),
             json,
+            contacts,
         }),
         Some(Command::Estimate { input, json }) => commands::estimate::run(&input, json),
         Some(Command::Calibrate { scenario, json }) => {

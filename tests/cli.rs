@@ -370,3 +370,18 @@ fn contacts_lists_the_configurations_and_plans_one() {
         assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{args:?}");
     }
 }
+
+#[test]
+fn run_with_a_contact_plan_estimates_the_grasp_offset() {
+    let o = palletwin(&["run", "--contacts", "M8", "--seed", "3", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let e = &v["estimation"];
+    assert_eq!(e["configuration"], "M8");
+    assert_eq!(e["contacts"].as_array().unwrap().len(), 3);
+    assert_eq!(e["determined"], serde_json::json!(["x", "y", "theta"]));
+    assert!(e["error_xy_m"].as_f64().unwrap() < 2e-3, "{e}");
+    let o = palletwin(&["run", "--contacts", "M99"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--contacts"), "{}", stderr(&o));
+}

@@ -16,8 +16,8 @@ pub struct RunArgs {
     pub scenario: Option<PathBuf>,
     /// Seed override.
     pub seed: Option<u64>,
-    /// Simulated time limit (s).
-    pub max_time: f64,
+    /// Simulated time limit (s); `None`: 60, or 400 for a contact plan.
+    pub max_time: Option<f64>,
     /// JSON report path.
     pub report: Option<PathBuf>,
     /// `.rrd` recording path.
@@ -26,6 +26,8 @@ pub struct RunArgs {
     pub viewer: Option<Option<String>>,
     /// Print the JSON report.
     pub json: bool,
+    /// Run a contact plan and estimate the grasp offset: `M1`..`M24` or points `1,5,7`.
+    pub contacts: Option<String>,
 }
 
 /// Progress over simulated time on stderr (hidden when stderr is not a terminal).
@@ -65,14 +67,27 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     if let Some(s) = args.seed {
         scenario.seed = s;
     }
-    if !(args.max_time.is_finite() && args.max_time > 0.0) {
+    let max_time = args
+        .max_time
+        .unwrap_or(if args.contacts.is_some() { 400.0 } else { 60.0 });
+    if !(max_time.is_finite() && max_time > 0.0) {
         return Err(Failure::Input(format!(
-            "--max-time: {} is not a positive number of seconds",
-            args.max_time
+            "--max-time: {max_time} is not a positive number of seconds"
         )));
     }
     let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
-    let (mut routine, target) = episode::controller_for(&twin).map_err(Failure::Input)?;
+    let plan = match &args.contacts {
+        None => None,
+        Some(spec) => Some((spec.to_uppercase(), parse_plan(spec)?)),
+    };
+    let (mut routine, target) = match &plan {
+        None => episode::controller_for(&twin).map_err(Failure::Input)?,
+        Some((_, points)) => {
+            let (probe, target) =
+                episode::estimation_controller(&twin, points).map_err(Failure::Input)?;
+            (episode::Controller::Probe(probe), target)
+        }
+    };
     let recording_id = format!("{}-seed{}", scenario.name, scenario.seed);
     let mut observers: Vec<Box<dyn Observer>> = Vec::new();
     if let Some(path) = &args.record {
@@ -89,7 +104,7 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
             Recorder::live(url.as_deref(), &recording_id).map_err(Failure::Input)?,
         ));
     }
-    let bar = indicatif::ProgressBar::new((args.max_time * 10.0) as u64).with_style(
+    let bar = indicatif::ProgressBar::new((max_time * 10.0) as u64).with_style(
         indicatif::ProgressStyle::with_template(
             "{spinner} simulating {bar:30} {msg} [{elapsed_precise}]",
         )
@@ -104,10 +119,18 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         &mut twin,
         &mut routine,
         &target,
-        args.max_time,
+        max_time,
         Some(&mut progress),
     )
     .map_err(Failure::Job)?;
+    let mut report = report;
+    if let (Some((name, _)), episode::Controller::Probe(probe)) = (&plan, &routine)
+        && report.outcome == Outcome::Completed
+    {
+        report.estimation = Some(estimate_episode(
+            &scenario, &twin, name, probe, &target, &report,
+        )?);
+    }
     let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::Job(e.to_string()))?;
     if let Some(p) = &args.report {
         std::fs::write(p, format!("{text}\n"))
@@ -132,6 +155,59 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
             report.failure.as_deref().unwrap_or("")
         ))),
     }
+}
+
+/// `M24` or `1,5,7`.
+fn parse_plan(spec: &str) -> Result<Vec<usize>, Failure> {
+    if let Some(points) = control::contacts::configuration(spec) {
+        return Ok(points.to_vec());
+    }
+    spec.split(',')
+        .map(|p| {
+            p.trim().parse::<usize>().ok().filter(|i| (1..=12).contains(i)).ok_or_else(|| {
+                Failure::Input(format!(
+                    "--contacts: `{spec}` is neither a configuration M1 .. M24 nor reference points 1 .. 12, comma separated"
+                ))
+            })
+        })
+        .collect()
+}
+
+/// The estimate of a contact-plan episode, with the outline shrunk by the twin's calibration
+/// for this box (two calibration pushes, thesis §4.3.1).
+fn estimate_episode(
+    scenario: &world::Scenario,
+    twin: &Twin,
+    name: &str,
+    probe: &control::PickAndProbe,
+    target: &str,
+    report: &EpisodeReport,
+) -> Result<palletwin::estimation::EstimationReport, Failure> {
+    let b = twin
+        .scene()
+        .boxes
+        .iter()
+        .find(|b| b.name == target)
+        .ok_or_else(|| Failure::Job("the target box vanished".into()))?;
+    let cal = palletwin::calibrate::calibrate(scenario, &[b.mass]).map_err(Failure::Job)?;
+    let depth = |face| {
+        cal.pushes
+            .iter()
+            .find(|p| p.face == face)
+            .map(|p| p.depth)
+            .unwrap_or(0.0)
+    };
+    palletwin::estimation::estimate_from(
+        name,
+        probe,
+        &b.size,
+        [
+            depth(control::ProbeFace::ShortSide),
+            depth(control::ProbeFace::LongSide),
+        ],
+        report.grasp_offset_true,
+    )
+    .map_err(Failure::Job)
 }
 
 fn summarize(r: &EpisodeReport) -> String {
@@ -161,6 +237,25 @@ fn summarize(r: &EpisodeReport) -> String {
             p.contact_in_tcp[1] * 1e3
         );
     }
+    if let Some(e) = &r.estimation {
+        let d = e.displacement;
+        s += &format!(
+            "estimate from {} contacts ({}): ({:.1} mm, {:.1} mm, {:.2} deg), determined: {}\n",
+            e.contacts.len(),
+            e.configuration,
+            d.x * 1e3,
+            d.y * 1e3,
+            d.theta.to_degrees(),
+            e.determined.join(", ")
+        );
+        if let (Some(xy), Some(th)) = (e.error_xy_m, e.error_theta_rad) {
+            s += &format!(
+                "estimate error against the twin's truth: {:.2} mm, {:.2} deg\n",
+                xy * 1e3,
+                th.to_degrees()
+            );
+        }
+    }
     if let (Some(a), Some(b)) = (r.grasp_offset_planned, r.grasp_offset_true) {
         s += &format!(
             "grasp offset: planned ({:.1} mm, {:.1} mm, {:.2} deg), in the twin ({:.1} mm, {:.1} mm, {:.2} deg)\n",
@@ -178,7 +273,6 @@ fn summarize(r: &EpisodeReport) -> String {
 /// `palletwin` with no arguments: the default episode, recorded to `recordings/default.rrd`.
 pub fn default_episode() -> Result<String, Failure> {
     run(&RunArgs {
-        max_time: 60.0,
         record: Some(Path::new("recordings/default.rrd").to_path_buf()),
         ..RunArgs::default()
     })
