@@ -315,8 +315,9 @@ pub fn estimation_controller(
     // it at the same distance from the base, clear of the upper arm and of the cart's edge.
     let p = config.peg_xy;
     config.approach = Vector2::new(p.y, -p.x).normalize() * APPROACH_SIDE;
-    // A displaced box can meet the peg up to its offset later than planned.
-    config.max_travel = config.start_gap + 0.07;
+    // A displaced box can meet the peg up to its offset earlier or later than planned.
+    config.max_travel = config.start_gap + 0.12;
+    config.lowering_margin = 0.06;
     Ok((PickAndProbe::new(twin.model().clone(), config), target))
 }
 

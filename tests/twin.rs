@@ -437,7 +437,7 @@ fn twelve_contacts_in_the_twin_recover_the_grasp_offset() {
 
 #[test]
 fn one_contact_in_the_twin_reduces_the_manual_grasp_error() {
-    let (e, truth) = estimation_trial("M2", "e-man", 3);
+    let (e, truth) = estimation_trial("M2", "e-man", 2);
     let before = (truth[0].powi(2) + truth[1].powi(2)).sqrt();
     let d = e.displacement;
     let after = ((d.x - truth[0]).powi(2) + (d.y - truth[1]).powi(2)).sqrt();
@@ -446,4 +446,20 @@ fn one_contact_in_the_twin_reduces_the_manual_grasp_error() {
         "{after} m after one contact, {before} m before"
     );
     assert_eq!(e.determined, vec!["x"]);
+}
+
+#[test]
+fn twelve_contacts_recover_a_manual_grasp_offset() {
+    // E-MAN: the thesis' largest offsets (28 mm, 6 deg on average); the plan corrects its later
+    // targets by the estimate so far.
+    let (e, truth) = estimation_trial("M24", "e-man", 2);
+    let d = e.displacement;
+    let before = (truth[0].powi(2) + truth[1].powi(2)).sqrt();
+    let err = ((d.x - truth[0]).powi(2) + (d.y - truth[1]).powi(2)).sqrt();
+    assert!(before > 0.01, "a manual offset: {truth:?}");
+    assert!(err < 2e-3, "{d:?} vs {truth:?}: {err} m");
+    assert!(
+        (d.theta - truth[2]).abs() < 0.5f64.to_radians(),
+        "{d:?} vs {truth:?}"
+    );
 }

@@ -44,6 +44,9 @@ pub struct ProbeConfig {
     /// Points of the ideal outline to bring against the peg, in order (a contact plan); empty:
     /// the middle of `face`.
     pub targets: Vec<ContactTarget>,
+    /// Extra distance kept from the peg when lowering the box beside it (m): a box displaced
+    /// in the gripper by more than `start_gap` would otherwise come down onto the peg.
+    pub lowering_margin: f64,
 }
 
 /// A point of the ideal box outline to touch the peg with.
@@ -93,6 +96,7 @@ impl ProbeConfig {
             standoff: 0.001,
             face: ProbeFace::LongSide,
             targets: Vec::new(),
+            lowering_margin: 0.0,
         }
     }
 }
@@ -184,6 +188,40 @@ impl PickAndProbe {
         &self.results
     }
 
+    /// Target `k` moved by the estimate from the contacts found so far: with a large grasp
+    /// offset the ideal point can lie beside the actual box, and the push would miss it.
+    fn corrected_target(&self, k: usize) -> ContactTarget {
+        let target = self.targets()[k];
+        if self.results.is_empty() || k < self.results.len() {
+            return target;
+        }
+        let (hl, hw) = (self.config.box_size.x / 2.0, self.config.box_size.y / 2.0);
+        let input = crate::estimate::EstimateInput {
+            vertices: [
+                Vector2::new(-hl, -hw),
+                Vector2::new(hl, -hw),
+                Vector2::new(hl, hw),
+                Vector2::new(-hl, hw),
+            ],
+            contacts: self
+                .results
+                .iter()
+                .map(|r| Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
+                .collect(),
+            regularization: crate::estimate::DEFAULT_REGULARIZATION,
+        };
+        match crate::estimate::estimate(&input) {
+            Ok(e) => {
+                let d = e.displacement;
+                ContactTarget {
+                    point: d.apply(&target.point),
+                    normal: nalgebra::Rotation2::new(d.theta) * target.normal,
+                }
+            }
+            Err(_) => target,
+        }
+    }
+
     /// The targets the routine touches, in order.
     pub fn targets(&self) -> Vec<ContactTarget> {
         let c = &self.config;
@@ -241,7 +279,7 @@ impl PickAndProbe {
     /// backed off along the push until the whole box clears the peg, so it can turn there.
     fn target_poses(&self, k: usize) -> (Isometry3<f64>, Isometry3<f64>) {
         let c = &self.config;
-        let target = self.targets()[k];
+        let target = self.corrected_target(k);
         let u = Vector2::new(c.approach.x, c.approach.y);
         let n = target.normal;
         // TCP x axis (world, horizontal) such that the TCP-frame normal n points along u,
@@ -268,7 +306,8 @@ impl PickAndProbe {
             (half_diagonal - n.dot(&p)).max(0.0) + 0.02
         } else {
             0.0
-        };
+        }
+        .max(c.lowering_margin);
         let safe = Isometry3::translation(-u.x * back, -u.y * back, 0.0) * start;
         (safe, start)
     }
