@@ -5,3 +5,4 @@ pub mod calibrate;
 pub mod episode;
 pub mod estimation;
 pub mod record;
+pub mod study;

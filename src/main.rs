@@ -93,6 +93,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Studies that reproduce the thesis' tables in the twin.
+    Study {
+        #[command(subcommand)]
+        command: StudyCommand,
+    },
     /// Benchmarks (release build): `bench twin` times the physics twin.
     Bench {
         #[command(subcommand)]
@@ -136,6 +141,22 @@ enum KinCommand {
         /// Print `{"solutions":[[q1..q6],...]}` (rad).
         #[arg(long)]
         json: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum StudyCommand {
+    /// Tables 4.1 and 4.2: in-hand estimation per contact configuration and execution mode.
+    Estimation {
+        /// Trials per configuration and mode.
+        #[arg(long, default_value_t = 10)]
+        trials: usize,
+        /// Configurations, comma separated (default: M1 .. M24).
+        #[arg(long)]
+        configs: Option<String>,
+        /// Write the Markdown tables here.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -218,6 +239,13 @@ fn main() -> ExitCode {
             points,
             json,
         }) => commands::contacts::run(config.as_deref(), points.as_deref(), json),
+        Some(Command::Study { command }) => match command {
+            StudyCommand::Estimation {
+                trials,
+                configs,
+                out,
+            } => commands::study::estimation(trials, configs.as_deref(), out.as_deref()),
+        },
         Some(Command::Bench { command }) => match command {
             BenchCommand::Twin => commands::bench::twin(),
         },

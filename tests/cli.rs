@@ -385,3 +385,32 @@ fn run_with_a_contact_plan_estimates_the_grasp_offset() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--contacts"), "{}", stderr(&o));
 }
+
+#[test]
+fn the_estimation_study_writes_its_tables() {
+    let dir = std::env::temp_dir().join(format!("palletwin-study-{}", std::process::id()));
+    let out = dir.join("tables.md");
+    let o = palletwin(&[
+        "study",
+        "estimation",
+        "--trials",
+        "1",
+        "--configs",
+        "M8",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        text.contains("Table 4.1") && text.contains("| M8 |"),
+        "{text}"
+    );
+    assert!(
+        text.contains("/ 5.30"),
+        "the thesis' M8 E-DET figure beside the twin's: {text}"
+    );
+    let o = palletwin(&["study", "estimation", "--configs", "M0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
