@@ -65,10 +65,55 @@ pub struct EpisodeReport {
     pub estimation: Option<crate::estimation::EstimationReport>,
     /// Boxes put down (rack episodes).
     pub placed: Vec<String>,
+    /// Palletization cycle: where each box ended against its target.
+    pub placements: Vec<Placement>,
     /// Boxes given up, with the reason (rack episodes).
     pub skipped: Vec<(String, String)>,
     /// Controller phases with their start times (s).
     pub phases: Vec<(f64, String)>,
+}
+
+/// Where a box ended, against where the cycle meant to put it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Placement {
+    /// The box.
+    pub object: String,
+    /// Horizontal distance of its centre from the target (m).
+    pub error_xy_m: f64,
+    /// Yaw error, modulo the box's half-turn symmetry (rad).
+    pub error_theta_rad: f64,
+    /// Why the cycle gave it up, if it did.
+    pub failure: Option<String>,
+}
+
+/// The placements of a cycle: each box's final pose against its target.
+pub fn placements(
+    twin: &Twin,
+    controller: &Controller,
+    targets: &[(String, Isometry3<f64>)],
+) -> Vec<Placement> {
+    let failures = match controller {
+        Controller::Cycle(_, _, f) => f.clone(),
+        _ => Vec::new(),
+    };
+    targets
+        .iter()
+        .enumerate()
+        .filter_map(|(k, (name, target))| {
+            let pose = twin.box_pose(name)?;
+            let d = target.inverse() * pose;
+            let (_, _, yaw) = d.rotation.euler_angles();
+            Some(Placement {
+                object: name.clone(),
+                error_xy_m: d.translation.vector.xy().norm(),
+                error_theta_rad: (robots::wrap_pi(2.0 * yaw) / 2.0).abs(),
+                failure: failures
+                    .iter()
+                    .find(|(i, _)| *i == k)
+                    .map(|(_, w)| w.clone()),
+            })
+        })
+        .collect()
 }
 
 /// Something that watches the episode tick by tick (the Rerun recorder).
@@ -83,11 +128,16 @@ pub trait Observer {
 
 /// The controller an episode runs.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one per episode: its size does not matter
 pub enum Controller {
     /// Cart cell with a peg: pick one box, probe the peg with it, hold it.
     Probe(PickAndProbe),
     /// Rack cell: pull exposed boxes out from the front and stack them on the deposit spot.
     Place(PickAndPlace),
+    /// Palletization cycle (thesis §4.3.3): for each source box, pick, estimate at the peg,
+    /// place on the destination pallet corrected by the estimate. A box that fails is given
+    /// up (vacuum off) and the cycle goes on with the next.
+    Cycle(Vec<PickAndProbe>, usize, Vec<(usize, String)>),
 }
 
 impl Routine for Controller {
@@ -95,6 +145,23 @@ impl Routine for Controller {
         match self {
             Controller::Probe(r) => r.update(obs),
             Controller::Place(r) => r.update(obs),
+            Controller::Cycle(routines, k, failures) => loop {
+                let Some(r) = routines.get_mut(*k) else {
+                    return if failures.len() == routines.len() {
+                        Step::Failed("every box failed".into())
+                    } else {
+                        Step::Done
+                    };
+                };
+                match r.update(obs) {
+                    Step::Done => *k += 1,
+                    Step::Failed(why) => {
+                        failures.push((*k, why));
+                        *k += 1;
+                    }
+                    other => return other,
+                }
+            },
         }
     }
 
@@ -102,6 +169,7 @@ impl Routine for Controller {
         match self {
             Controller::Probe(r) => Routine::name(r),
             Controller::Place(r) => Routine::name(r),
+            Controller::Cycle(..) => "palletization-cycle",
         }
     }
 }
@@ -111,6 +179,15 @@ impl Controller {
         match self {
             Controller::Probe(r) => r.log().to_vec(),
             Controller::Place(r) => r.log().to_vec(),
+            Controller::Cycle(routines, _, _) => routines
+                .iter()
+                .enumerate()
+                .flat_map(|(i, r)| {
+                    r.log()
+                        .iter()
+                        .map(move |(t, p)| (*t, format!("box {i}: {p}")))
+                })
+                .collect(),
         }
     }
 }
@@ -321,6 +398,56 @@ pub fn estimation_controller(
     Ok((PickAndProbe::new(twin.model().clone(), config), target))
 }
 
+/// Each box of a cycle with its target pose (world).
+pub type CycleTargets = Vec<(String, Isometry3<f64>)>;
+
+/// The palletization cycle of the ch. 4 cell: every box of the first loaded pallet is picked,
+/// touched on the peg at `points`, and put on the pallet named `destination` where it stood on
+/// its source pallet, the grasp corrected by the estimate (outline shrunk by `shrink`). Returns
+/// the controller and each box's target pose (world).
+pub fn palletize_controller(
+    twin: &Twin,
+    points: &[usize],
+    shrink: [f64; 2],
+) -> Result<(Controller, CycleTargets), String> {
+    let scenario = twin.scenario();
+    let source = scenario
+        .pallets
+        .iter()
+        .find(|p| p.load.is_some() || !p.boxes.is_empty())
+        .ok_or("no loaded pallet")?;
+    let destination = scenario
+        .pallets
+        .iter()
+        .find(|p| p.name == "destination")
+        .ok_or("the cycle needs a pallet named `destination`")?;
+    let world_from_source = source.pose.isometry();
+    let world_from_destination = destination.pose.isometry();
+    let base_from_world = twin.world_from_base().inverse();
+    let (template, _) = estimation_controller(twin, points)?;
+    let mut routines = Vec::new();
+    let mut targets = Vec::new();
+    for b in twin
+        .scene()
+        .boxes
+        .iter()
+        .filter(|b| b.pallet == source.name)
+    {
+        let detected = twin.detect_box(&b.name).ok_or("a box vanished")?;
+        let world_target = world_from_destination * world_from_source.inverse() * b.world_from_box;
+        let mut config = template.config().clone();
+        config.base_from_box = base_from_world * detected;
+        config.place = Some(base_from_world * world_target);
+        config.shrink = shrink;
+        routines.push(PickAndProbe::new(twin.model().clone(), config));
+        targets.push((b.name.clone(), world_target));
+    }
+    if routines.is_empty() {
+        return Err("the source pallet has no boxes".into());
+    }
+    Ok((Controller::Cycle(routines, 0, Vec::new()), targets))
+}
+
 /// Which way round the contact-plan probe pushes (+1 or -1, see `estimation_controller`).
 const APPROACH_SIDE: f64 = 1.0;
 
@@ -396,16 +523,17 @@ pub fn run(
         grasp_offset_true,
         probe: match routine {
             Controller::Probe(r) => r.result().cloned(),
-            Controller::Place(_) => None,
+            _ => None,
         },
         estimation: None,
+        placements: Vec::new(),
         placed: match routine {
             Controller::Place(r) => r.placed().to_vec(),
-            Controller::Probe(_) => Vec::new(),
+            _ => Vec::new(),
         },
         skipped: match routine {
             Controller::Place(r) => r.skipped().to_vec(),
-            Controller::Probe(_) => Vec::new(),
+            _ => Vec::new(),
         },
         phases: routine.log(),
     };

@@ -61,6 +61,10 @@ enum Command {
         /// configuration M1 .. M24 or reference points `1,5,7` (see `palletwin contacts`).
         #[arg(long)]
         contacts: Option<String>,
+        /// Run the palletization cycle (thesis §4.3.3): each source box picked, estimated at
+        /// the peg with --contacts (default M8) and put on the destination pallet.
+        #[arg(long)]
+        palletize: bool,
     },
     /// Estimate a held box's displacement from induced contacts (thesis §4.2.2).
     Estimate {
@@ -220,6 +224,7 @@ fn main() -> ExitCode {
             viewer,
             json,
             contacts,
+            palletize,
         }) => commands::run::run(&commands::run::RunArgs {
             scenario,
             seed,
@@ -229,6 +234,7 @@ fn main() -> ExitCode {
             viewer: viewer.map(|v| if v == "spawn" { None } else { Some(v) }),
             json,
             contacts,
+            palletize,
         }),
         Some(Command::Estimate { input, json }) => commands::estimate::run(&input, json),
         Some(Command::Calibrate { scenario, json }) => {

@@ -414,3 +414,39 @@ fn the_estimation_study_writes_its_tables() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_palletization_cycle_places_boxes_corrected_by_the_estimate() {
+    let dir = std::env::temp_dir().join(format!("palletwin-cycle-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("e-man.toml");
+    let text = std::fs::read_to_string(repo("scenarios/default.toml")).unwrap();
+    std::fs::write(
+        &scenario,
+        format!("{text}\n[grasp_offset]\nmode = \"e-man\"\n"),
+    )
+    .unwrap();
+    let o = palletwin(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--palletize",
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let placements = v["placements"].as_array().unwrap();
+    assert_eq!(placements.len(), 3);
+    let good = placements
+        .iter()
+        .filter(|p| {
+            p["error_xy_m"].as_f64().unwrap() < 2e-3
+                && p["error_theta_rad"].as_f64().unwrap() < 0.5f64.to_radians()
+        })
+        .count();
+    // Manual (E-MAN) offsets of ~28 mm, corrected to within 2 mm / 0.5 deg by three contacts
+    // (M8); this seed loses its third box on the way (reported, see the note of issue 5).
+    assert!(good >= 2, "{placements:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -47,6 +47,11 @@ pub struct ProbeConfig {
     /// Extra distance kept from the peg when lowering the box beside it (m): a box displaced
     /// in the gripper by more than `start_gap` would otherwise come down onto the peg.
     pub lowering_margin: f64,
+    /// After the contacts: put the box down here (`base_from_box`, its centre), the grasp
+    /// corrected by the estimate; `None`: hold it.
+    pub place: Option<Isometry3<f64>>,
+    /// `[f_x, f_y]` the ideal outline is shrunk by for the estimate (m, thesis §4.3.1).
+    pub shrink: [f64; 2],
 }
 
 /// A point of the ideal box outline to touch the peg with.
@@ -97,6 +102,8 @@ impl ProbeConfig {
             face: ProbeFace::LongSide,
             targets: Vec::new(),
             lowering_margin: 0.0,
+            place: None,
+            shrink: [0.0, 0.0],
         }
     }
 }
@@ -132,6 +139,12 @@ enum Phase {
     Collide(CartesianMove),
     BackOff(CartesianMove),
     Hold { since: f64 },
+    PlaceUp(CartesianMove),
+    PlaceRetrace(CartesianMove),
+    PlaceSwing(JointMove),
+    PlaceDown(CartesianMove),
+    Release { since: f64 },
+    PlaceLeave(CartesianMove),
     Done,
 }
 
@@ -146,6 +159,8 @@ pub struct PickAndProbe {
     results: Vec<ProbeResult>,
     next: usize,
     log: Vec<(f64, String)>,
+    /// The flange pose at the end of the lift over the pick: the way back from the peg.
+    lifted: Option<Isometry3<f64>>,
 }
 
 const PRE_GRASP_HEIGHT: f64 = 0.15;
@@ -170,6 +185,7 @@ impl PickAndProbe {
             results: Vec::new(),
             next: 0,
             log: Vec::new(),
+            lifted: None,
         }
     }
 
@@ -220,6 +236,46 @@ impl PickAndProbe {
             }
             Err(_) => target,
         }
+    }
+
+    /// The estimate of the grasp displacement from the contacts found, the outline shrunk by
+    /// `shrink`.
+    pub fn estimate(&self) -> Option<crate::estimate::Estimate> {
+        if self.results.is_empty() {
+            return None;
+        }
+        let (hl, hw) = (
+            self.config.box_size.x / 2.0 - self.config.shrink[0],
+            self.config.box_size.y / 2.0 - self.config.shrink[1],
+        );
+        crate::estimate::estimate(&crate::estimate::EstimateInput {
+            vertices: [
+                Vector2::new(-hl, -hw),
+                Vector2::new(hl, -hw),
+                Vector2::new(hl, hw),
+                Vector2::new(-hl, hw),
+            ],
+            contacts: self
+                .results
+                .iter()
+                .map(|r| Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
+                .collect(),
+            regularization: crate::estimate::DEFAULT_REGULARIZATION,
+        })
+        .ok()
+    }
+
+    /// Where the TCP must be to leave the box at the place pose, given the estimated grasp
+    /// (`tcp_from_box = D * aligned`).
+    fn place_tcp(&self) -> Option<Isometry3<f64>> {
+        let target = self.config.place?;
+        let d = self
+            .estimate()
+            .map(|e| e.displacement)
+            .unwrap_or(crate::estimate::Displacement::IDENTITY);
+        let d_iso = Isometry3::new(Vector3::new(d.x, d.y, 0.0), Vector3::new(0.0, 0.0, d.theta));
+        let tcp_from_box = d_iso * top_grasp_tcp_from_box(&self.config.box_size);
+        Some(target * tcp_from_box.inverse())
     }
 
     /// The targets the routine touches, in order.
@@ -382,6 +438,7 @@ impl PickAndProbe {
                 }
                 Phase::Lift(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
+                        self.lifted = Some(obs.base_from_flange);
                         let (start, _) = self.target_poses(0);
                         let lift = (TRANSFER_HEIGHT - start.translation.z).max(PRE_GRASP_HEIGHT);
                         let above = Isometry3::translation(0.0, 0.0, lift) * start;
@@ -527,11 +584,106 @@ impl PickAndProbe {
                 },
                 Phase::Hold { since } => {
                     if t - *since >= HOLD {
-                        self.enter(Phase::Done, t);
+                        if self.config.place.is_some() {
+                            let tcp_z = (obs.base_from_flange * self.config.flange_from_tcp)
+                                .translation
+                                .z;
+                            let up = Isometry3::translation(
+                                0.0,
+                                0.0,
+                                (TRANSFER_HEIGHT - tcp_z).max(0.05),
+                            ) * obs.base_from_flange;
+                            let mv = CartesianMove::new(obs.base_from_flange, up, TRANSFER_SPEED);
+                            self.enter(Phase::PlaceUp(mv), t);
+                        } else {
+                            self.enter(Phase::Done, t);
+                        }
                         continue;
                     }
                     return Step::Command(Command::servo(obs.q, self.outputs));
                 }
+                Phase::PlaceUp(_)
+                | Phase::PlaceRetrace(_)
+                | Phase::PlaceSwing(_)
+                | Phase::PlaceDown(_)
+                    if !obs.input(io::DI_PART_PRESENT) =>
+                {
+                    return Step::Failed(
+                        "the box was lost on the way to its place (DI1 fell)".into(),
+                    );
+                }
+                // Back over the pick the way the box came (a path known to be clear), swing in
+                // joint space at the transfer height (the pan turns, the arm keeps its shape),
+                // then straight down onto the target.
+                Phase::PlaceUp(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        let back = self.lifted.unwrap_or(obs.base_from_flange);
+                        let mv = CartesianMove::new(obs.base_from_flange, back, TRANSFER_SPEED);
+                        self.enter(Phase::PlaceRetrace(mv), t);
+                    }
+                    other => return other,
+                },
+                Phase::PlaceRetrace(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        let Some(tcp) = self.place_tcp() else {
+                            return Step::Failed("no place pose".into());
+                        };
+                        let lift = (TRANSFER_HEIGHT - tcp.translation.z).max(PRE_GRASP_HEIGHT);
+                        let above =
+                            self.flange_for_tcp(&(Isometry3::translation(0.0, 0.0, lift) * tcp));
+                        // Seed the IK with the pan turned towards the target.
+                        let here = obs.base_from_flange.translation.vector;
+                        let there = above.translation.vector;
+                        let turn = there.y.atan2(there.x) - here.y.atan2(here.x);
+                        let mut seed = obs.q;
+                        seed[0] += robots::wrap_pi(turn);
+                        let Some(q) = self.ik(&above, &seed) else {
+                            return Step::Failed("no IK above the place pose".into());
+                        };
+                        self.enter(Phase::PlaceSwing(JointMove::to(q)), t);
+                    }
+                    other => return other,
+                },
+                Phase::PlaceSwing(m) => match m.update(obs, self.outputs) {
+                    Step::Done => {
+                        let Some(tcp) = self.place_tcp() else {
+                            return Step::Failed("no place pose".into());
+                        };
+                        // Down to 3 mm above the target, then let go.
+                        let over = Isometry3::translation(0.0, 0.0, 0.003) * tcp;
+                        let mv = CartesianMove::new(
+                            obs.base_from_flange,
+                            self.flange_for_tcp(&over),
+                            TRANSFER_SPEED / 2.0,
+                        );
+                        self.enter(Phase::PlaceDown(mv), t);
+                    }
+                    other => return other,
+                },
+                Phase::PlaceDown(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        self.outputs = 1 << io::DO_BLOW_OFF;
+                        self.enter(Phase::Release { since: t }, t);
+                    }
+                    other => return other,
+                },
+                Phase::Release { since } => {
+                    if t - *since < 0.25 {
+                        return Step::Command(Command::servo(obs.q, self.outputs));
+                    }
+                    self.outputs = 0;
+                    let tcp_z = (obs.base_from_flange * self.config.flange_from_tcp)
+                        .translation
+                        .z;
+                    let up = Isometry3::translation(0.0, 0.0, (TRANSFER_HEIGHT - tcp_z).max(0.05))
+                        * obs.base_from_flange;
+                    let mv = CartesianMove::new(obs.base_from_flange, up, TRANSFER_SPEED);
+                    self.enter(Phase::PlaceLeave(mv), t);
+                }
+                Phase::PlaceLeave(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => self.enter(Phase::Done, t),
+                    other => return other,
+                },
                 Phase::Done => return Step::Done,
             }
         }

@@ -28,6 +28,8 @@ pub struct RunArgs {
     pub json: bool,
     /// Run a contact plan and estimate the grasp offset: `M1`..`M24` or points `1,5,7`.
     pub contacts: Option<String>,
+    /// Run the palletization cycle (with the contact plan, M8 by default).
+    pub palletize: bool,
 }
 
 /// Progress over simulated time on stderr (hidden when stderr is not a terminal).
@@ -67,9 +69,13 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     if let Some(s) = args.seed {
         scenario.seed = s;
     }
-    let max_time = args
-        .max_time
-        .unwrap_or(if args.contacts.is_some() { 400.0 } else { 60.0 });
+    let max_time = args.max_time.unwrap_or(if args.palletize {
+        1200.0
+    } else if args.contacts.is_some() {
+        400.0
+    } else {
+        60.0
+    });
     if !(max_time.is_finite() && max_time > 0.0) {
         return Err(Failure::Input(format!(
             "--max-time: {max_time} is not a positive number of seconds"
@@ -80,7 +86,21 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         None => None,
         Some(spec) => Some((spec.to_uppercase(), parse_plan(spec)?)),
     };
+    let mut cycle_targets = Vec::new();
     let (mut routine, target) = match &plan {
+        _ if args.palletize => {
+            let points = plan.as_ref().map(|(_, p)| p.clone()).unwrap_or_else(|| {
+                control::contacts::configuration("M8")
+                    .unwrap_or(&[2])
+                    .to_vec()
+            });
+            let shrink = shrink_for(&scenario, &twin)?;
+            let (c, targets) =
+                episode::palletize_controller(&twin, &points, shrink).map_err(Failure::Input)?;
+            let first = targets.first().map(|t| t.0.clone()).unwrap_or_default();
+            cycle_targets = targets;
+            (c, first)
+        }
         None => episode::controller_for(&twin).map_err(Failure::Input)?,
         Some((_, points)) => {
             let (probe, target) =
@@ -124,6 +144,9 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     )
     .map_err(Failure::Job)?;
     let mut report = report;
+    if args.palletize {
+        report.placements = episode::placements(&twin, &routine, &cycle_targets);
+    }
     if let (Some((name, _)), episode::Controller::Probe(probe)) = (&plan, &routine)
         && report.outcome == Outcome::Completed
     {
@@ -155,6 +178,23 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
             report.failure.as_deref().unwrap_or("")
         ))),
     }
+}
+
+/// The twin's f_x, f_y for the scenario's first box (thesis §4.3.1).
+fn shrink_for(scenario: &world::Scenario, twin: &Twin) -> Result<[f64; 2], Failure> {
+    let mass = twin.scene().boxes.first().map_or(0.25, |b| b.mass);
+    let cal = palletwin::calibrate::calibrate(scenario, &[mass]).map_err(Failure::Job)?;
+    let depth = |face| {
+        cal.pushes
+            .iter()
+            .find(|p| p.face == face)
+            .map(|p| p.depth)
+            .unwrap_or(0.0)
+    };
+    Ok([
+        depth(control::ProbeFace::ShortSide),
+        depth(control::ProbeFace::LongSide),
+    ])
 }
 
 /// `M24` or `1,5,7`.
@@ -235,6 +275,18 @@ fn summarize(r: &EpisodeReport) -> String {
             p.travel * 1e3,
             p.contact_in_tcp[0] * 1e3,
             p.contact_in_tcp[1] * 1e3
+        );
+    }
+    for p in &r.placements {
+        s += &format!(
+            "placed {}: {:.1} mm, {:.2} deg from its target{}\n",
+            p.object,
+            p.error_xy_m * 1e3,
+            p.error_theta_rad.to_degrees(),
+            p.failure
+                .as_ref()
+                .map(|f| format!(" (given up: {f})"))
+                .unwrap_or_default()
         );
     }
     if let Some(e) = &r.estimation {
