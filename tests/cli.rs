@@ -446,7 +446,9 @@ fn the_palletization_cycle_places_boxes_corrected_by_the_estimate() {
         })
         .count();
     // Manual (E-MAN) offsets of ~28 mm, corrected to within 2 mm / 0.5 deg by three contacts
-    // (M8); this seed loses its third box on the way (reported, see the note of issue 5).
+    // (M8). This seed places all three; others lose a box or stop on the way (issue 5 note),
+    // so the test asks for two.
     assert!(good >= 2, "{placements:?}");
+    assert_eq!(v["outcome"], "completed");
     let _ = std::fs::remove_dir_all(&dir);
 }

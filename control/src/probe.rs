@@ -140,6 +140,7 @@ enum Phase {
     BackOff(CartesianMove),
     Hold { since: f64 },
     PlaceUp(CartesianMove),
+    PlaceTurn(CartesianMove),
     PlaceRetrace(CartesianMove),
     PlaceSwing(JointMove),
     PlaceDown(CartesianMove),
@@ -616,6 +617,27 @@ impl PickAndProbe {
                 // joint space at the transfer height (the pan turns, the arm keeps its shape),
                 // then straight down onto the target.
                 Phase::PlaceUp(m) => match m.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        // Away from the peg until the whole box clears it, turning back to the
+                        // yaw the box came with on the way: the line back with the wrist turned
+                        // otherwise passes by the shoulder singularity.
+                        let back = self.lifted.unwrap_or(obs.base_from_flange);
+                        let c = &self.config;
+                        let half_diagonal =
+                            (c.box_size.x.powi(2) + c.box_size.y.powi(2)).sqrt() / 2.0;
+                        let away = -Vector3::new(c.approach.x, c.approach.y, 0.0)
+                            * (half_diagonal + c.peg_radius + 0.03);
+                        let turned = Isometry3::from_parts(
+                            Translation3::from(obs.base_from_flange.translation.vector + away),
+                            back.rotation,
+                        );
+                        let mv =
+                            CartesianMove::new(obs.base_from_flange, turned, TRANSFER_SPEED / 2.0);
+                        self.enter(Phase::PlaceTurn(mv), t);
+                    }
+                    other => return other,
+                },
+                Phase::PlaceTurn(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
                         let back = self.lifted.unwrap_or(obs.base_from_flange);
                         let mv = CartesianMove::new(obs.base_from_flange, back, TRANSFER_SPEED);
