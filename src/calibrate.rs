@@ -35,6 +35,24 @@ pub struct Calibration {
     pub pushes: Vec<Push>,
 }
 
+impl Calibration {
+    /// The depth measured pushing `face` of a box of `mass` (m), if that push ran.
+    pub fn depth(&self, mass: f64, face: ProbeFace) -> Option<f64> {
+        self.pushes
+            .iter()
+            .find(|p| p.face == face && (p.mass - mass).abs() < 1e-9)
+            .map(|p| p.depth)
+    }
+
+    /// `[f_x, f_y]` for a box of `mass`: the short-side and long-side depths (0 where missing).
+    pub fn shrink(&self, mass: f64) -> [f64; 2] {
+        [
+            self.depth(mass, ProbeFace::ShortSide).unwrap_or(0.0),
+            self.depth(mass, ProbeFace::LongSide).unwrap_or(0.0),
+        ]
+    }
+}
+
 /// Run the four pushes on `scenario` (its first box, with masses `empty` and `heavy`).
 pub fn calibrate(scenario: &Scenario, masses: &[f64]) -> Result<Calibration, String> {
     let mut pushes = Vec::new();
@@ -51,9 +69,7 @@ pub fn calibrate(scenario: &Scenario, masses: &[f64]) -> Result<Calibration, Str
             let (probe, target) = episode::probe_controller(&twin, face)?;
             let size = twin
                 .scene()
-                .boxes
-                .iter()
-                .find(|b| b.name == target)
+                .scene_box(&target)
                 .map(|b| b.size)
                 .ok_or("the target box vanished")?;
             let mut controller = Controller::Probe(probe);

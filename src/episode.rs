@@ -356,13 +356,7 @@ pub fn estimation_controller(
     points: &[usize],
 ) -> Result<(PickAndProbe, String), String> {
     let (probe, target) = probe_controller(twin, ProbeFace::ShortSide)?;
-    let size = twin
-        .scene()
-        .boxes
-        .iter()
-        .find(|b| b.name == target)
-        .map(|b| b.size)
-        .ok_or("the target box vanished")?;
+    let size = probe.config().box_size;
     let refs = control::contacts::reference_points(size.x, size.y);
     let plan = control::contacts::plan_actions(
         points,

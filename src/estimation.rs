@@ -1,12 +1,11 @@
-//! The in-hand estimate of an episode that touched the peg at a contact plan's points: the
-//! contacts the probe detected, the ideal outline shrunk by the twin's calibrated `f_x`, `f_y`
+//! The in-hand estimate of an episode that touched the peg at a contact plan's points, as a
+//! report: the contacts the probe detected, the `f_x`, `f_y` the ideal outline was shrunk by
 //! (thesis §4.3.1), the estimate (Eq. 4.3) and, in the twin, its error against the truth.
 
-use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
 use control::PickAndProbe;
-use control::estimate::{DEFAULT_REGULARIZATION, Displacement, EstimateInput, estimate};
+use control::estimate::Displacement;
 
 /// What the estimation found.
 #[derive(Debug, Clone, Serialize)]
@@ -29,36 +28,20 @@ pub struct EstimationReport {
     pub error_theta_rad: Option<f64>,
 }
 
-/// Estimate from the probe's contacts on a box of `size`.
+/// Estimate from the probe's contacts, the ideal outline shrunk by `shrink`.
 pub fn estimate_from(
     configuration: &str,
     probe: &PickAndProbe,
-    size: &Vector3<f64>,
     shrink: [f64; 2],
     truth: Option<[f64; 3]>,
 ) -> Result<EstimationReport, String> {
-    let (hl, hw) = (size.x / 2.0 - shrink[0], size.y / 2.0 - shrink[1]);
-    let vertices = [
-        Vector2::new(-hl, -hw),
-        Vector2::new(hl, -hw),
-        Vector2::new(hl, hw),
-        Vector2::new(-hl, hw),
-    ];
-    let contacts: Vec<Vector2<f64>> = probe
-        .results()
-        .iter()
-        .map(|r| Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
-        .collect();
-    let e = estimate(&EstimateInput {
-        vertices,
-        contacts: contacts.clone(),
-        regularization: DEFAULT_REGULARIZATION,
-    })
-    .map_err(|e| e.to_string())?;
+    let e = probe
+        .estimate_with(shrink)
+        .ok_or("no contacts to estimate from")?;
     let d = e.displacement;
     Ok(EstimationReport {
         configuration: configuration.to_string(),
-        contacts: contacts.iter().map(|c| [c.x, c.y]).collect(),
+        contacts: probe.contacts().iter().map(|c| [c.x, c.y]).collect(),
         shrink,
         displacement: d,
         determined: e.determined,

@@ -71,7 +71,6 @@ pub fn trial(
         Ok(p) => p,
         Err(e) => return fail(e, None),
     };
-    let size = twin.scene().boxes[0].size;
     let mut controller = Controller::Probe(probe);
     let report = match episode::run(&mut twin, &mut controller, &target, 400.0, None) {
         Ok(r) => r,
@@ -84,7 +83,7 @@ pub fn trial(
     let Controller::Probe(probe) = &controller else {
         return fail("not a probe".into(), truth);
     };
-    match crate::estimation::estimate_from(config, probe, &size, shrink, truth) {
+    match crate::estimation::estimate_from(config, probe, shrink, truth) {
         Ok(e) => Trial {
             configuration: config.to_string(),
             mode: mode.as_str().to_string(),

@@ -401,24 +401,7 @@ fn estimation_trial(
         unreachable!()
     };
     assert_eq!(probe.results().len(), points.len());
-    let (hl, hw) = (0.315 / 2.0 - 0.0016, 0.23 / 2.0 - 0.0023);
-    let v = [
-        nalgebra::Vector2::new(-hl, -hw),
-        nalgebra::Vector2::new(hl, -hw),
-        nalgebra::Vector2::new(hl, hw),
-        nalgebra::Vector2::new(-hl, hw),
-    ];
-    let contacts = probe
-        .results()
-        .iter()
-        .map(|r| nalgebra::Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
-        .collect();
-    let e = control::estimate::estimate(&control::estimate::EstimateInput {
-        vertices: v,
-        contacts,
-        regularization: control::estimate::DEFAULT_REGULARIZATION,
-    })
-    .unwrap();
+    let e = probe.estimate_with([0.0016, 0.0023]).unwrap();
     (e, report.grasp_offset_true.unwrap())
 }
 

@@ -9,13 +9,7 @@ use nalgebra::Vector2;
 use control::estimate::{DEFAULT_REGULARIZATION, Displacement, EstimateInput, estimate};
 
 fn outline() -> [Vector2<f64>; 4] {
-    let (w, h) = (0.315 / 2.0, 0.23 / 2.0);
-    [
-        Vector2::new(-w, -h),
-        Vector2::new(w, -h),
-        Vector2::new(w, h),
-        Vector2::new(-w, h),
-    ]
+    control::estimate::outline(0.315, 0.23)
 }
 
 fn contacts(at: &[(usize, f64)]) -> Vec<Vector2<f64>> {

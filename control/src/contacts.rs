@@ -334,12 +334,7 @@ mod tests {
     #[test]
     fn m2_determines_only_x_and_three_sides_determine_everything() {
         let refs = reference_points(L, W);
-        let v = [
-            Vector2::new(-L / 2.0, -W / 2.0),
-            Vector2::new(L / 2.0, -W / 2.0),
-            Vector2::new(L / 2.0, W / 2.0),
-            Vector2::new(-L / 2.0, W / 2.0),
-        ];
+        let v = crate::estimate::outline(L, W);
         let run = |m: &str| {
             let contacts = configuration(m)
                 .unwrap()

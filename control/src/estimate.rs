@@ -78,6 +78,18 @@ pub struct Estimate {
     pub iterations: usize,
 }
 
+/// The ideal outline of a `length` x `width` box centred in the gripper frame, x along the
+/// length, vertices counter-clockwise from (-l/2, -w/2).
+pub fn outline(length: f64, width: f64) -> [Vector2<f64>; 4] {
+    let (l, w) = (length / 2.0, width / 2.0);
+    [
+        Vector2::new(-l, -w),
+        Vector2::new(l, -w),
+        Vector2::new(l, w),
+        Vector2::new(-l, w),
+    ]
+}
+
 /// Why an estimate cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EstimateError {
@@ -343,15 +355,6 @@ fn determined(data: &[(f64, Vector3<f64>)], v: &[Vector2<f64>; 4]) -> Vec<&'stat
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn outline(w: f64, h: f64) -> [Vector2<f64>; 4] {
-        [
-            Vector2::new(-w / 2.0, -h / 2.0),
-            Vector2::new(w / 2.0, -h / 2.0),
-            Vector2::new(w / 2.0, h / 2.0),
-            Vector2::new(-w / 2.0, h / 2.0),
-        ]
-    }
 
     /// Points at fractions `t` along the edges `k` of the outline displaced by `d`.
     fn contacts_on(

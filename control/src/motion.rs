@@ -127,6 +127,13 @@ pub fn lowpass_torque(history: &[Wrench], n: usize) -> Vector3<f64> {
         / k as f64
 }
 
+/// The name of an enum variant from its `Debug` form (`Approach(..)` -> `Approach`), for the
+/// phase logs of the routines.
+pub(crate) fn variant_name(value: &impl std::fmt::Debug) -> String {
+    let text = format!("{value:?}");
+    text.split(['(', ' ', '{']).next().unwrap_or("").to_string()
+}
+
 /// A controller the episode runner can tick.
 pub trait Routine {
     /// The step for this period.

@@ -118,8 +118,7 @@ impl PickAndPlace {
     }
 
     fn enter(&mut self, phase: Phase, t: f64) {
-        let name = format!("{phase:?}");
-        let name = name.split(['(', ' ', '{']).next().unwrap_or("").to_string();
+        let name = crate::motion::variant_name(&phase);
         let task = self
             .tasks
             .get(self.next)

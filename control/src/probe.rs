@@ -212,58 +212,45 @@ impl PickAndProbe {
         if self.results.is_empty() || k < self.results.len() {
             return target;
         }
-        let (hl, hw) = (self.config.box_size.x / 2.0, self.config.box_size.y / 2.0);
-        let input = crate::estimate::EstimateInput {
-            vertices: [
-                Vector2::new(-hl, -hw),
-                Vector2::new(hl, -hw),
-                Vector2::new(hl, hw),
-                Vector2::new(-hl, hw),
-            ],
-            contacts: self
-                .results
-                .iter()
-                .map(|r| Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
-                .collect(),
-            regularization: crate::estimate::DEFAULT_REGULARIZATION,
-        };
-        match crate::estimate::estimate(&input) {
-            Ok(e) => {
+        match self.estimate_with([0.0, 0.0]) {
+            Some(e) => {
                 let d = e.displacement;
                 ContactTarget {
                     point: d.apply(&target.point),
                     normal: nalgebra::Rotation2::new(d.theta) * target.normal,
                 }
             }
-            Err(_) => target,
+            None => target,
         }
+    }
+
+    /// The contacts found so far, 2D in the TCP frame (m).
+    pub fn contacts(&self) -> Vec<Vector2<f64>> {
+        self.results
+            .iter()
+            .map(|r| Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
+            .collect()
+    }
+
+    /// The estimate from the contacts found so far, the ideal outline shrunk by `shrink`
+    /// (`[f_x, f_y]`, m) on each side.
+    pub fn estimate_with(&self, shrink: [f64; 2]) -> Option<crate::estimate::Estimate> {
+        if self.results.is_empty() {
+            return None;
+        }
+        let size = &self.config.box_size;
+        crate::estimate::estimate(&crate::estimate::EstimateInput {
+            vertices: crate::estimate::outline(size.x - 2.0 * shrink[0], size.y - 2.0 * shrink[1]),
+            contacts: self.contacts(),
+            regularization: crate::estimate::DEFAULT_REGULARIZATION,
+        })
+        .ok()
     }
 
     /// The estimate of the grasp displacement from the contacts found, the outline shrunk by
     /// `shrink`.
     pub fn estimate(&self) -> Option<crate::estimate::Estimate> {
-        if self.results.is_empty() {
-            return None;
-        }
-        let (hl, hw) = (
-            self.config.box_size.x / 2.0 - self.config.shrink[0],
-            self.config.box_size.y / 2.0 - self.config.shrink[1],
-        );
-        crate::estimate::estimate(&crate::estimate::EstimateInput {
-            vertices: [
-                Vector2::new(-hl, -hw),
-                Vector2::new(hl, -hw),
-                Vector2::new(hl, hw),
-                Vector2::new(-hl, hw),
-            ],
-            contacts: self
-                .results
-                .iter()
-                .map(|r| Vector2::new(r.contact_in_tcp[0], r.contact_in_tcp[1]))
-                .collect(),
-            regularization: crate::estimate::DEFAULT_REGULARIZATION,
-        })
-        .ok()
+        self.estimate_with(self.config.shrink)
     }
 
     /// Where the TCP must be to leave the box at the place pose, given the estimated grasp
@@ -370,9 +357,7 @@ impl PickAndProbe {
     }
 
     fn enter(&mut self, phase: Phase, time: f64) {
-        let name = format!("{phase:?}");
-        let name = name.split(['(', ' ', '{']).next().unwrap_or("").to_string();
-        self.log.push((time, name));
+        self.log.push((time, crate::motion::variant_name(&phase)));
         self.phase = phase;
     }
 
@@ -709,16 +694,6 @@ impl PickAndProbe {
                 Phase::Done => return Step::Done,
             }
         }
-    }
-
-    /// The outputs the routine holds (DO0 once the vacuum is on).
-    pub fn outputs(&self) -> u8 {
-        self.outputs
-    }
-
-    /// Speed used between poses (m/s).
-    pub fn transfer_speed() -> f64 {
-        TRANSFER_SPEED
     }
 }
 

@@ -179,6 +179,8 @@ pub struct Twin {
     /// Arm and gripper colliders with a name, checked against fixed geometry.
     arm_colliders: Vec<(ColliderHandle, String, usize)>,
     fixed_colliders: Vec<(ColliderHandle, String, Role)>,
+    /// The fixed colliders the robot stands on: its base and shoulder may touch these.
+    mount_colliders: HashSet<ColliderHandle>,
     boxes: Vec<BoxBody>,
     cups: Vec<CupState>,
     grasp: Option<Grasp>,
@@ -438,6 +440,11 @@ impl Twin {
             };
             gripper.cups.len()
         ];
+        let mount_colliders = fixed_colliders
+            .iter()
+            .filter(|(_, _, role)| matches!(role, Role::Cart | Role::MobileBase))
+            .map(|(h, _, _)| *h)
+            .collect();
         let mut twin = Twin {
             scenario: scenario.clone(),
             scene,
@@ -450,6 +457,7 @@ impl Twin {
             flange_body,
             arm_colliders,
             fixed_colliders,
+            mount_colliders,
             boxes,
             cups,
             grasp: None,
@@ -935,12 +943,7 @@ impl Twin {
     }
 
     fn check_protective_stop(&mut self) -> Option<String> {
-        let mount: HashSet<ColliderHandle> = self
-            .fixed_colliders
-            .iter()
-            .filter(|(_, _, role)| matches!(role, Role::Cart | Role::MobileBase))
-            .map(|(h, _, _)| *h)
-            .collect();
+        let mount = &self.mount_colliders;
         for (arm, arm_name, frame) in &self.arm_colliders {
             for pair in self.world.narrow_phase.contact_pairs_with(*arm) {
                 let other = if pair.collider1 == *arm {

@@ -25,13 +25,7 @@ pub fn run(scenario: Option<&Path>, json: bool) -> Result<String, Failure> {
         "| box | tau_max | f_x (short side pushed) | f_y (long side pushed) | thesis f_x, f_y (real UR10e) |\n|---|---|---|---|---|\n",
     );
     for (mass, tx, ty) in THESIS {
-        let depth = |face: control::ProbeFace| {
-            cal.pushes
-                .iter()
-                .find(|p| (p.mass - mass).abs() < 1e-9 && p.face == face)
-                .map(|p| p.depth * 1e3)
-                .unwrap_or(f64::NAN)
-        };
+        let depth = |face| cal.depth(mass, face).map_or(f64::NAN, |d| d * 1e3);
         s += &format!(
             "| {mass} kg | {} N m | {:.1} mm | {:.1} mm | {tx} mm, {ty} mm |\n",
             if mass < 1.0 { 1 } else { 3 },

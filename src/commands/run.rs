@@ -184,17 +184,7 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
 fn shrink_for(scenario: &world::Scenario, twin: &Twin) -> Result<[f64; 2], Failure> {
     let mass = twin.scene().boxes.first().map_or(0.25, |b| b.mass);
     let cal = palletwin::calibrate::calibrate(scenario, &[mass]).map_err(Failure::Job)?;
-    let depth = |face| {
-        cal.pushes
-            .iter()
-            .find(|p| p.face == face)
-            .map(|p| p.depth)
-            .unwrap_or(0.0)
-    };
-    Ok([
-        depth(control::ProbeFace::ShortSide),
-        depth(control::ProbeFace::LongSide),
-    ])
+    Ok(cal.shrink(mass))
 }
 
 /// `M24` or `1,5,7`.
@@ -225,29 +215,11 @@ fn estimate_episode(
 ) -> Result<palletwin::estimation::EstimationReport, Failure> {
     let b = twin
         .scene()
-        .boxes
-        .iter()
-        .find(|b| b.name == target)
+        .scene_box(target)
         .ok_or_else(|| Failure::Job("the target box vanished".into()))?;
     let cal = palletwin::calibrate::calibrate(scenario, &[b.mass]).map_err(Failure::Job)?;
-    let depth = |face| {
-        cal.pushes
-            .iter()
-            .find(|p| p.face == face)
-            .map(|p| p.depth)
-            .unwrap_or(0.0)
-    };
-    palletwin::estimation::estimate_from(
-        name,
-        probe,
-        &b.size,
-        [
-            depth(control::ProbeFace::ShortSide),
-            depth(control::ProbeFace::LongSide),
-        ],
-        report.grasp_offset_true,
-    )
-    .map_err(Failure::Job)
+    palletwin::estimation::estimate_from(name, probe, cal.shrink(b.mass), report.grasp_offset_true)
+        .map_err(Failure::Job)
 }
 
 fn summarize(r: &EpisodeReport) -> String {

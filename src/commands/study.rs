@@ -71,19 +71,7 @@ pub fn estimation(
     let base = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
     // The twin's own f_x, f_y for both box masses (thesis §4.3.1).
     let cal = calibrate(&base, &[0.25, 1.6]).map_err(Failure::Job)?;
-    let shrink = |mass: f64| {
-        let d = |face| {
-            cal.pushes
-                .iter()
-                .find(|p| p.face == face && (p.mass - mass).abs() < 1e-9)
-                .map(|p| p.depth)
-                .unwrap_or(0.0)
-        };
-        [
-            d(control::ProbeFace::ShortSide),
-            d(control::ProbeFace::LongSide),
-        ]
-    };
+    let shrink = |mass: f64| cal.shrink(mass);
     let mut jobs = Vec::new();
     for (ci, name) in names.iter().enumerate() {
         let index = name[1..].parse::<usize>().unwrap_or(ci + 1);

@@ -179,6 +179,11 @@ impl Scene {
         }
     }
 
+    /// Look a box up by name.
+    pub fn scene_box(&self, name: &str) -> Option<&SceneBox> {
+        self.boxes.iter().find(|b| b.name == name)
+    }
+
     /// Look a static object up by name.
     pub fn object(&self, name: &str) -> Option<&SceneObject> {
         self.objects.iter().find(|o| o.name == name)
