@@ -10,6 +10,7 @@
 use nalgebra::{Isometry3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::math::{Pose, Rot3, Vector};
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d_f64::query;
 use parry3d_f64::shape::SharedShape;
 use rand::{Rng, SeedableRng};
@@ -62,6 +63,60 @@ struct RobotShape {
     /// `mount_from_shape`, with parry's axis convention folded in.
     mount_from_shape: Isometry3<f64>,
     shape: SharedShape,
+    /// Radius of a sphere about the shape's origin that holds it (cheap pretest).
+    bound: f64,
+    /// Capsules and balls with the margin added to their radius: "within the margin" is then
+    /// exactly a boolean intersection test, cheaper than a distance query.
+    inflated: Option<SharedShape>,
+}
+
+impl RobotShape {
+    fn new(
+        body: usize,
+        mount: Mount,
+        mount_from_shape: Isometry3<f64>,
+        shape: SharedShape,
+    ) -> Self {
+        let bound = shape_bound(&shape);
+        RobotShape {
+            body,
+            mount,
+            mount_from_shape,
+            shape,
+            bound,
+            inflated: None,
+        }
+    }
+
+    fn inflate(&mut self, margin: f64) {
+        self.inflated = if let Some(c) = self.shape.as_capsule() {
+            Some(SharedShape::capsule(
+                c.segment.a,
+                c.segment.b,
+                c.radius + margin,
+            ))
+        } else {
+            self.shape
+                .as_ball()
+                .map(|b| SharedShape::ball(b.radius + margin))
+        };
+    }
+
+    /// Whether this shape at `p` is within `margin` of `other` at `q`.
+    fn within(&self, p: &Pose, other: &SharedShape, q: &Pose, margin: f64) -> bool {
+        match &self.inflated {
+            Some(inflated) => query::intersection_test(p, inflated.as_ref(), q, other.as_ref())
+                .map_or(true, |i| i.intersecting),
+            None => pair_distance(p, &self.shape, q, other) <= margin,
+        }
+    }
+}
+
+/// Radius of a sphere about the shape's local origin that holds `shape`.
+fn shape_bound(shape: &SharedShape) -> f64 {
+    let aabb = shape.compute_local_aabb();
+    let m = aabb.mins.abs().max(aabb.maxs.abs());
+    (m.x * m.x + m.y * m.y + m.z * m.z).sqrt()
 }
 
 /// A rigid robot body: a link, the gripper or the held box.
@@ -81,6 +136,26 @@ struct EnvShape {
     /// World AABB loosened by the margin.
     aabb: Aabb,
     enabled: bool,
+    /// Cuboids: `shape_from_world` and half extents, for the sphere pretest.
+    cuboid: Option<(Isometry3<f64>, Vector3<f64>)>,
+}
+
+impl EnvShape {
+    /// Whether a sphere (world centre, radius) is certainly farther than `margin` from it.
+    fn sphere_clear(&self, centre: &Vector3<f64>, radius: f64, margin: f64) -> bool {
+        match &self.cuboid {
+            Some((shape_from_world, h)) => {
+                let c = shape_from_world * nalgebra::Point3::from(*centre);
+                let d = Vector3::new(
+                    (c.x.abs() - h.x).max(0.0),
+                    (c.y.abs() - h.y).max(0.0),
+                    (c.z.abs() - h.z).max(0.0),
+                );
+                d.norm_squared() > (radius + margin) * (radius + margin)
+            }
+            None => false,
+        }
+    }
 }
 
 /// The non-adjacent link pairs (by body name) that can collide, found once per robot and end
@@ -96,6 +171,10 @@ pub struct SelfCollisionPairs {
     pub never_colliding: Vec<(String, String)>,
     /// Non-adjacent pairs left out because nearly every sample brought them within the margin.
     pub always_colliding: Vec<(String, String)>,
+    /// Non-adjacent pairs left out because they are within the margin at the model's home
+    /// configuration (MoveIt's "default" rule: the description's primitives overlap there by
+    /// design, e.g. UR's base and upper-arm capsules).
+    pub default_colliding: Vec<(String, String)>,
     /// Samples drawn.
     pub samples: usize,
 }
@@ -119,6 +198,23 @@ impl SelfCollisionPairs {
         let mut hits = vec![0usize; candidates.len()];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut poses = Vec::new();
+        let colliding_at = |q: &Joints, poses: &mut Vec<Pose>| -> Vec<bool> {
+            shape_poses(&robot.chain, &Isometry3::identity(), &shapes, q, poses);
+            candidates
+                .iter()
+                .map(|&(a, b)| {
+                    shapes.iter().enumerate().any(|(i, si)| {
+                        si.body == a
+                            && shapes.iter().enumerate().any(|(j, sj)| {
+                                sj.body == b
+                                    && pair_distance(&poses[i], &si.shape, &poses[j], &sj.shape)
+                                        <= margin
+                            })
+                    })
+                })
+                .collect()
+        };
+        let at_home = colliding_at(&robot.id.default_home(), &mut poses);
         for _ in 0..samples {
             let q: Joints = std::array::from_fn(|i| {
                 let (lo, hi) = (limits[i].lower, limits[i].upper);
@@ -128,39 +224,25 @@ impl SelfCollisionPairs {
                     lo
                 }
             });
-            shape_poses(
-                &robot.chain,
-                &Isometry3::identity(),
-                &shapes,
-                &q,
-                &mut poses,
-            );
-            for (k, &(a, b)) in candidates.iter().enumerate() {
-                let hit = shapes.iter().enumerate().any(|(i, si)| {
-                    si.body == a
-                        && shapes.iter().enumerate().any(|(j, sj)| {
-                            sj.body == b
-                                && pair_distance(&poses[i], &si.shape, &poses[j], &sj.shape)
-                                    <= margin
-                        })
-                });
+            for (k, hit) in colliding_at(&q, &mut poses).into_iter().enumerate() {
                 hits[k] += usize::from(hit);
             }
         }
         let name = |&(a, b): &(usize, usize)| (bodies[a].name.clone(), bodies[b].name.clone());
         let always = |h: usize| h as f64 > ALWAYS_COLLIDING_FRACTION * samples as f64;
-        let select = |keep: &dyn Fn(usize) -> bool| -> Vec<(String, String)> {
+        let select = |keep: &dyn Fn(usize, bool) -> bool| -> Vec<(String, String)> {
             candidates
                 .iter()
-                .zip(&hits)
-                .filter(|(_, h)| keep(**h))
+                .zip(hits.iter().zip(&at_home))
+                .filter(|(_, (h, home))| keep(**h, **home))
                 .map(|(p, _)| name(p))
                 .collect()
         };
         SelfCollisionPairs {
-            pairs: select(&|h| h > 0 && !always(h)),
-            never_colliding: select(&|h| h == 0),
-            always_colliding: select(&|h| h > 0 && always(h)),
+            pairs: select(&|h, home| h > 0 && !always(h) && !home),
+            never_colliding: select(&|h, _| h == 0),
+            always_colliding: select(&|h, _| h > 0 && always(h)),
+            default_colliding: select(&|h, home| h > 0 && !always(h) && home),
             samples,
         }
     }
@@ -179,6 +261,10 @@ pub struct CollisionModel {
     /// Checked self pairs, by body index.
     self_pairs: Vec<(usize, usize)>,
     env: Vec<EnvShape>,
+    /// Broad phase over `env`'s loosened AABBs (leaf k = env[k]).
+    env_bvh: Bvh,
+    /// Shape indices of each body.
+    body_shapes: Vec<Vec<usize>>,
 }
 
 impl CollisionModel {
@@ -208,7 +294,8 @@ impl CollisionModel {
         pairs: &SelfCollisionPairs,
     ) -> CollisionModel {
         let margin = sanitize_margin(margin);
-        let (bodies, shapes) = robot_bodies(&robot.chain, gripper);
+        let (bodies, mut shapes) = robot_bodies(&robot.chain, gripper);
+        shapes.iter_mut().for_each(|s| s.inflate(margin));
         let index = |name: &str| bodies.iter().position(|b| b.name == name);
         let self_pairs = pairs
             .pairs
@@ -224,6 +311,8 @@ impl CollisionModel {
             held_body: None,
             self_pairs,
             env: Vec::new(),
+            env_bvh: Bvh::new(),
+            body_shapes: Vec::new(),
         };
         model.push_env(
             FLOOR,
@@ -242,18 +331,34 @@ impl CollisionModel {
                 SharedShape::cuboid(h.x, h.y, h.z),
             );
         }
+        model.rebuild_indices();
         model
+    }
+
+    /// Rebuild the environment BVH and the body-to-shape lists after a change.
+    fn rebuild_indices(&mut self) {
+        let leaves: Vec<Aabb> = self.env.iter().map(|e| e.aabb).collect();
+        self.env_bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &leaves);
+        self.body_shapes = vec![Vec::new(); self.bodies.len()];
+        for (i, s) in self.shapes.iter().enumerate() {
+            self.body_shapes[s.body].push(i);
+        }
     }
 
     fn push_env(&mut self, name: &str, world_from_shape: Isometry3<f64>, shape: SharedShape) {
         let pose = to_pose(&world_from_shape);
         let aabb = shape.compute_aabb(&pose).loosened(self.margin);
+        let cuboid = shape.as_cuboid().map(|c| {
+            let h = c.half_extents;
+            (world_from_shape.inverse(), Vector3::new(h.x, h.y, h.z))
+        });
         self.env.push(EnvShape {
             name: name.to_string(),
             pose,
             shape,
             aabb,
             enabled: true,
+            cuboid,
         });
     }
 
@@ -261,6 +366,7 @@ impl CollisionModel {
     pub fn add_box(&mut self, name: &str, world_from_box: Isometry3<f64>, size: Vector3<f64>) {
         let h = size.abs() / 2.0;
         self.push_env(name, world_from_box, SharedShape::cuboid(h.x, h.y, h.z));
+        self.rebuild_indices();
     }
 
     /// Leave the environment solid `name` out of (or back in) every query, e.g. the box being
@@ -284,18 +390,19 @@ impl CollisionModel {
             frame: DOF,
         });
         let body = self.bodies.len() - 1;
-        self.shapes.push(RobotShape {
+        self.shapes.push(RobotShape::new(
             body,
-            mount: Mount::Flange,
-            mount_from_shape: held.flange_from_box,
-            shape: SharedShape::cuboid(h.x, h.y, h.z),
-        });
+            Mount::Flange,
+            held.flange_from_box,
+            SharedShape::cuboid(h.x, h.y, h.z),
+        ));
         for (i, b) in self.bodies.iter().enumerate().take(body) {
             if b.name != GRIPPER && b.frame < DOF {
                 self.self_pairs.push((i, body));
             }
         }
         self.held_body = Some(body);
+        self.body_shapes.push(vec![self.shapes.len() - 1]);
     }
 
     /// Drop the held box, if any.
@@ -304,6 +411,7 @@ impl CollisionModel {
             self.shapes.retain(|s| s.body != body);
             self.self_pairs.retain(|&(a, b)| a != body && b != body);
             self.bodies.truncate(body);
+            self.body_shapes.truncate(body);
         }
     }
 
@@ -419,30 +527,46 @@ impl CollisionModel {
             .map(|(s, p)| s.shape.compute_aabb(p))
             .collect();
         let margin = self.margin;
+        let centres: Vec<Vector3<f64>> = poses
+            .iter()
+            .map(|p| Vector3::new(p.translation.x, p.translation.y, p.translation.z))
+            .collect();
         // Environment: one report per (body, solid) even when several primitives touch it.
+        let mut reported: Vec<usize> = Vec::new();
         for (body_index, body) in self.bodies.iter().enumerate() {
             if body.frame == 0 {
                 continue;
             }
-            for e in self.env.iter().filter(|e| e.enabled) {
-                let colliding = self.shapes.iter().enumerate().any(|(i, s)| {
-                    s.body == body_index
-                        && aabbs[i].intersects(&e.aabb)
-                        && pair_distance(&poses[i], &s.shape, &e.pose, &e.shape) <= margin
-                });
-                if colliding && !hit(&body.name, &e.name) {
-                    return;
+            reported.clear();
+            for &i in &self.body_shapes[body_index] {
+                let s = &self.shapes[i];
+                for leaf in self.env_bvh.intersect_aabb(&aabbs[i]) {
+                    let k = leaf as usize;
+                    let e = &self.env[k];
+                    if !e.enabled
+                        || reported.contains(&k)
+                        || e.sphere_clear(&centres[i], s.bound, margin)
+                    {
+                        continue;
+                    }
+                    if s.within(&poses[i], &e.shape, &e.pose, margin) {
+                        reported.push(k);
+                        if !hit(&body.name, &e.name) {
+                            return;
+                        }
+                    }
                 }
             }
         }
         for &(a, b) in &self.self_pairs {
-            let colliding = self.shapes.iter().enumerate().any(|(i, si)| {
-                si.body == a
-                    && self.shapes.iter().enumerate().any(|(j, sj)| {
-                        sj.body == b
-                            && aabbs[i].loosened(margin).intersects(&aabbs[j])
-                            && pair_distance(&poses[i], &si.shape, &poses[j], &sj.shape) <= margin
-                    })
+            let colliding = self.body_shapes[a].iter().any(|&i| {
+                self.body_shapes[b].iter().any(|&j| {
+                    let (si, sj) = (&self.shapes[i], &self.shapes[j]);
+                    let r = si.bound + sj.bound + margin;
+                    (centres[i] - centres[j]).norm_squared() <= r * r
+                        && aabbs[i].loosened(margin).intersects(&aabbs[j])
+                        && si.within(&poses[i], &sj.shape, &poses[j], margin)
+                })
             });
             if colliding && !hit(&self.bodies[a].name, &self.bodies[b].name) {
                 return;
@@ -534,12 +658,12 @@ fn robot_bodies(
         });
         for c in &link.collisions {
             let (primitive_from_parry, shape) = link_shape(&c.shape);
-            shapes.push(RobotShape {
-                body: bodies.len() - 1,
-                mount: Mount::Frame(link.frame),
-                mount_from_shape: link.frame_from_link * c.link_from_shape * primitive_from_parry,
+            shapes.push(RobotShape::new(
+                bodies.len() - 1,
+                Mount::Frame(link.frame),
+                link.frame_from_link * c.link_from_shape * primitive_from_parry,
                 shape,
-            });
+            ));
         }
     }
     if let Some(g) = gripper.filter(|g| !g.parts.is_empty()) {
@@ -549,12 +673,12 @@ fn robot_bodies(
         });
         for p in &g.parts {
             let h = p.size.abs() / 2.0;
-            shapes.push(RobotShape {
-                body: bodies.len() - 1,
-                mount: Mount::Flange,
-                mount_from_shape: p.flange_from_part,
-                shape: SharedShape::cuboid(h.x, h.y, h.z),
-            });
+            shapes.push(RobotShape::new(
+                bodies.len() - 1,
+                Mount::Flange,
+                p.flange_from_part,
+                SharedShape::cuboid(h.x, h.y, h.z),
+            ));
         }
     }
     (bodies, shapes)

@@ -16,10 +16,15 @@
 //! assert!(!model.in_collision(&home), "{:?}", model.collisions(&home));
 //! ```
 
+pub mod cartesian;
 pub mod collision;
+pub mod constraint;
+pub mod depal;
 mod error;
 pub mod rrt;
 
+pub use cartesian::{LineConfig, check_line, line_states, straight_line};
 pub use collision::{CollisionModel, FLOOR, HELD_BOX, HeldBox, SelfCollisionPairs};
+pub use constraint::UprightConstraint;
 pub use error::PlanError;
 pub use rrt::{JointPath, RrtConfig, RrtConnect, RrtStats};

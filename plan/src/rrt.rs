@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use robots::{DOF, JointLimit, Joints};
 
 use crate::collision::CollisionModel;
+use crate::constraint::UprightConstraint;
 use crate::error::PlanError;
 
 /// Planner settings.
@@ -93,13 +94,19 @@ pub struct RrtStats {
     pub seconds: f64,
 }
 
-/// RRT-Connect over one collision model, within the robot's joint limits.
+/// RRT-Connect over one collision model, within the robot's joint limits, optionally on the
+/// manifold of an [`UprightConstraint`] (samples and extensions projected onto it, every
+/// interpolated state of every edge checked against its tolerance).
 #[derive(Debug)]
 pub struct RrtConnect<'a> {
     model: &'a CollisionModel,
     limits: [JointLimit; DOF],
+    constraint: Option<&'a UprightConstraint>,
     checks: Cell<usize>,
 }
+
+/// Random draws a constrained sampler makes before giving up on one sample.
+const PROJECTION_TRIES: usize = 20;
 
 struct Tree {
     q: Vec<Joints>,
@@ -151,13 +158,46 @@ impl<'a> RrtConnect<'a> {
         RrtConnect {
             model,
             limits,
+            constraint: None,
             checks: Cell::new(0),
         }
     }
 
-    fn free(&self, q: &Joints) -> bool {
+    /// Plan on the manifold of `constraint`: start, goal and every state of the path satisfy it.
+    pub fn with_constraint(mut self, constraint: &'a UprightConstraint) -> RrtConnect<'a> {
+        self.constraint = Some(constraint);
+        self
+    }
+
+    /// The collision model it plans in.
+    pub fn model(&self) -> &CollisionModel {
+        self.model
+    }
+
+    /// Collision checks made by the last query.
+    pub fn collision_checks(&self) -> usize {
+        self.checks.get()
+    }
+
+    /// Whether `q` satisfies the constraint (if any) and is collision-free: the validity test
+    /// of every state the planner keeps.
+    pub fn valid(&self, q: &Joints) -> bool {
+        if let Some(c) = self.constraint
+            && !c.satisfied(q)
+        {
+            return false;
+        }
         self.checks.set(self.checks.get() + 1);
         !self.model.in_collision(q)
+    }
+
+    fn free(&self, q: &Joints) -> bool {
+        self.valid(q)
+    }
+
+    /// Whether the straight segment from `a` (known valid) to `b` is valid at `resolution`.
+    pub fn segment_valid(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
+        self.edge_free(a, b, resolution)
     }
 
     /// Whether the straight segment from `a` (known free) to `b` is free at `resolution`:
@@ -174,7 +214,15 @@ impl<'a> RrtConnect<'a> {
         let (to, reached) = if d <= cfg.max_step {
             (*target, true)
         } else {
-            (lerp(&from, target, cfg.max_step / d), false)
+            let step = lerp(&from, target, cfg.max_step / d);
+            match self.constraint {
+                None => (step, false),
+                // Project the step back onto the manifold; it must still make progress.
+                Some(c) => match c.project(&step, &self.limits) {
+                    Some(p) if squared_distance(&p, target).sqrt() < d - 1e-9 => (p, false),
+                    _ => return Extend::Trapped,
+                },
+            }
         };
         if !self.edge_free(&from, &to, cfg.edge_resolution) {
             return Extend::Trapped;
@@ -201,6 +249,15 @@ impl<'a> RrtConnect<'a> {
                 PlanError::StartOutOfLimits { q: *q, joint }
             } else {
                 PlanError::GoalOutOfLimits { q: *q, joint }
+            });
+        }
+        if let Some(c) = self.constraint
+            && !c.satisfied(q)
+        {
+            return Err(PlanError::ConstraintViolated {
+                which: if is_start { "start" } else { "goal" },
+                tilt: c.tilt(q),
+                tolerance: c.tolerance(),
             });
         }
         let pairs = self.model.collisions(q);
@@ -322,6 +379,19 @@ impl<'a> RrtConnect<'a> {
     }
 
     fn sample(&self, rng: &mut ChaCha8Rng) -> Joints {
+        let Some(c) = self.constraint else {
+            return self.sample_box(rng);
+        };
+        for _ in 0..PROJECTION_TRIES {
+            if let Some(q) = c.project(&self.sample_box(rng), &self.limits) {
+                return q;
+            }
+        }
+        // Off the manifold: the extension towards it is projected anyway.
+        self.sample_box(rng)
+    }
+
+    fn sample_box(&self, rng: &mut ChaCha8Rng) -> Joints {
         std::array::from_fn(|i| {
             let (lo, hi) = (self.limits[i].lower, self.limits[i].upper);
             if hi > lo {

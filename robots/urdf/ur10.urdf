@@ -62,10 +62,20 @@
       <mass value="4.27"/>
       <inertia ixx="0.01014" ixy="8e-05" ixz="0.00916" iyy="0.30928" iyz="0" izz="0.30646"/>
     </inertial>
+    <!-- Two capsules instead of one bounding capsule (r 0.085 over the whole length): the elbow
+         housing keeps the bound's radius, the tube takes the mesh's half width (0.060 m, AABB
+         y) plus 2 mm. The single bound blocked the wrist folding back during straight
+         retreats from a rack (kinematics.md section 7 suggests exactly this split). -->
     <collision>
-      <origin xyz="-0.273 0 0.054" rpy="0 1.5708 0"/>
+      <origin xyz="-0.0305 0 0.054" rpy="0 1.5708 0"/>
       <geometry>
-        <capsule radius="0.085" length="0.564"/>
+        <capsule radius="0.085" length="0.079"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.3125 0 0.054" rpy="0 1.5708 0"/>
+      <geometry>
+        <capsule radius="0.062" length="0.485"/>
       </geometry>
     </collision>
   </link>

@@ -413,3 +413,55 @@ mod tests {
         assert!((world.x + 0.6 + 0.3).abs() < 1e-12);
     }
 }
+
+/// Parse a name as written in files and on the command line (`as_str`), or fail naming the
+/// accepted ones.
+fn parse_named<T: Copy>(
+    s: &str,
+    all: &[T],
+    name: fn(T) -> &'static str,
+    what: &str,
+) -> Result<T, String> {
+    all.iter()
+        .copied()
+        .find(|v| name(*v).eq_ignore_ascii_case(s.trim()))
+        .ok_or_else(|| {
+            let names: Vec<&str> = all.iter().map(|v| name(*v)).collect();
+            format!("unknown {what} `{s}`: expected one of {}", names.join(", "))
+        })
+}
+
+impl MobileMount {
+    /// Every mount.
+    pub const ALL: [MobileMount; 3] = [MobileMount::Hc, MobileMount::Vc, MobileMount::Vrc];
+}
+
+impl BasePolicy {
+    /// Every policy.
+    pub const ALL: [BasePolicy; 3] = [
+        BasePolicy::CpFixed,
+        BasePolicy::CpCentered,
+        BasePolicy::CpShifted,
+    ];
+}
+
+impl std::str::FromStr for MobileMount {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        parse_named(s, &MobileMount::ALL, MobileMount::as_str, "mount")
+    }
+}
+
+impl std::str::FromStr for BasePolicy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        parse_named(s, &BasePolicy::ALL, BasePolicy::as_str, "placement policy")
+    }
+}
+
+impl std::str::FromStr for RackSize {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        parse_named(s, &RackSize::ALL, RackSize::as_str, "pallet size")
+    }
+}

@@ -1,0 +1,953 @@
+//! The depalletization pipeline of thesis §1.3.2, one (cobot, mount, policy, pallet, h, d) run:
+//!
+//! 1. pick the available box closest to the end effector in the initial configuration;
+//! 2. place the mobile base by the policy (CP-fixed: centred on the pallet; CP-centered: the
+//!    initial end effector over the target box; CP-shifted: 0.6 m to the left);
+//! 3. try a top grasp, then 4. front, left and right grasps: for each, a grasp configuration
+//!    with the gripper against the face, a straight approach along the face normal from a
+//!    pre-grasp 5 cm out, a straight retreat that pulls the held box clear of its neighbours
+//!    (up, or out of the rack), RRT-Connect from the initial configuration to the pre-grasp, and
+//!    orientation-constrained RRT-Connect (box level within the tolerance) from the retreat to
+//!    a deposit configuration on the right side of the mobile base;
+//! 5. on success the box leaves the scene and the set of available boxes is reset; on failure the
+//!    box leaves the available set until the next success.
+//!
+//! Budgets are iteration counts, never wall-clock: the same spec gives the same result on any
+//! machine and thread count. Planning time is measured and reported, not used.
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use robots::{DOF, EndEffector, IkOptions, Joints, RobotModel, joint_distance};
+use world::{
+    BasePolicy, CellConfig, GripperId, MobileMount, RackSize, RobotModelId, Scenario, Scene,
+    SceneBox,
+};
+
+use crate::cartesian::{LineConfig, check_line, line_states};
+use crate::collision::{CollisionModel, HeldBox, SelfCollisionPairs};
+use crate::constraint::UprightConstraint;
+use crate::error::PlanError;
+use crate::rrt::{JointPath, RrtConfig, RrtConnect};
+
+/// Candidate TCP positions of the initial configuration, from the robot base in world axes (m):
+/// ahead (towards the rack) and up, tried in order.
+const READY_OFFSETS: [[f64; 3]; 5] = [
+    [0.35, 0.0, 0.45],
+    [0.2, 0.0, 0.55],
+    [0.0, 0.0, 0.65],
+    [0.4, 0.0, 0.2],
+    [0.5, 0.0, 0.0],
+];
+
+/// One run of the study: a cell and a base placement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepalSpec {
+    /// The cobot.
+    pub robot: RobotModelId,
+    /// Its mount on the mobile base.
+    pub mount: MobileMount,
+    /// Lateral placement policy.
+    pub policy: BasePolicy,
+    /// Pallet (rack) size.
+    pub pallet: RackSize,
+    /// Height of the mobile base's top surface (m).
+    pub h: f64,
+    /// Distance of the mobile base to the pallet (m).
+    pub d: f64,
+}
+
+impl DepalSpec {
+    /// A stable label, e.g. `ur10/HC/cp-fixed/medium/h0.50/d0.30`.
+    pub fn label(&self) -> String {
+        format!(
+            "{}/{}/{}/{}/h{:.2}/d{:.2}",
+            self.robot.as_str(),
+            self.mount.as_str(),
+            self.policy.as_str(),
+            self.pallet.as_str(),
+            self.h,
+            self.d
+        )
+    }
+
+    /// The run's seed: FNV-1a of the label, so it depends on the run alone, not on the order or
+    /// the thread that runs it.
+    pub fn seed(&self) -> u64 {
+        self.label().bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+    }
+
+    /// The rack-cell scenario of this run (vacuum block gripper, the thesis' load).
+    pub fn scenario(&self) -> Result<Scenario, world::ScenarioError> {
+        let src = format!(
+            "name = \"depal\"\nseed = {seed}\nbackend = \"sim\"\n\n[robot]\nmodel = \"{robot}\"\n\n\
+             [gripper]\nmodel = \"vacuum-block\"\n\n[cell.rack]\npallet = \"{pallet}\"\n\
+             mount = \"{mount}\"\npolicy = \"{policy}\"\nh = {h}\nd = {d}\n",
+            seed = self.seed(),
+            robot = self.robot.as_str(),
+            pallet = self.pallet.as_str(),
+            mount = self.mount.as_str(),
+            policy = self.policy.as_str(),
+            h = self.h,
+            d = self.d,
+        );
+        Scenario::from_toml_str(&src, std::path::Path::new(&self.label()))
+    }
+}
+
+/// Planner settings of the pipeline.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepalOptions {
+    /// Collision margin of the robot and gripper (m). Below the 5 mm gap between boxes.
+    pub margin: f64,
+    /// Largest tilt of a held box (rad).
+    pub tilt_tolerance: f64,
+    /// Distance of the pre-grasp from the face (m).
+    pub standoff: f64,
+    /// RRT-Connect iteration budget to the pre-grasp.
+    pub pick_iterations: usize,
+    /// Constrained RRT-Connect iteration budget to the deposit.
+    pub transport_iterations: usize,
+    /// Joint-space edge resolution (rad).
+    pub edge_resolution: f64,
+    /// Grasp configurations (IK solutions) tried with full planning per side.
+    pub candidates_per_side: usize,
+    /// Stop after this many extracted boxes (None: the whole pallet).
+    pub max_boxes: Option<usize>,
+}
+
+impl Default for DepalOptions {
+    fn default() -> Self {
+        DepalOptions {
+            margin: 0.002,
+            tilt_tolerance: 5f64.to_radians(),
+            standoff: 0.05,
+            pick_iterations: 1500,
+            transport_iterations: 3000,
+            edge_resolution: 0.01,
+            candidates_per_side: 3,
+            max_boxes: None,
+        }
+    }
+}
+
+/// Which face of the box the gripper holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum GraspSide {
+    /// The top face.
+    Top,
+    /// The face towards the aisle (-x).
+    Front,
+    /// The left face seen from the aisle (+y).
+    Left,
+    /// The right face (-y).
+    Right,
+}
+
+impl GraspSide {
+    /// In the thesis' order of priority.
+    pub const ALL: [GraspSide; 4] = [
+        GraspSide::Top,
+        GraspSide::Front,
+        GraspSide::Left,
+        GraspSide::Right,
+    ];
+
+    /// Lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GraspSide::Top => "top",
+            GraspSide::Front => "front",
+            GraspSide::Left => "left",
+            GraspSide::Right => "right",
+        }
+    }
+
+    /// The face's outward normal in the world (rack cell frame).
+    pub fn normal(self) -> Vector3<f64> {
+        match self {
+            GraspSide::Top => Vector3::z(),
+            GraspSide::Front => -Vector3::x(),
+            GraspSide::Left => Vector3::y(),
+            GraspSide::Right => -Vector3::y(),
+        }
+    }
+}
+
+/// The motion of one extraction, segment by segment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extraction {
+    /// The box.
+    pub box_name: String,
+    /// The grasped face.
+    pub side: GraspSide,
+    /// `world_from_robot_base` during this extraction.
+    pub world_from_base: Isometry3<f64>,
+    /// Initial configuration to pre-grasp (RRT-Connect).
+    pub pick: JointPath,
+    /// Pre-grasp to grasp, straight along the face normal.
+    pub approach: JointPath,
+    /// Grasp to clear of the neighbours, straight, box held.
+    pub retreat: JointPath,
+    /// To the deposit, box held level (constrained RRT-Connect).
+    pub transport: JointPath,
+    /// `flange_from_box` of the held box.
+    pub flange_from_box: Isometry3<f64>,
+}
+
+impl Extraction {
+    /// Every segment in execution order, with its name.
+    pub fn segments(&self) -> [(&'static str, &JointPath); 4] {
+        [
+            ("pick", &self.pick),
+            ("approach", &self.approach),
+            ("retreat", &self.retreat),
+            ("transport", &self.transport),
+        ]
+    }
+}
+
+/// The record of one extracted box.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxRecord {
+    /// The box (`rack/27`).
+    pub name: String,
+    /// Layer (0 = bottom).
+    pub layer: usize,
+    /// The grasped face.
+    pub side: GraspSide,
+    /// Planning time of this box's successful attempt, grasp + unload (s).
+    pub planning_time_s: f64,
+    /// Collision checks of that attempt.
+    pub collision_checks: usize,
+    /// The motion.
+    pub extraction: Extraction,
+}
+
+/// The result of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepalResult {
+    /// The run.
+    pub spec: DepalSpec,
+    /// Boxes on the pallet.
+    pub boxes_total: usize,
+    /// Extracted boxes, in order.
+    pub extracted: Vec<BoxRecord>,
+    /// Failed box attempts (a box that fails leaves the available set until the next success).
+    pub failed_attempts: usize,
+    /// Wall time of the whole run (s).
+    pub wall_time_s: f64,
+    /// Collision checks of the whole run, failures included.
+    pub collision_checks: usize,
+    /// Why the run could not start, if it could not (no collision-free initial configuration).
+    pub not_started: Option<String>,
+    /// Failed grasp sides and candidates by stage, in `FailureStage::ALL` order.
+    pub failures: [usize; 7],
+}
+
+impl DepalResult {
+    /// Extracted boxes grasped on `side`.
+    pub fn count(&self, side: GraspSide) -> usize {
+        self.extracted.iter().filter(|b| b.side == side).count()
+    }
+
+    /// Whether every box came off.
+    pub fn complete(&self) -> bool {
+        self.extracted.len() == self.boxes_total
+    }
+}
+
+/// Why a run could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum DepalError {
+    /// The spec makes an invalid scenario (e.g. a vertical mount for a robot that has none).
+    #[error("{0}")]
+    Scenario(#[from] world::ScenarioError),
+    /// The robot model failed to load.
+    #[error("{0}")]
+    Robot(#[from] robots::RobotsError),
+}
+
+/// A grasp candidate: a configuration with the gripper against a face.
+#[derive(Debug, Clone)]
+struct Grasp {
+    side: GraspSide,
+    q: Joints,
+    flange_from_box: Isometry3<f64>,
+    /// The face's outward normal in the robot base frame.
+    normal_in_base: Vector3<f64>,
+}
+
+/// The stage at which one grasp candidate failed (counted per run, to explain the results).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum FailureStage {
+    /// No IK solution puts the gripper against the face.
+    NoGraspIk,
+    /// Every grasp configuration collides.
+    GraspInCollision,
+    /// The straight approach is blocked or unreachable.
+    Approach,
+    /// No straight retreat pulls the box clear.
+    Retreat,
+    /// No level, collision-free deposit configuration.
+    Deposit,
+    /// RRT-Connect to the pre-grasp ran out of iterations.
+    Pick,
+    /// Constrained RRT-Connect to the deposit ran out of iterations.
+    Transport,
+}
+
+impl FailureStage {
+    /// Every stage, in pipeline order.
+    pub const ALL: [FailureStage; 7] = [
+        FailureStage::NoGraspIk,
+        FailureStage::GraspInCollision,
+        FailureStage::Approach,
+        FailureStage::Retreat,
+        FailureStage::Deposit,
+        FailureStage::Pick,
+        FailureStage::Transport,
+    ];
+
+    /// Snake-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FailureStage::NoGraspIk => "no_grasp_ik",
+            FailureStage::GraspInCollision => "grasp_in_collision",
+            FailureStage::Approach => "approach",
+            FailureStage::Retreat => "retreat",
+            FailureStage::Deposit => "deposit",
+            FailureStage::Pick => "pick",
+            FailureStage::Transport => "transport",
+        }
+    }
+}
+
+/// A straight move of one grasp candidate: (box, side, candidate, move kind, length in mm).
+type LineKey = (usize, GraspSide, usize, u8, i64);
+
+/// What one run can reuse between attempts: everything that depends on the robot and the target
+/// box alone, not on which other boxes are still there (grasp IK solutions, the joint states
+/// of straight moves). Boxes only ever leave the scene, so collision results are not cached.
+#[derive(Debug, Default)]
+pub struct Memo {
+    grasps: HashMap<(usize, GraspSide), Vec<Grasp>>,
+    lines: HashMap<LineKey, Result<Vec<Joints>, PlanError>>,
+}
+
+/// The fixed parts of one run: models, the scenario and the cached configurations.
+pub struct DepalCell {
+    /// The run.
+    pub spec: DepalSpec,
+    /// The robot.
+    pub robot: RobotModel,
+    /// The vacuum block.
+    pub gripper: EndEffector,
+    /// The scenario at the policy's initial base placement.
+    pub scenario: Scenario,
+    /// Its scene.
+    pub scene: Scene,
+    pairs: SelfCollisionPairs,
+    opts: DepalOptions,
+    /// The initial configuration (tool down in front of the robot), if one is collision-free.
+    home: Option<Joints>,
+    /// `world_from_tcp` at home with the base at its initial placement.
+    home_tcp_in_mobile_base: Vector3<f64>,
+}
+
+impl DepalCell {
+    /// Build the cell of `spec`.
+    pub fn new(spec: &DepalSpec, opts: &DepalOptions) -> Result<DepalCell, DepalError> {
+        let scenario = spec.scenario()?;
+        let robot = RobotModel::load(spec.robot)?;
+        let gripper = EndEffector::new(GripperId::VacuumBlock, None);
+        let scene = Scene::build(&scenario);
+        let pairs = SelfCollisionPairs::compute(
+            &robot,
+            Some(&gripper),
+            opts.margin,
+            crate::collision::SELF_PAIR_SAMPLES,
+            crate::collision::SELF_PAIR_SEED,
+        );
+        let mut cell = DepalCell {
+            spec: *spec,
+            robot,
+            gripper,
+            scenario,
+            scene,
+            pairs,
+            opts: opts.clone(),
+            home: None,
+            home_tcp_in_mobile_base: Vector3::zeros(),
+        };
+        cell.home = cell.find_home();
+        if let Some(q) = cell.home {
+            let rack = cell.rack();
+            let world_from_tcp = cell.scene.world_from_robot_base
+                * cell.robot.flange_pose(&q)
+                * cell.gripper.flange_from_tcp;
+            cell.home_tcp_in_mobile_base = (rack.world_from_mobile_base().inverse()
+                * world_from_tcp)
+                .translation
+                .vector;
+        }
+        Ok(cell)
+    }
+
+    fn rack(&self) -> &world::RackCellConfig {
+        match &self.scenario.cell {
+            CellConfig::Rack(r) => r,
+            CellConfig::Cart(_) => unreachable!("DepalSpec::scenario builds a rack cell"),
+        }
+    }
+
+    /// The initial configuration, if the robot has a collision-free one in this cell.
+    pub fn home(&self) -> Option<Joints> {
+        self.home
+    }
+
+    /// The ready pose: the tool pointing down, the TCP at the first of a few offsets from the
+    /// robot base (ahead towards the rack and up) that has a collision-free IK solution; of
+    /// those, the one nearest the model's home.
+    fn find_home(&self) -> Option<Joints> {
+        let model = self.collision_model(&self.scene, &[]);
+        let world_from_base = self.scene.world_from_robot_base;
+        let default = self.spec.robot.default_home();
+        for offset in READY_OFFSETS {
+            let p = world_from_base.translation.vector + Vector3::from(offset);
+            let world_from_tcp = Isometry3::from_parts(
+                Translation3::from(p),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            );
+            let base_from_flange =
+                world_from_base.inverse() * world_from_tcp * self.gripper.flange_from_tcp.inverse();
+            let mut solutions = self.ik_all(&base_from_flange);
+            solutions.sort_by(|a, b| {
+                joint_distance(a, &default).total_cmp(&joint_distance(b, &default))
+            });
+            if let Some(q) = solutions.into_iter().find(|q| !model.in_collision(q)) {
+                return Some(q);
+            }
+        }
+        None
+    }
+
+    fn ik_options(&self) -> IkOptions {
+        IkOptions {
+            tolerance_m: 1e-6,
+            tolerance_rad: 1e-6,
+            max_iterations: 60,
+            attempts: 12,
+            seed: self.spec.seed(),
+        }
+    }
+
+    fn ik_all(&self, base_from_flange: &Isometry3<f64>) -> Vec<Joints> {
+        self.robot.ik_all(base_from_flange, &self.ik_options())
+    }
+
+    fn collision_model(&self, scene: &Scene, removed: &[bool]) -> CollisionModel {
+        let mut model = CollisionModel::with_self_pairs(
+            &self.robot,
+            Some(&self.gripper),
+            scene,
+            self.opts.margin,
+            &self.pairs,
+        );
+        for (b, _) in scene.boxes.iter().zip(removed).filter(|(_, r)| **r) {
+            model.set_enabled(&b.name, false);
+        }
+        model
+    }
+
+    /// The scene with the mobile base at lateral offset `y`.
+    fn scene_at(&self, y: f64) -> Scene {
+        let mut scenario = self.scenario.clone();
+        if let CellConfig::Rack(r) = &mut scenario.cell {
+            r.y = Some(y);
+        }
+        Scene::build(&scenario)
+    }
+
+    /// The lateral base offset for picking `target` under the policy.
+    fn base_y_for(&self, target: &SceneBox) -> f64 {
+        match self.spec.policy {
+            BasePolicy::CpCentered => {
+                target.world_from_box.translation.vector.y - self.home_tcp_in_mobile_base.y
+            }
+            BasePolicy::CpFixed | BasePolicy::CpShifted => self.rack().y(),
+        }
+    }
+
+    /// Distance used to select the next box: from the initial TCP to the box centre. Under
+    /// CP-centered the base follows the box, so only the x-z distance counts (ties broken
+    /// towards the pallet centre).
+    fn selection_distance(&self, b: &SceneBox) -> f64 {
+        let rack = self.rack();
+        let tcp =
+            rack.world_from_mobile_base() * nalgebra::Point3::from(self.home_tcp_in_mobile_base);
+        let c = b.world_from_box.translation.vector;
+        match self.spec.policy {
+            BasePolicy::CpCentered => {
+                ((c.x - tcp.x).powi(2) + (c.z - tcp.z).powi(2)).sqrt() + 1e-6 * c.y.abs()
+            }
+            _ => (c - tcp.coords).norm(),
+        }
+    }
+
+    /// Run the whole depalletization.
+    pub fn run(&self) -> DepalResult {
+        let t0 = Instant::now();
+        let boxes = &self.scene.boxes;
+        let mut result = DepalResult {
+            spec: self.spec,
+            boxes_total: boxes.len(),
+            extracted: Vec::new(),
+            failed_attempts: 0,
+            wall_time_s: 0.0,
+            collision_checks: 0,
+            not_started: None,
+            failures: [0; 7],
+        };
+        let Some(home) = self.home else {
+            result.not_started = Some("no collision-free initial configuration".into());
+            result.wall_time_s = t0.elapsed().as_secs_f64();
+            return result;
+        };
+        let mut removed = vec![false; boxes.len()];
+        let mut unavailable = vec![false; boxes.len()];
+        let mut attempt_index = 0u64;
+        let mut memo = Memo::default();
+        loop {
+            if self
+                .opts
+                .max_boxes
+                .is_some_and(|m| result.extracted.len() >= m)
+            {
+                break;
+            }
+            // Step 1: the closest available box (stable on ties: scene order).
+            let Some(target) = (0..boxes.len())
+                .filter(|&i| !removed[i] && !unavailable[i])
+                .min_by(|&a, &b| {
+                    self.selection_distance(&boxes[a])
+                        .total_cmp(&self.selection_distance(&boxes[b]))
+                })
+            else {
+                break;
+            };
+            attempt_index += 1;
+            let seed = self.spec.seed() ^ attempt_index.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            let t = Instant::now();
+            let (outcome, checks, failures) =
+                self.extract(target, &removed, &home, seed, &mut memo);
+            result.collision_checks += checks;
+            for f in failures {
+                result.failures[f as usize] += 1;
+            }
+            match outcome {
+                Some(extraction) => {
+                    let b = &boxes[target];
+                    result.extracted.push(BoxRecord {
+                        name: b.name.clone(),
+                        layer: self.layer_of(b),
+                        side: extraction.side,
+                        planning_time_s: t.elapsed().as_secs_f64(),
+                        collision_checks: checks,
+                        extraction,
+                    });
+                    removed[target] = true;
+                    unavailable.iter_mut().for_each(|u| *u = false);
+                }
+                None => {
+                    result.failed_attempts += 1;
+                    unavailable[target] = true;
+                }
+            }
+        }
+        result.wall_time_s = t0.elapsed().as_secs_f64();
+        result
+    }
+
+    fn layer_of(&self, b: &SceneBox) -> usize {
+        let pallet_top = self
+            .scenario
+            .pallets
+            .first()
+            .map_or(0.0, |p| p.top() + p.pose.xyz[2]);
+        ((b.world_from_box.translation.vector.z - b.size.z / 2.0 - pallet_top) / b.size.z)
+            .round()
+            .max(0.0) as usize
+    }
+
+    /// Plan the extraction of box `target` (an index into the scene's boxes) with the boxes in
+    /// `removed` gone: sides in priority order, up to `candidates_per_side` grasp
+    /// configurations each. Returns the motion (if any), the collision checks spent and the
+    /// stage each failed side or candidate stopped at.
+    pub fn extract(
+        &self,
+        target: usize,
+        removed: &[bool],
+        home: &Joints,
+        seed: u64,
+        memo: &mut Memo,
+    ) -> (Option<Extraction>, usize, Vec<FailureStage>) {
+        let mut failures = Vec::new();
+        let target_box = &self.scene.boxes[target];
+        let scene = match self.spec.policy {
+            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
+            _ => self.scene.clone(),
+        };
+        let mut model = self.collision_model(&scene, removed);
+        let mut checks = 0;
+        if model.in_collision(home) {
+            return (None, 1, vec![FailureStage::Pick]);
+        }
+        model.set_enabled(&target_box.name, false);
+        let remaining: Vec<&SceneBox> = scene
+            .boxes
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != target && !removed[*i])
+            .map(|(_, b)| b)
+            .collect();
+        for side in GraspSide::ALL {
+            let grasps = memo
+                .grasps
+                .entry((target, side))
+                .or_insert_with(|| self.grasps(&scene, target_box, side, home))
+                .clone();
+            if grasps.is_empty() {
+                failures.push(FailureStage::NoGraspIk);
+                continue;
+            }
+            let mut tried = 0;
+            for (k, grasp) in grasps.iter().enumerate() {
+                if tried >= self.opts.candidates_per_side {
+                    break;
+                }
+                model.release_box();
+                let checker = RrtConnect::new(&model, self.robot.chain.limits());
+                if !checker.valid(&grasp.q) {
+                    checks += checker.collision_checks();
+                    continue;
+                }
+                tried += 1;
+                checks += checker.collision_checks();
+                let attempt_seed = seed ^ ((k as u64) << 32) ^ side as u64;
+                let out = self.attempt(
+                    &mut model,
+                    &scene,
+                    (target, k),
+                    &remaining,
+                    grasp,
+                    home,
+                    attempt_seed,
+                    &mut checks,
+                    memo,
+                );
+                match out {
+                    Ok(e) => return (Some(e), checks, failures),
+                    Err(stage) => failures.push(stage),
+                }
+            }
+            if tried == 0 {
+                failures.push(FailureStage::GraspInCollision);
+            }
+        }
+        (None, checks, failures)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn attempt(
+        &self,
+        model: &mut CollisionModel,
+        scene: &Scene,
+        (target, k): (usize, usize),
+        remaining: &[&SceneBox],
+        grasp: &Grasp,
+        home: &Joints,
+        seed: u64,
+        checks: &mut usize,
+        memo: &mut Memo,
+    ) -> Result<Extraction, FailureStage> {
+        let limits = self.robot.chain.limits();
+        let line = LineConfig {
+            edge_resolution: self.opts.edge_resolution,
+            ..LineConfig::default()
+        };
+        let target_box = &scene.boxes[target];
+        let mut line_states_memo = |kind: u8, displacement: Vector3<f64>| {
+            let key = (
+                target,
+                grasp.side,
+                k,
+                kind,
+                (displacement.norm() * 1000.0).round() as i64,
+            );
+            memo.lines
+                .entry(key)
+                .or_insert_with(|| line_states(&self.robot, &grasp.q, &displacement, &line))
+                .clone()
+        };
+        let world_from_base = scene.world_from_robot_base;
+        let base_from_world = world_from_base.inverse();
+        // Approach, planned backwards: from the grasp out along the normal.
+        let approach = {
+            let states = line_states_memo(0, grasp.normal_in_base * self.opts.standoff)
+                .map_err(|_| FailureStage::Approach)?;
+            let checker = RrtConnect::new(model, limits);
+            let out = check_line(&checker, &states, line.edge_resolution);
+            *checks += checker.collision_checks();
+            out.map_err(|_| FailureStage::Approach)?;
+            let mut waypoints = states;
+            waypoints.reverse();
+            JointPath { waypoints }
+        };
+        let pre_grasp = approach.waypoints[0];
+        // Retreat with the box held, shrunk by the margin plus 1 mm: it starts touching its
+        // support and 5 mm from its neighbours, and must count as free there.
+        let shrink = 2.0 * (self.opts.margin + 0.001);
+        model.hold_box(HeldBox {
+            flange_from_box: grasp.flange_from_box,
+            size: target_box.size.map(|s| (s - shrink).max(0.001)),
+        });
+        let result = (|| {
+            let mut retreat = None;
+            for (kind, dir, dist) in retreat_moves(target_box, remaining, grasp.side) {
+                let Ok(states) = line_states_memo(kind, base_from_world.rotation * (dir * dist))
+                else {
+                    continue;
+                };
+                let checker = RrtConnect::new(model, limits);
+                let out = check_line(&checker, &states, line.edge_resolution)
+                    .map(|()| JointPath { waypoints: states });
+                *checks += checker.collision_checks();
+                if let Ok(p) = out {
+                    retreat = Some(p);
+                    break;
+                }
+            }
+            let retreat = retreat.ok_or(FailureStage::Retreat)?;
+            let lifted = *retreat.waypoints.last().expect("a line has states");
+            // Deposit: the box level on the base's deposit pose, 1 cm above its top.
+            let axis_in_flange = grasp.flange_from_box.rotation * Vector3::z();
+            let up_in_base = base_from_world.rotation * Vector3::z();
+            let constraint = UprightConstraint::new(
+                &self.robot.chain,
+                up_in_base,
+                axis_in_flange,
+                self.opts.tilt_tolerance,
+            );
+            let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
+            let mut deposits = self.deposit_configurations(scene, grasp);
+            deposits.retain(|q| checker.valid(q));
+            deposits
+                .sort_by(|a, b| joint_distance(a, &lifted).total_cmp(&joint_distance(b, &lifted)));
+            *checks += checker.collision_checks();
+            if deposits.is_empty() {
+                return Err(FailureStage::Deposit);
+            }
+            if !constraint.satisfied(&lifted) {
+                // A straight retreat keeps the orientation: the grasp itself is not level.
+                return Err(FailureStage::Retreat);
+            }
+            // Pick first (without the box): cheaper and usually easy.
+            model.release_box();
+            let pick = {
+                let checker = RrtConnect::new(model, limits);
+                let cfg = RrtConfig {
+                    seed,
+                    max_iterations: self.opts.pick_iterations,
+                    edge_resolution: self.opts.edge_resolution,
+                    ..RrtConfig::default()
+                };
+                let out = checker.plan(home, &pre_grasp, &cfg);
+                *checks += checker.collision_checks();
+                out.map_err(|_| FailureStage::Pick)?.0
+            };
+            model.hold_box(HeldBox {
+                flange_from_box: grasp.flange_from_box,
+                size: target_box.size.map(|s| (s - shrink).max(0.001)),
+            });
+            let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
+            let cfg = RrtConfig {
+                seed: seed.wrapping_add(1),
+                max_iterations: self.opts.transport_iterations,
+                edge_resolution: self.opts.edge_resolution,
+                max_step: 0.2,
+                ..RrtConfig::default()
+            };
+            for goal in deposits.iter().take(2) {
+                let out = checker.plan(&lifted, goal, &cfg);
+                *checks += checker.collision_checks();
+                match out {
+                    Ok((transport, _)) => {
+                        return Ok(Extraction {
+                            box_name: target_box.name.clone(),
+                            side: grasp.side,
+                            world_from_base,
+                            pick,
+                            approach: approach.clone(),
+                            retreat,
+                            transport,
+                            flange_from_box: grasp.flange_from_box,
+                        });
+                    }
+                    Err(_) => continue,
+                }
+            }
+            Err(FailureStage::Transport)
+        })();
+        model.release_box();
+        result
+    }
+
+    /// Grasp configurations for `side` of `b`: the TCP at the face centre, its z into the box,
+    /// four turns about the normal; every IK solution, nearest `home` first.
+    fn grasps(&self, scene: &Scene, b: &SceneBox, side: GraspSide, home: &Joints) -> Vec<Grasp> {
+        let n = side.normal();
+        let rot = b.world_from_box.rotation;
+        // Half extent of the box along the world normal.
+        let half = b.size / 2.0;
+        let local_n = rot.inverse() * n;
+        let extent = local_n.x.abs() * half.x + local_n.y.abs() * half.y + local_n.z.abs() * half.z;
+        let face_centre = b.world_from_box.translation.vector + n * extent;
+        // A first in-face axis: world y for the top face, world z on the sides.
+        let u = if side == GraspSide::Top {
+            Vector3::y()
+        } else {
+            Vector3::z()
+        };
+        let z = -n;
+        let base_from_world = scene.world_from_robot_base.inverse();
+        let mut out = Vec::new();
+        for turn in 0..4 {
+            let x = UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(z),
+                turn as f64 * std::f64::consts::FRAC_PI_2,
+            ) * u;
+            let y = z.cross(&x);
+            let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+            let world_from_tcp = Isometry3::from_parts(
+                Translation3::from(face_centre),
+                UnitQuaternion::from_rotation_matrix(&r),
+            );
+            let tcp_from_box = world_from_tcp.inverse() * b.world_from_box;
+            let flange_from_box = self.gripper.flange_from_tcp * tcp_from_box;
+            let base_from_flange =
+                base_from_world * world_from_tcp * self.gripper.flange_from_tcp.inverse();
+            for q in self.ik_all(&base_from_flange) {
+                out.push(Grasp {
+                    side,
+                    q,
+                    flange_from_box,
+                    normal_in_base: base_from_world.rotation * n,
+                });
+            }
+        }
+        out.sort_by(|a, b| joint_distance(&a.q, home).total_cmp(&joint_distance(&b.q, home)));
+        out
+    }
+
+    /// Deposit configurations for a box held as `grasp` holds it: level on the deposit pose,
+    /// 1 cm above the base top, four yaws; every IK solution.
+    fn deposit_configurations(&self, scene: &Scene, grasp: &Grasp) -> Vec<Joints> {
+        let Some(world_from_deposit) = scene.world_from_deposit else {
+            return Vec::new();
+        };
+        let base_from_world = scene.world_from_robot_base.inverse();
+        let mut out = Vec::new();
+        for turn in 0..4 {
+            let world_from_box = Translation3::new(0.0, 0.0, 0.01)
+                * world_from_deposit
+                * UnitQuaternion::from_axis_angle(
+                    &Vector3::z_axis(),
+                    turn as f64 * std::f64::consts::FRAC_PI_2,
+                );
+            let base_from_flange =
+                base_from_world * world_from_box * grasp.flange_from_box.inverse();
+            out.extend(self.ik_all(&base_from_flange));
+        }
+        debug_assert!(out.iter().all(|q| q.len() == DOF));
+        out
+    }
+}
+
+/// World axis-aligned bounds of a box (min, max).
+fn bounds(b: &SceneBox) -> (Vector3<f64>, Vector3<f64>) {
+    let r = b.world_from_box.rotation.to_rotation_matrix();
+    let h = b.size / 2.0;
+    let e = r.matrix().abs() * h;
+    let c = b.world_from_box.translation.vector;
+    (c - e, c + e)
+}
+
+/// Straight retreats for a box grasped on `side`, as (world direction, distance), in the order to
+/// try: up until its bottom clears the boxes around it, or out of the rack (-x) until it clears
+/// the load's front. A direction blocked by a remaining box is left out.
+/// Each move carries a kind tag for caching: 1 up, 2 out.
+fn retreat_moves(
+    target: &SceneBox,
+    remaining: &[&SceneBox],
+    side: GraspSide,
+) -> Vec<(u8, Vector3<f64>, f64)> {
+    let (lo, hi) = bounds(target);
+    let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
+    let near = 0.3;
+    let up = {
+        let blocked = remaining.iter().any(|o| {
+            let (olo, ohi) = bounds(o);
+            overlap(lo.x, hi.x, olo.x, ohi.x)
+                && overlap(lo.y, hi.y, olo.y, ohi.y)
+                && olo.z >= hi.z - 0.001
+        });
+        let top = remaining
+            .iter()
+            .map(|o| bounds(o))
+            .filter(|(olo, ohi)| {
+                olo.x < hi.x + near
+                    && ohi.x > lo.x - near
+                    && olo.y < hi.y + near
+                    && ohi.y > lo.y - near
+            })
+            .map(|(_, ohi)| ohi.z)
+            .fold(lo.z, f64::max);
+        (!blocked).then(|| (1, Vector3::z(), (top - lo.z + 0.02).max(0.03)))
+    };
+    let out = {
+        let blocked = remaining.iter().any(|o| {
+            let (olo, ohi) = bounds(o);
+            overlap(lo.y, hi.y, olo.y, ohi.y)
+                && overlap(lo.z, hi.z, olo.z, ohi.z)
+                && ohi.x <= lo.x + 0.001
+        });
+        let front = remaining
+            .iter()
+            .map(|o| bounds(o))
+            .filter(|(olo, ohi)| {
+                olo.z < hi.z + 0.001
+                    && ohi.z > lo.z - 0.001
+                    && olo.y < hi.y + near
+                    && ohi.y > lo.y - near
+            })
+            .map(|(olo, _)| olo.x)
+            .fold(hi.x, f64::min);
+        (!blocked).then(|| (2, -Vector3::x(), (hi.x - front + 0.02).max(0.03)))
+    };
+    let order = match side {
+        GraspSide::Top => [up, None],
+        GraspSide::Front => [out, up],
+        GraspSide::Left | GraspSide::Right => [up, out],
+    };
+    order.into_iter().flatten().collect()
+}
+
+/// Run one spec end to end.
+pub fn run(spec: &DepalSpec, opts: &DepalOptions) -> Result<DepalResult, DepalError> {
+    Ok(DepalCell::new(spec, opts)?.run())
+}
