@@ -19,7 +19,12 @@
 pub mod collision;
 mod error;
 pub mod rrt;
+pub mod timing;
 
 pub use collision::{CollisionModel, FLOOR, HELD_BOX, HeldBox, SelfCollisionPairs};
 pub use error::PlanError;
 pub use rrt::{JointPath, RrtConfig, RrtConnect, RrtStats};
+pub use timing::{
+    LimitKind, LimitViolation, Limits, TimingError, Trajectory, check_limits, check_velocities,
+    time_parameterize,
+};
