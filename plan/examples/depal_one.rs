@@ -22,12 +22,13 @@ fn main() {
     let r = run(&spec, &opts).expect("spec");
     for b in &r.extracted {
         println!(
-            "{:>10} layer {} {:>5} {:>7.1} ms {:>7} checks",
+            "{:>10} layer {} {:>5} {:>7.1} ms {:>7} checks, motion {:.2} s",
             b.name,
             b.layer,
             b.side.as_str(),
             b.planning_time_s * 1e3,
-            b.collision_checks
+            b.collision_checks,
+            b.motion_time_s
         );
     }
     let times: Vec<f64> = r.extracted.iter().map(|b| b.planning_time_s).collect();

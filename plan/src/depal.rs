@@ -224,6 +224,9 @@ pub struct BoxRecord {
     pub planning_time_s: f64,
     /// Collision checks of that attempt.
     pub collision_checks: usize,
+    /// Duration of the motion, time-parameterized under the joint speed and acceleration
+    /// limits, at rest between segments (s): a cycle-time estimate.
+    pub motion_time_s: f64,
     /// The motion.
     pub extraction: Extraction,
 }
@@ -551,13 +554,15 @@ impl DepalCell {
             }
             match outcome {
                 Some(extraction) => {
+                    let planning_time_s = t.elapsed().as_secs_f64();
                     let b = &boxes[target];
                     result.extracted.push(BoxRecord {
                         name: b.name.clone(),
                         layer: self.layer_of(b),
                         side: extraction.side,
-                        planning_time_s: t.elapsed().as_secs_f64(),
+                        planning_time_s,
                         collision_checks: checks,
+                        motion_time_s: self.motion_time(&extraction),
                         extraction,
                     });
                     removed[target] = true;
@@ -571,6 +576,20 @@ impl DepalCell {
         }
         result.wall_time_s = t0.elapsed().as_secs_f64();
         result
+    }
+
+    /// Duration of the extraction's four segments, each time-parameterized from rest to rest.
+    pub fn motion_time(&self, e: &Extraction) -> f64 {
+        let Ok(limits) = crate::timing::Limits::of(&self.robot) else {
+            return f64::NAN;
+        };
+        e.segments()
+            .iter()
+            .map(|(_, p)| {
+                crate::timing::time_parameterize(p, &limits, self.opts.edge_resolution)
+                    .map_or(f64::NAN, |t| t.duration())
+            })
+            .sum()
     }
 
     fn layer_of(&self, b: &SceneBox) -> usize {
