@@ -133,6 +133,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plan the extraction of one box in a depalletization cell (one motion query of the
+    /// thesis' §1.3.2 pipeline: grasp, approach, retreat, transport to the base).
+    Plan(commands::depal::PlanArgs),
     /// Studies that reproduce the thesis' tables in the twin.
     Study {
         #[command(subcommand)]
@@ -186,6 +189,11 @@ enum KinCommand {
 
 #[derive(Debug, Subcommand)]
 enum StudyCommand {
+    /// Chapter 1: depalletization over the thesis grid (cobot, mount, policy, pallet, h, d) on
+    /// every core; writes runs.csv, tables.md (Tables 1.2-1.5) and Figs. 1.10-1.14 to --out.
+    Depal(commands::depal::DepalArgs),
+    /// Merge the runs.csv of `study depal --shard` runs into one, with its tables and figures.
+    Merge(commands::depal::MergeArgs),
     /// Tables 4.1 and 4.2: in-hand estimation per contact configuration and execution mode.
     Estimation {
         /// Trials per configuration and mode.
@@ -328,7 +336,10 @@ fn main() -> ExitCode {
             points,
             json,
         }) => commands::contacts::run(config.as_deref(), points.as_deref(), json),
+        Some(Command::Plan(args)) => commands::depal::plan(&args),
         Some(Command::Study { command }) => match command {
+            StudyCommand::Depal(args) => commands::depal::depal(&args),
+            StudyCommand::Merge(args) => commands::depal::merge(&args),
             StudyCommand::Estimation {
                 trials,
                 configs,

@@ -502,6 +502,33 @@ impl DepalCell {
         }
     }
 
+    /// The box the pipeline attempts first: the one closest to the initial TCP (an index into
+    /// the scene's boxes; `None` on an empty pallet).
+    pub fn first_target(&self) -> Option<usize> {
+        self.closest(|_| true)
+    }
+
+    /// The index of the box named `name` (`rack/27`) in the scene's boxes.
+    pub fn box_index(&self, name: &str) -> Option<usize> {
+        self.scene.boxes.iter().position(|b| b.name == name)
+    }
+
+    /// The planner seed of the run's `attempt`-th box attempt (1-based), as [`DepalCell::run`]
+    /// seeds [`DepalCell::extract`].
+    pub fn attempt_seed(&self, attempt: u64) -> u64 {
+        self.spec.seed() ^ attempt.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+    }
+
+    /// Of the boxes for which `available` holds, the one closest to the initial TCP (stable on
+    /// ties: scene order).
+    fn closest(&self, available: impl Fn(usize) -> bool) -> Option<usize> {
+        let boxes = &self.scene.boxes;
+        (0..boxes.len()).filter(|&i| available(i)).min_by(|&a, &b| {
+            self.selection_distance(&boxes[a])
+                .total_cmp(&self.selection_distance(&boxes[b]))
+        })
+    }
+
     /// Run the whole depalletization.
     pub fn run(&self) -> DepalResult {
         let t0 = Instant::now();
@@ -534,17 +561,11 @@ impl DepalCell {
                 break;
             }
             // Step 1: the closest available box (stable on ties: scene order).
-            let Some(target) = (0..boxes.len())
-                .filter(|&i| !removed[i] && !unavailable[i])
-                .min_by(|&a, &b| {
-                    self.selection_distance(&boxes[a])
-                        .total_cmp(&self.selection_distance(&boxes[b]))
-                })
-            else {
+            let Some(target) = self.closest(|i| !removed[i] && !unavailable[i]) else {
                 break;
             };
             attempt_index += 1;
-            let seed = self.spec.seed() ^ attempt_index.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            let seed = self.attempt_seed(attempt_index);
             let t = Instant::now();
             let (outcome, checks, failures) =
                 self.extract(target, &removed, &home, seed, &mut memo);

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod calibrate;
 pub mod contacts;
+pub mod depal;
 pub mod estimate;
 pub mod kin;
 pub mod robots;

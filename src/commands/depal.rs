@@ -1,0 +1,517 @@
+//! `palletwin study depal` (the chapter 1 grid on every core), `palletwin study merge` (shard
+//! CSVs into one result) and `palletwin plan` (one motion query of the pipeline).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use palletwin::depal_study::{self as study, Selection, StudyRow};
+use plan::depal::{DepalCell, DepalOptions, DepalSpec, Memo};
+use serde_json::json;
+use world::cell::{D_RANGE, H_RANGE};
+
+use crate::Failure;
+
+/// Where `study depal` and `study merge` write without `--out`.
+const DEFAULT_OUT: &str = "results/depal";
+
+/// Which part of the grid to run; every flag filters one axis (default: the whole axis).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct SelectionFlags {
+    /// Cobots, comma separated [default: ur10,crx10ia,crx10ia_l,h2515,hc20dt].
+    #[arg(long, value_name = "LIST")]
+    pub robots: Option<String>,
+    /// Mounts: HC, VC, VRC [default: all].
+    #[arg(long, value_name = "LIST")]
+    pub mounts: Option<String>,
+    /// Placement policies: cp-fixed, cp-centered (HC, VC), cp-shifted (VRC) [default: all].
+    #[arg(long, value_name = "LIST")]
+    pub policies: Option<String>,
+    /// Pallets: low, medium, high [default: all].
+    #[arg(long, value_name = "LIST")]
+    pub pallets: Option<String>,
+    /// Base top heights h (m): numbers and lo:step:hi ranges, comma separated
+    /// [default: 0:0.1:0.8].
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub h: Option<String>,
+    /// Distances d to the pallet (m), like --h [default: 0.1:0.1:1.1].
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub d: Option<String>,
+    /// Only shard I of N (1 <= I <= N): the runs whose index in the selection, in grid order,
+    /// is I-1 modulo N. Merge the shards' runs.csv with `study merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+}
+
+impl SelectionFlags {
+    /// The selection these flags ask for.
+    pub fn selection(&self) -> Result<Selection, Failure> {
+        let input = Failure::Input;
+        Ok(Selection {
+            robots: self
+                .robots
+                .as_deref()
+                .map(|s| study::parse_list("--robots", s))
+                .transpose()
+                .map_err(input)?,
+            mounts: self
+                .mounts
+                .as_deref()
+                .map(|s| study::parse_list("--mounts", s))
+                .transpose()
+                .map_err(input)?,
+            policies: self
+                .policies
+                .as_deref()
+                .map(|s| study::parse_list("--policies", s))
+                .transpose()
+                .map_err(input)?,
+            pallets: self
+                .pallets
+                .as_deref()
+                .map(|s| study::parse_list("--pallets", s))
+                .transpose()
+                .map_err(input)?,
+            h: self
+                .h
+                .as_deref()
+                .map(|s| study::parse_values("--h", s, H_RANGE, "the base top height h"))
+                .transpose()
+                .map_err(input)?,
+            d: self
+                .d
+                .as_deref()
+                .map(|s| study::parse_values("--d", s, D_RANGE, "the distance to the pallet d"))
+                .transpose()
+                .map_err(input)?,
+            shard: self
+                .shard
+                .as_deref()
+                .map(str::parse::<study::Shard>)
+                .transpose()
+                .map_err(input)?,
+        })
+    }
+}
+
+/// `palletwin study depal`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DepalArgs {
+    #[command(flatten)]
+    /// The runs.
+    pub selection: SelectionFlags,
+    /// Worker threads [default: one per core]. The rows do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Stop each run after this many extracted boxes (a quick look: such runs are not complete).
+    #[arg(long, value_name = "N")]
+    pub max_boxes: Option<usize>,
+    /// Output folder for runs.csv, tables.md and the figures [default: results/depal; with
+    /// --json, nothing is written unless --out is given].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the one selected run as JSON, box by box (the selection must be exactly one run).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `palletwin study merge`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MergeArgs {
+    /// The shards' runs.csv files.
+    #[arg(required = true, value_name = "CSV")]
+    pub files: Vec<PathBuf>,
+    /// Output folder for runs.csv, tables.md and the figures.
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT)]
+    pub out: PathBuf,
+}
+
+/// One run's cell: what `palletwin plan` plans in.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SpecFlags {
+    /// Robot id: ur10, ur10e, crx10ia, crx10ia_l, h2515, hc20dt.
+    #[arg(long)]
+    pub robot: String,
+    /// Mount: HC, VC, VRC.
+    #[arg(long)]
+    pub mount: String,
+    /// Placement policy: cp-fixed, cp-centered (HC, VC), cp-shifted (VRC).
+    #[arg(long)]
+    pub policy: String,
+    /// Pallet: low, medium, high.
+    #[arg(long)]
+    pub pallet: String,
+    /// Base top height h (m, 0 to 0.8).
+    #[arg(long, allow_hyphen_values = true)]
+    pub h: String,
+    /// Distance d to the pallet (m, 0 to 2).
+    #[arg(long, allow_hyphen_values = true)]
+    pub d: String,
+}
+
+impl SpecFlags {
+    /// The run these flags name; an input error for a combination the study leaves out.
+    pub fn spec(&self) -> Result<DepalSpec, Failure> {
+        let one = |flag: &str, s: &str, range, what| -> Result<f64, Failure> {
+            match study::parse_values(flag, s, range, what)
+                .map_err(Failure::Input)?
+                .as_slice()
+            {
+                [v] => Ok(*v),
+                _ => Err(Failure::Input(format!("{flag}: give one number (m)"))),
+            }
+        };
+        let spec = DepalSpec {
+            robot: self
+                .robot
+                .parse()
+                .map_err(|e: String| Failure::Input(format!("--robot: {e}")))?,
+            mount: self
+                .mount
+                .parse()
+                .map_err(|e: String| Failure::Input(format!("--mount: {e}")))?,
+            policy: self
+                .policy
+                .parse()
+                .map_err(|e: String| Failure::Input(format!("--policy: {e}")))?,
+            pallet: self
+                .pallet
+                .parse()
+                .map_err(|e: String| Failure::Input(format!("--pallet: {e}")))?,
+            h: one("--h", &self.h, H_RANGE, "the base top height h")?,
+            d: one("--d", &self.d, D_RANGE, "the distance to the pallet d")?,
+        };
+        if !study::valid(spec.robot, spec.mount, spec.policy) {
+            return Err(Failure::Input(format!(
+                "--robot {} --mount {} --policy {}: not a combination of the study ({}); change \
+                 --mount or --policy",
+                spec.robot.as_str(),
+                spec.mount.as_str(),
+                spec.policy.as_str(),
+                study::VALID_COMBINATIONS
+            )));
+        }
+        Ok(spec)
+    }
+}
+
+/// `palletwin plan`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    /// The cell.
+    pub spec: SpecFlags,
+    /// The box to extract (`rack/7`) [default: the pipeline's first, the closest to the
+    /// initial TCP].
+    #[arg(long = "box", value_name = "NAME")]
+    pub box_name: Option<String>,
+    /// Seed of the planners [default: the pipeline's seed for its first attempt].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Print JSON: outcome, box, side, planning time, collision checks, motion time, and the
+    /// path segment by segment (waypoints in rad).
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn threads(args: &DepalArgs) -> Result<usize, Failure> {
+    match args.threads {
+        Some(0) => Err(Failure::Input(
+            "--threads: at least 1 (or leave it out for one per core)".into(),
+        )),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+fn out_dir(flag: &str, dir: &Path) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Failure::Input(format!("{flag} {}: {e}", dir.display())))
+}
+
+/// What `study depal` and `study merge` print: where the files went, then the tables.
+fn report(outputs: &study::Outputs, head: &str) -> String {
+    let mut s = format!("{head}\n");
+    for p in &outputs.written {
+        s += &format!("wrote {}\n", p.display());
+    }
+    for why in &outputs.skipped {
+        s += &format!("skipped {why}\n");
+    }
+    s + "\n" + &outputs.tables
+}
+
+/// `palletwin study depal`: run the selection, write runs.csv, tables.md and the figures.
+pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
+    let selection = args.selection.selection()?;
+    let specs = selection.specs().map_err(Failure::Input)?;
+    let threads = threads(args)?;
+    if args.max_boxes == Some(0) {
+        return Err(Failure::Input("--max-boxes: at least 1".into()));
+    }
+    let opts = DepalOptions {
+        max_boxes: args.max_boxes,
+        ..DepalOptions::default()
+    };
+    if args.json {
+        return depal_json(args, &specs, &opts);
+    }
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
+    out_dir("--out", &dir)?;
+    let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} depal {bar:30} {pos}/{len} runs, {per_sec}, ETA {eta} [{elapsed_precise}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let t0 = Instant::now();
+    let rows = study::run_rows(&specs, &opts, threads, &|| bar.inc(1)).map_err(Failure::Job)?;
+    bar.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+    let outputs = study::write_outputs(&dir, &rows, &preamble(args, specs.len()))
+        .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    Ok(report(
+        &outputs,
+        &format!(
+            "{} runs on {threads} thread{} in {wall:.1} s ({:.2} runs/s)",
+            rows.len(),
+            if threads == 1 { "" } else { "s" },
+            rows.len() as f64 / wall.max(1e-9)
+        ),
+    ))
+}
+
+/// What was run, for the top of tables.md.
+fn preamble(args: &DepalArgs, runs: usize) -> String {
+    let f = &args.selection;
+    let mut parts = Vec::new();
+    for (flag, v) in [
+        ("--robots", &f.robots),
+        ("--mounts", &f.mounts),
+        ("--policies", &f.policies),
+        ("--pallets", &f.pallets),
+        ("--h", &f.h),
+        ("--d", &f.d),
+        ("--shard", &f.shard),
+    ] {
+        if let Some(v) = v {
+            parts.push(format!("{flag} {v}"));
+        }
+    }
+    if let Some(n) = args.max_boxes {
+        parts.push(format!("--max-boxes {n}"));
+    }
+    let o = DepalOptions::default();
+    format!(
+        "`palletwin study depal{}{}`: {runs} runs. Planner: margin {} mm, tilt tolerance {:.0} deg, \
+         RRT-Connect budgets {} (pick) and {} (transport) iterations, {} grasp candidates per side.{}",
+        if parts.is_empty() { "" } else { " " },
+        parts.join(" "),
+        o.margin * 1e3,
+        o.tilt_tolerance.to_degrees(),
+        o.pick_iterations,
+        o.transport_iterations,
+        o.candidates_per_side,
+        if args.max_boxes.is_some() {
+            " Runs stopped early by --max-boxes: Succ. and % top count only runs that emptied the pallet."
+        } else {
+            ""
+        }
+    )
+}
+
+/// `study depal --json`: the one run, box by box.
+fn depal_json(
+    args: &DepalArgs,
+    specs: &[DepalSpec],
+    opts: &DepalOptions,
+) -> Result<String, Failure> {
+    let [spec] = specs else {
+        return Err(Failure::Input(format!(
+            "--json prints one run, and the selection has {}: narrow it to one value each of \
+             --robots, --mounts, --policies, --pallets, --h and --d",
+            specs.len()
+        )));
+    };
+    if let Some(dir) = &args.out {
+        out_dir("--out", dir)?;
+    }
+    let r =
+        plan::depal::run(spec, opts).map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?;
+    let row = StudyRow::from_result(&r);
+    if let Some(dir) = &args.out {
+        study::write_outputs(dir, std::slice::from_ref(&row), &preamble(args, 1))
+            .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    }
+    let failures: serde_json::Map<String, serde_json::Value> = plan::depal::FailureStage::ALL
+        .iter()
+        .zip(r.failures)
+        .map(|(s, n)| (s.as_str().to_string(), json!(n)))
+        .collect();
+    let boxes: Vec<serde_json::Value> = r
+        .extracted
+        .iter()
+        .map(|b| {
+            json!({
+                "name": b.name,
+                "layer": b.layer,
+                "side": b.side.as_str(),
+                "planning_time_s": b.planning_time_s,
+                "collision_checks": b.collision_checks,
+                "motion_time_s": b.motion_time_s,
+            })
+        })
+        .collect();
+    let v = json!({
+        "robot": spec.robot.as_str(),
+        "mount": spec.mount.as_str(),
+        "policy": spec.policy.as_str(),
+        "pallet": spec.pallet.as_str(),
+        "h": spec.h,
+        "d": spec.d,
+        "seed": spec.seed(),
+        "boxes_total": r.boxes_total,
+        "boxes_extracted": r.extracted.len(),
+        "complete": r.complete(),
+        "grasp_sides": {
+            "top": row.top,
+            "front": row.front,
+            "left": row.left,
+            "right": row.right,
+        },
+        "failed_attempts": r.failed_attempts,
+        "not_started": r.not_started,
+        "failures": failures,
+        "collision_checks": r.collision_checks,
+        "wall_time_s": r.wall_time_s,
+        "boxes": boxes,
+    });
+    let text = serde_json::to_string_pretty(&v).map_err(|e| Failure::Job(e.to_string()))?;
+    Ok(format!("{text}\n"))
+}
+
+/// `palletwin study merge`: shard CSVs into one runs.csv, with the tables and figures.
+pub fn merge(args: &MergeArgs) -> Result<String, Failure> {
+    let rows = study::merge(&args.files).map_err(Failure::Input)?;
+    out_dir("--out", &args.out)?;
+    let files: Vec<String> = args
+        .files
+        .iter()
+        .map(|f| format!("`{}`", f.display()))
+        .collect();
+    let outputs = study::write_outputs(
+        &args.out,
+        &rows,
+        &format!("`palletwin study merge` of {}.", files.join(", ")),
+    )
+    .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    Ok(report(
+        &outputs,
+        &format!(
+            "{} runs from {} file{}",
+            rows.len(),
+            args.files.len(),
+            if args.files.len() == 1 { "" } else { "s" }
+        ),
+    ))
+}
+
+/// `palletwin plan`: plan the extraction of one box from the full pallet, as the pipeline's
+/// first attempt does. A query that finds no motion is a result (`"outcome": "failed"`, exit 0).
+pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
+    let spec = args.spec.spec()?;
+    let cell = DepalCell::new(&spec, &DepalOptions::default())
+        .map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?;
+    let boxes = &cell.scene.boxes;
+    let target = match &args.box_name {
+        Some(name) => cell.box_index(name).ok_or_else(|| {
+            Failure::Input(format!(
+                "--box `{name}`: no such box on the {} pallet; its boxes are {} .. {}",
+                spec.pallet.as_str(),
+                boxes.first().map_or("", |b| b.name.as_str()),
+                boxes.last().map_or("", |b| b.name.as_str()),
+            ))
+        })?,
+        None => cell
+            .first_target()
+            .ok_or_else(|| Failure::Job(format!("{}: the pallet has no box", spec.label())))?,
+    };
+    let name = boxes[target].name.clone();
+    let seed = args.seed.unwrap_or_else(|| cell.attempt_seed(1));
+    let t0 = Instant::now();
+    let (extraction, checks, failures, reason) = match cell.home() {
+        Some(home) => {
+            let removed = vec![false; boxes.len()];
+            let (e, checks, failures) =
+                cell.extract(target, &removed, &home, seed, &mut Memo::default());
+            (e, checks, failures, None)
+        }
+        None => (
+            None,
+            0,
+            Vec::new(),
+            Some("no collision-free initial configuration"),
+        ),
+    };
+    let planning_time_s = t0.elapsed().as_secs_f64();
+    let motion_time_s = extraction.as_ref().map(|e| cell.motion_time(e));
+    let failures: Vec<&str> = failures.iter().map(|f| f.as_str()).collect();
+    if args.json {
+        let path: Vec<serde_json::Value> = extraction
+            .iter()
+            .flat_map(|e| e.segments())
+            .map(|(segment, p)| json!({"segment": segment, "waypoints": p.waypoints}))
+            .collect();
+        let v = json!({
+            "spec": {
+                "robot": spec.robot.as_str(),
+                "mount": spec.mount.as_str(),
+                "policy": spec.policy.as_str(),
+                "pallet": spec.pallet.as_str(),
+                "h": spec.h,
+                "d": spec.d,
+                "seed": spec.seed(),
+            },
+            "planner_seed": seed,
+            "outcome": if extraction.is_some() { "extracted" } else { "failed" },
+            "reason": reason,
+            "box": name,
+            "side": extraction.as_ref().map(|e| e.side.as_str()),
+            "planning_time_s": planning_time_s,
+            "collision_checks": checks,
+            "motion_time_s": motion_time_s,
+            "failures": failures,
+            "home": cell.home(),
+            "path": path,
+        });
+        let text = serde_json::to_string_pretty(&v).map_err(|e| Failure::Job(e.to_string()))?;
+        return Ok(format!("{text}\n"));
+    }
+    let mut s = format!("{}, box {name}: ", spec.label());
+    match &extraction {
+        Some(e) => {
+            s += &format!(
+                "extracted with a {} grasp; planning {planning_time_s:.3} s, {checks} collision \
+                 checks, motion {:.2} s\n  waypoints:",
+                e.side.as_str(),
+                motion_time_s.unwrap_or(f64::NAN)
+            );
+            for (segment, p) in e.segments() {
+                s += &format!(" {segment} {}", p.waypoints.len());
+            }
+            s += "\n";
+        }
+        None => {
+            s += &format!(
+                "failed ({}); planning {planning_time_s:.3} s, {checks} collision checks\n",
+                reason.unwrap_or("every grasp side failed")
+            );
+        }
+    }
+    if !failures.is_empty() {
+        s += &format!("  failed candidates: {}\n", failures.join(", "));
+    }
+    Ok(s)
+}

@@ -1,0 +1,348 @@
+//! End-to-end tests of the chapter 1 commands: `study depal`, `study merge` and `plan`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use palletwin::depal_study::{HEADER, TIMING_COLUMNS};
+
+fn palletwin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run palletwin")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("palletwin-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Two runs of two boxes each: UR10 on HC, CP-centered, low pallet, h 0.5, d 0.5 and 0.7.
+const TINY: [&str; 14] = [
+    "--robots",
+    "ur10",
+    "--mounts",
+    "HC",
+    "--policies",
+    "cp-centered",
+    "--pallets",
+    "low",
+    "--h",
+    "0.5",
+    "--d",
+    "0.5,0.7",
+    "--max-boxes",
+    "2",
+];
+
+fn depal(extra: &[&str], out: &Path) -> Output {
+    let mut args = vec!["study", "depal"];
+    args.extend(TINY);
+    args.extend(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    palletwin(&args)
+}
+
+/// runs.csv without the columns measured on the wall clock.
+fn deterministic_columns(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header, HEADER.to_vec());
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|i| !TIMING_COLUMNS.contains(&header[*i]))
+        .collect();
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f.len(), header.len(), "{l}");
+            keep.iter().map(|i| f[*i].to_string()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn study_depal_writes_the_same_rows_on_any_thread_count_and_shards_merge_back() {
+    let dir = temp_dir("depal-study");
+    let one = dir.join("one");
+    let o = depal(&["--threads", "1"], &one);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("2 runs on 1 thread"), "{text}");
+    let rows = deterministic_columns(&one.join("runs.csv"));
+    assert_eq!(rows.len(), 2);
+    let col = |name: &str| {
+        HEADER
+            .iter()
+            .filter(|h| !TIMING_COLUMNS.contains(h))
+            .position(|h| *h == name)
+            .unwrap()
+    };
+    assert_eq!(rows[0][col("robot")], "ur10");
+    assert_eq!(rows[0][col("mount")], "HC");
+    assert_eq!(rows[0][col("policy")], "cp-centered");
+    assert_eq!(
+        (rows[0][col("d")].as_str(), rows[1][col("d")].as_str()),
+        ("0.5", "0.7")
+    );
+    let tables = std::fs::read_to_string(one.join("tables.md")).unwrap();
+    assert!(tables.contains("## Table 1.2: HC mount"), "{tables}");
+    assert!(
+        tables.contains("| UR10 | CP-centered | Low | 2 |"),
+        "{tables}"
+    );
+    assert!(tables.contains("## Table 1.5"), "{tables}");
+    assert!(tables.contains("--max-boxes 2"), "{tables}");
+    // HC bars and the low-pallet heat maps are drawn; the rest is said to be absent.
+    for png in ["fig1_10_hc.png", "fig1_14_low.png"] {
+        let bytes = std::fs::read(one.join(png)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{png}");
+    }
+    for absent in ["fig1_11_vc.png", "fig1_12_vrc.png", "fig1_13_medium.png"] {
+        assert!(!one.join(absent).exists(), "{absent}");
+        assert!(
+            tables.contains(&format!("`{absent}` not drawn")),
+            "{tables}"
+        );
+    }
+
+    // Two threads: the same rows but for the timing columns.
+    let two = dir.join("two");
+    let o = depal(&["--threads", "2"], &two);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(deterministic_columns(&two.join("runs.csv")), rows);
+
+    // Two shards of one run each, merged: the same rows again, in grid order.
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for (shard, out) in [("2/2", &b), ("1/2", &a)] {
+        let o = depal(&["--shard", shard, "--threads", "2"], out);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(deterministic_columns(&out.join("runs.csv")).len(), 1);
+    }
+    let merged = dir.join("merged");
+    let (ca, cb) = (a.join("runs.csv"), b.join("runs.csv"));
+    let o = palletwin(&[
+        "study",
+        "merge",
+        cb.to_str().unwrap(),
+        ca.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("2 runs from 2 files"), "{}", stdout(&o));
+    assert_eq!(deterministic_columns(&merged.join("runs.csv")), rows);
+    assert!(merged.join("tables.md").exists() && merged.join("fig1_10_hc.png").exists());
+
+    // A run twice is refused, naming the file.
+    let o = palletwin(&[
+        "study",
+        "merge",
+        ca.to_str().unwrap(),
+        one.join("runs.csv").to_str().unwrap(),
+        "--out",
+        dir.join("dup").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("one/runs.csv: line 2"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stderr(&o).contains("also in"), "{}", stderr(&o));
+    // So is a file that is not a runs.csv.
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "robot,mount\nur10,HC\n").unwrap();
+    let o = palletwin(&[
+        "study",
+        "merge",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad.csv: line 1"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", stdout(o)))
+}
+
+const CELL: [&str; 12] = [
+    "--robot",
+    "ur10",
+    "--mount",
+    "HC",
+    "--policy",
+    "cp-centered",
+    "--pallet",
+    "medium",
+    "--h",
+    "0.5",
+    "--d",
+    "0.5",
+];
+
+#[test]
+fn plan_extracts_the_pipelines_first_box_with_a_path() {
+    let mut args = vec!["plan"];
+    args.extend(CELL);
+    args.push("--json");
+    let v = json(&palletwin(&args));
+    assert_eq!(v["outcome"], "extracted", "{v}");
+    assert_eq!(v["spec"]["robot"], "ur10");
+    let side = v["side"].as_str().unwrap();
+    assert!(["top", "front", "left", "right"].contains(&side), "{v}");
+    assert!(v["planning_time_s"].as_f64().unwrap() > 0.0);
+    assert!(v["motion_time_s"].as_f64().unwrap() > 0.0);
+    assert!(v["collision_checks"].as_u64().unwrap() > 0);
+    let path = v["path"].as_array().unwrap();
+    let names: Vec<&str> = path
+        .iter()
+        .map(|s| s["segment"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["pick", "approach", "retreat", "transport"]);
+    for s in path {
+        let w = s["waypoints"].as_array().unwrap();
+        assert!(w.len() >= 2, "{s}");
+        assert!(w.iter().all(|q| q.as_array().unwrap().len() == 6));
+    }
+    // The pick starts at the initial configuration; each segment starts where the last ended.
+    assert_eq!(path[0]["waypoints"][0], v["home"]);
+    for k in 1..path.len() {
+        let prev = path[k - 1]["waypoints"].as_array().unwrap();
+        let a: Vec<f64> = serde_json::from_value(prev.last().unwrap().clone()).unwrap();
+        let b: Vec<f64> = serde_json::from_value(path[k]["waypoints"][0].clone()).unwrap();
+        assert!(
+            a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9),
+            "{k}: {a:?} {b:?}"
+        );
+    }
+
+    // The same box, side and collision checks as the pipeline's first extraction.
+    let mut args = vec!["study", "depal"];
+    for pair in CELL.chunks(2) {
+        let flag = match pair[0] {
+            "--robot" => "--robots",
+            "--mount" => "--mounts",
+            "--policy" => "--policies",
+            "--pallet" => "--pallets",
+            f => f,
+        };
+        args.extend([flag, pair[1]]);
+    }
+    args.extend(["--max-boxes", "1", "--json"]);
+    let run = json(&palletwin(&args));
+    assert_eq!(run["boxes_extracted"], 1, "{run}");
+    assert_eq!(run["complete"], false);
+    assert_eq!(run["h"], 0.5);
+    assert!(run["boxes_total"].as_u64().unwrap() > 1);
+    assert_eq!(run["failures"].as_object().unwrap().len(), 7);
+    let first = &run["boxes"][0];
+    assert_eq!(first["name"], v["box"], "{run}\n{v}");
+    assert_eq!(first["side"], v["side"]);
+    assert_eq!(first["collision_checks"], v["collision_checks"]);
+    assert_eq!(first["motion_time_s"], v["motion_time_s"]);
+    for key in ["layer", "planning_time_s"] {
+        assert!(first.get(key).is_some(), "{first}");
+    }
+
+    // Text mode and another box by name.
+    let mut args = vec!["plan"];
+    args.extend(CELL);
+    let box_name = v["box"].as_str().unwrap().to_string();
+    args.extend(["--box", &box_name, "--seed", "3"]);
+    let o = palletwin(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains(&format!("box {box_name}")),
+        "{}",
+        stdout(&o)
+    );
+}
+
+#[test]
+fn bad_flags_exit_2_naming_the_flag() {
+    let out = temp_dir("depal-bad");
+    let out = out.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["study", "depal", "--robots", "ur11"], "--robots"),
+        (vec!["study", "depal", "--mounts", "HX"], "--mounts"),
+        (vec!["study", "depal", "--shard", "3/2"], "--shard"),
+        (vec!["study", "depal", "--h", "0.9"], "--h"),
+        (vec!["study", "depal", "--d", "-1"], "--d"),
+        (vec!["study", "depal", "--d", "0.1:0:1"], "--d"),
+        (vec!["study", "depal", "--threads", "0"], "--threads"),
+        (
+            vec![
+                "study",
+                "depal",
+                "--robots",
+                "h2515,hc20dt",
+                "--mounts",
+                "VC,VRC",
+            ],
+            "--mounts",
+        ),
+        (
+            vec!["study", "depal", "--robots", "ur10", "--json"],
+            "--json",
+        ),
+        (
+            vec!["study", "merge", "/nonexistent/runs.csv"],
+            "/nonexistent/runs.csv",
+        ),
+        (
+            vec![
+                "plan", "--robot", "ur11", "--mount", "HC", "--policy", "cp-fixed", "--pallet",
+                "low", "--h", "0", "--d", "0.5",
+            ],
+            "--robot",
+        ),
+        (
+            vec![
+                "plan", "--robot", "ur10", "--mount", "HC", "--policy", "cp-fixed", "--pallet",
+                "low", "--h", "0.85", "--d", "0.5",
+            ],
+            "--h",
+        ),
+        (
+            vec![
+                "plan", "--robot", "h2515", "--mount", "VC", "--policy", "cp-fixed", "--pallet",
+                "low", "--h", "0", "--d", "0.5",
+            ],
+            "--mount",
+        ),
+        (
+            vec![
+                "plan", "--robot", "ur10", "--mount", "HC", "--policy", "cp-fixed", "--pallet",
+                "low", "--h", "0", "--d", "0.5", "--box", "rack/999",
+            ],
+            "--box",
+        ),
+    ];
+    for (mut args, flag) in cases {
+        if args[0] == "study" {
+            args.extend(["--out", out]);
+        }
+        let o = palletwin(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.contains(flag), "{args:?}: {err}");
+        assert!(stdout(&o).is_empty(), "{args:?}: {}", stdout(&o));
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
