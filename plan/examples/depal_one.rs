@@ -16,7 +16,15 @@ fn main() {
         d: get(5, "0.3").parse().expect("d"),
     };
     let opts = DepalOptions {
-        max_boxes: a.get(6).map(|s| s.parse().expect("max boxes")),
+        max_boxes: a.get(6).and_then(|s| s.parse().ok()),
+        transport_iterations: std::env::var("TRANSPORT_ITERS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(DepalOptions::default().transport_iterations),
+        pick_iterations: std::env::var("PICK_ITERS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(DepalOptions::default().pick_iterations),
         ..DepalOptions::default()
     };
     let r = run(&spec, &opts).expect("spec");

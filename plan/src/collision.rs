@@ -265,6 +265,10 @@ pub struct CollisionModel {
     env_bvh: Bvh,
     /// Shape indices of each body.
     body_shapes: Vec<Vec<usize>>,
+    /// While `Some`, every environment solid a query finds colliding is appended (by index in
+    /// `environment_index` order): what a caller needs to know when a failed search would
+    /// fail again once some solids are gone.
+    hits: std::cell::RefCell<Option<Vec<usize>>>,
 }
 
 impl CollisionModel {
@@ -313,6 +317,7 @@ impl CollisionModel {
             env: Vec::new(),
             env_bvh: Bvh::new(),
             body_shapes: Vec::new(),
+            hits: std::cell::RefCell::new(None),
         };
         model.push_env(
             FLOOR,
@@ -413,6 +418,60 @@ impl CollisionModel {
             self.bodies.truncate(body);
             self.body_shapes.truncate(body);
         }
+    }
+
+    /// For each joint, a bound on how far any point of the robot's checked bodies (links beyond
+    /// the joint, gripper, held box) can be from the joint's axis, whatever the configuration
+    /// (m): the chain lengths out to the body plus the body's extent. Moving joint i by dq
+    /// moves no point farther than `radii[i] * |dq|`.
+    pub fn sweep_radii(&self) -> [f64; DOF] {
+        let t: Vec<f64> = self
+            .chain
+            .joints
+            .iter()
+            .map(|j| j.origin.translation.vector.norm())
+            .collect();
+        let flange = self.chain.flange_offset.translation.vector.norm();
+        let mut r = [0.0f64; DOF];
+        for s in &self.shapes {
+            let (frame, extra) = match s.mount {
+                Mount::Frame(k) => (k, 0.0),
+                Mount::Flange => (DOF, flange),
+            };
+            let local = s.mount_from_shape.translation.vector.norm() + s.bound + extra;
+            // Joint i turns frame i + 1 about an axis through its origin.
+            for (i, ri) in r.iter_mut().enumerate().take(frame) {
+                let chain: f64 = t[i + 1..frame].iter().sum();
+                *ri = f64::max(*ri, chain + local);
+            }
+        }
+        r
+    }
+
+    /// Start recording the environment solids that queries find colliding (clears any record).
+    pub fn record_hits(&self) {
+        *self.hits.borrow_mut() = Some(Vec::new());
+    }
+
+    /// Stop recording and return the indices (into [`CollisionModel::environment_index`]'s
+    /// numbering) of every solid found colliding since `record_hits`, sorted, without repeats.
+    /// A query that came out colliding comes out colliding again while those solids remain.
+    pub fn take_hits(&self) -> Vec<usize> {
+        let mut h = self.hits.borrow_mut().take().unwrap_or_default();
+        h.sort_unstable();
+        h.dedup();
+        h
+    }
+
+    /// Index of the environment solid `name` (the floor is 0, then the scene's objects, then its
+    /// boxes, in scene order, then added boxes).
+    pub fn environment_index(&self, name: &str) -> Option<usize> {
+        self.env.iter().position(|e| e.name == name)
+    }
+
+    /// Whether environment solid `index` is enabled.
+    pub fn is_enabled(&self, index: usize) -> bool {
+        self.env.get(index).is_some_and(|e| e.enabled)
     }
 
     /// The safety margin (m).
@@ -551,6 +610,9 @@ impl CollisionModel {
                     }
                     if s.within(&poses[i], &e.shape, &e.pose, margin) {
                         reported.push(k);
+                        if let Some(h) = self.hits.borrow_mut().as_mut() {
+                            h.push(k);
+                        }
                         if !hit(&body.name, &e.name) {
                             return;
                         }

@@ -127,7 +127,7 @@ impl Default for DepalOptions {
             tilt_tolerance: 5f64.to_radians(),
             standoff: 0.05,
             pick_iterations: 1500,
-            transport_iterations: 3000,
+            transport_iterations: 1500,
             edge_resolution: 0.01,
             candidates_per_side: 3,
             max_boxes: None,
@@ -340,6 +340,11 @@ type LineKey = (usize, GraspSide, usize, u8, i64);
 pub struct Memo {
     grasps: HashMap<(usize, GraspSide), Vec<Grasp>>,
     lines: HashMap<LineKey, Result<Vec<Joints>, PlanError>>,
+    /// Failed attempts by (box, side, candidate): the stage, and every environment solid that
+    /// blocked any query of the attempt. Attempts are seeded by box, side and candidate, so
+    /// while all of those solids remain a retry would make the same queries with the same
+    /// answers and fail the same way: it is skipped. Exact, not a heuristic.
+    failures: HashMap<(usize, GraspSide, usize), (FailureStage, Vec<usize>)>,
 }
 
 /// The fixed parts of one run: models, the scenario and the cached configurations.
@@ -420,8 +425,16 @@ impl DepalCell {
         let model = self.collision_model(&self.scene, &[]);
         let world_from_base = self.scene.world_from_robot_base;
         let default = self.spec.robot.default_home();
+        // The robot's own lateral TCP offset at its home (UR and CRX wrists sit 0.15-0.17 m to
+        // the side of the base axis): keeping it makes the ready pose one the arm holds
+        // naturally, and CP-centered then centres this TCP, not the base, on the box.
+        let world_from_default_tcp =
+            world_from_base * self.robot.flange_pose(&default) * self.gripper.flange_from_tcp;
+        let lateral =
+            world_from_default_tcp.translation.vector.y - world_from_base.translation.vector.y;
         for offset in READY_OFFSETS {
-            let p = world_from_base.translation.vector + Vector3::from(offset);
+            let p =
+                world_from_base.translation.vector + Vector3::new(offset[0], lateral, offset[2]);
             let world_from_tcp = Isometry3::from_parts(
                 Translation3::from(p),
                 UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
@@ -523,7 +536,6 @@ impl DepalCell {
         };
         let mut removed = vec![false; boxes.len()];
         let mut unavailable = vec![false; boxes.len()];
-        let mut attempt_index = 0u64;
         let mut memo = Memo::default();
         loop {
             if self
@@ -543,8 +555,8 @@ impl DepalCell {
             else {
                 break;
             };
-            attempt_index += 1;
-            let seed = self.spec.seed() ^ attempt_index.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            // Seeded by the box, not the attempt: a retry of the same box replays its searches.
+            let seed = self.spec.seed() ^ (target as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
             let t = Instant::now();
             let (outcome, checks, failures) =
                 self.extract(target, &removed, &home, seed, &mut memo);
@@ -657,7 +669,14 @@ impl DepalCell {
                 }
                 tried += 1;
                 checks += checker.collision_checks();
+                if let Some((stage, blockers)) = memo.failures.get(&(target, side, k))
+                    && blockers.iter().all(|&b| model.is_enabled(b))
+                {
+                    failures.push(*stage);
+                    continue;
+                }
                 let attempt_seed = seed ^ ((k as u64) << 32) ^ side as u64;
+                model.record_hits();
                 let out = self.attempt(
                     &mut model,
                     &scene,
@@ -669,9 +688,19 @@ impl DepalCell {
                     &mut checks,
                     memo,
                 );
+                let mut blockers = model.take_hits();
+                // The retreat's direction and length depend on the boxes around the target:
+                // they count as blockers too, hit or not.
+                blockers.extend(
+                    neighbours(target_box, &remaining)
+                        .filter_map(|b| model.environment_index(&b.name)),
+                );
                 match out {
                     Ok(e) => return (Some(e), checks, failures),
-                    Err(stage) => failures.push(stage),
+                    Err(stage) => {
+                        memo.failures.insert((target, side, k), (stage, blockers));
+                        failures.push(stage);
+                    }
                 }
             }
             if tried == 0 {
@@ -801,24 +830,20 @@ impl DepalCell {
                 max_step: 0.2,
                 ..RrtConfig::default()
             };
-            for goal in deposits.iter().take(2) {
-                let out = checker.plan(&lifted, goal, &cfg);
-                *checks += checker.collision_checks();
-                match out {
-                    Ok((transport, _)) => {
-                        return Ok(Extraction {
-                            box_name: target_box.name.clone(),
-                            side: grasp.side,
-                            world_from_base,
-                            pick,
-                            approach: approach.clone(),
-                            retreat,
-                            transport,
-                            flange_from_box: grasp.flange_from_box,
-                        });
-                    }
-                    Err(_) => continue,
-                }
+            let goals: Vec<Joints> = deposits.iter().take(4).copied().collect();
+            let out = checker.plan_to_any(&lifted, &goals, &cfg);
+            *checks += checker.collision_checks();
+            if let Ok((transport, _)) = out {
+                return Ok(Extraction {
+                    box_name: target_box.name.clone(),
+                    side: grasp.side,
+                    world_from_base,
+                    pick,
+                    approach: approach.clone(),
+                    retreat,
+                    transport,
+                    flange_from_box: grasp.flange_from_box,
+                });
             }
             Err(FailureStage::Transport)
         })();
@@ -897,6 +922,25 @@ impl DepalCell {
     }
 }
 
+/// Half width of the neighbourhood `retreat_moves` looks at around the target (m).
+const RETREAT_NEIGHBOURHOOD: f64 = 0.3;
+
+/// The remaining boxes `retreat_moves` can depend on: any in the column above `target`, and any
+/// beside or in front of it at its height (overlapping it in z, within the neighbourhood in y).
+fn neighbours<'a>(
+    target: &'a SceneBox,
+    remaining: &'a [&'a SceneBox],
+) -> impl Iterator<Item = &'a SceneBox> + 'a {
+    let (lo, hi) = bounds(target);
+    remaining.iter().copied().filter(move |o| {
+        let (olo, ohi) = bounds(o);
+        let column = olo.x < hi.x && ohi.x > lo.x && olo.y < hi.y && ohi.y > lo.y;
+        let level = olo.z < hi.z + 0.001 && ohi.z > lo.z - 0.001;
+        let near_y = olo.y < hi.y + RETREAT_NEIGHBOURHOOD && ohi.y > lo.y - RETREAT_NEIGHBOURHOOD;
+        column || (level && near_y)
+    })
+}
+
 /// World axis-aligned bounds of a box (min, max).
 fn bounds(b: &SceneBox) -> (Vector3<f64>, Vector3<f64>) {
     let r = b.world_from_box.rotation.to_rotation_matrix();
@@ -917,7 +961,7 @@ fn retreat_moves(
 ) -> Vec<(u8, Vector3<f64>, f64)> {
     let (lo, hi) = bounds(target);
     let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
-    let near = 0.3;
+    let near = RETREAT_NEIGHBOURHOOD;
     let up = {
         let blocked = remaining.iter().any(|o| {
             let (olo, ohi) = bounds(o);
@@ -925,6 +969,7 @@ fn retreat_moves(
                 && overlap(lo.y, hi.y, olo.y, ohi.y)
                 && olo.z >= hi.z - 0.001
         });
+        // Clear the neighbours at its own level; taller stacks around are the transport's job.
         let top = remaining
             .iter()
             .map(|o| bounds(o))
@@ -933,6 +978,8 @@ fn retreat_moves(
                     && ohi.x > lo.x - near
                     && olo.y < hi.y + near
                     && ohi.y > lo.y - near
+                    && olo.z < hi.z + 0.001
+                    && ohi.z > lo.z - 0.001
             })
             .map(|(_, ohi)| ohi.z)
             .fold(lo.z, f64::max);

@@ -102,8 +102,19 @@ pub struct RrtConnect<'a> {
     model: &'a CollisionModel,
     limits: [JointLimit; DOF],
     constraint: Option<&'a UprightConstraint>,
+    /// Largest distance any point of the robot or held box may travel between two checked
+    /// states of an edge (m), on top of the joint-space resolution.
+    max_sweep: Option<f64>,
+    /// `CollisionModel::sweep_radii` of the model.
+    radii: [f64; DOF],
     checks: Cell<usize>,
 }
+
+/// Default bound on the workspace motion between checked states (m). With every checked state
+/// at least the margin clear, a point moving at most `s` between two of them is never farther
+/// than `s / 2` from one of them: at `s <= 2 * margin` the whole edge is collision-free, not
+/// only its samples.
+pub const DEFAULT_MAX_SWEEP: f64 = 0.01;
 
 /// Random draws a constrained sampler makes before giving up on one sample.
 const PROJECTION_TRIES: usize = 20;
@@ -111,13 +122,21 @@ const PROJECTION_TRIES: usize = 20;
 struct Tree {
     q: Vec<Joints>,
     parent: Vec<usize>,
+    /// The first `roots` nodes are roots.
+    roots: usize,
 }
 
 impl Tree {
     fn new(root: Joints) -> Tree {
+        Tree::with_roots(&[root])
+    }
+
+    /// A forest: every root is its own parent.
+    fn with_roots(roots: &[Joints]) -> Tree {
         Tree {
-            q: vec![root],
-            parent: vec![0],
+            q: roots.to_vec(),
+            parent: (0..roots.len()).collect(),
+            roots: roots.len(),
         }
     }
 
@@ -135,7 +154,7 @@ impl Tree {
     /// Root-to-node waypoints.
     fn branch(&self, mut i: usize) -> Vec<Joints> {
         let mut out = vec![self.q[i]];
-        while i != 0 {
+        while self.parent[i] != i {
             i = self.parent[i];
             out.push(self.q[i]);
         }
@@ -159,6 +178,8 @@ impl<'a> RrtConnect<'a> {
             model,
             limits,
             constraint: None,
+            max_sweep: Some(DEFAULT_MAX_SWEEP),
+            radii: model.sweep_radii(),
             checks: Cell::new(0),
         }
     }
@@ -172,6 +193,24 @@ impl<'a> RrtConnect<'a> {
     /// The collision model it plans in.
     pub fn model(&self) -> &CollisionModel {
         self.model
+    }
+
+    /// Bound the workspace motion between checked states to `max_sweep` m (None: joint-space
+    /// resolution only).
+    pub fn with_max_sweep(mut self, max_sweep: Option<f64>) -> RrtConnect<'a> {
+        self.max_sweep = max_sweep.filter(|s| s.is_finite() && *s > 0.0);
+        self
+    }
+
+    /// Checked states an edge from `a` to `b` is cut into: enough that no joint moves more than
+    /// `resolution` rad and no point more than the sweep bound between two of them.
+    pub fn edge_steps(&self, a: &Joints, b: &Joints, resolution: f64) -> usize {
+        let joint = edge_steps(a, b, resolution);
+        let Some(sweep) = self.max_sweep else {
+            return joint;
+        };
+        let travel: f64 = (0..DOF).map(|i| (a[i] - b[i]).abs() * self.radii[i]).sum();
+        joint.max((travel / sweep).ceil() as usize)
     }
 
     /// Collision checks made by the last query.
@@ -203,12 +242,23 @@ impl<'a> RrtConnect<'a> {
     /// Whether the straight segment from `a` (known free) to `b` is free at `resolution`:
     /// the end first (most extensions fail there), then the states in between.
     fn edge_free(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
-        let n = edge_steps(a, b, resolution);
+        let n = self.edge_steps(a, b, resolution);
         self.free(b) && (1..n).all(|k| self.free(&lerp(a, b, k as f64 / n as f64)))
     }
 
     fn extend(&self, tree: &mut Tree, target: &Joints, cfg: &RrtConfig) -> Extend {
         let near = tree.nearest(target);
+        self.extend_from(tree, near, target, cfg)
+    }
+
+    /// Extend from node `near` towards `target`.
+    fn extend_from(
+        &self,
+        tree: &mut Tree,
+        near: usize,
+        target: &Joints,
+        cfg: &RrtConfig,
+    ) -> Extend {
         let from = tree.q[near];
         let d = squared_distance(&from, target).sqrt();
         let (to, reached) = if d <= cfg.max_step {
@@ -278,6 +328,18 @@ impl<'a> RrtConnect<'a> {
         goal: &Joints,
         cfg: &RrtConfig,
     ) -> Result<(JointPath, RrtStats), PlanError> {
+        self.plan_to_any(start, std::slice::from_ref(goal), cfg)
+    }
+
+    /// A path from `start` to whichever of `goals` the search reaches first (the goal tree is a
+    /// forest rooted at every valid goal, e.g. the IK solutions of one pose). Invalid goals are
+    /// skipped; when none is valid the first goal's error is returned.
+    pub fn plan_to_any(
+        &self,
+        start: &Joints,
+        goals: &[Joints],
+        cfg: &RrtConfig,
+    ) -> Result<(JointPath, RrtStats), PlanError> {
         let t0 = Instant::now();
         self.checks.set(0);
         let positive = |v: f64| v.is_finite() && v > 0.0;
@@ -290,14 +352,31 @@ impl<'a> RrtConnect<'a> {
                 cfg.max_step, cfg.edge_resolution, cfg.goal_bias
             )));
         }
+        if goals.is_empty() {
+            return Err(PlanError::BadInput("no goal configuration given".into()));
+        }
         self.check_input(start, true)?;
-        self.check_input(goal, false)?;
+        let mut valid_goals = Vec::with_capacity(goals.len());
+        let mut first_error = None;
+        for g in goals {
+            match self.check_input(g, false) {
+                Ok(()) => valid_goals.push(*g),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if valid_goals.is_empty() {
+            return Err(first_error.expect("goals is not empty"));
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let mut stats = RrtStats::default();
-        let raw = if self.edge_free(start, goal, cfg.edge_resolution) {
-            vec![*start, *goal]
-        } else {
-            self.connect_trees(start, goal, cfg, &mut rng, &mut stats, t0)?
+        let direct = valid_goals
+            .iter()
+            .find(|g| self.edge_free(start, g, cfg.edge_resolution));
+        let raw = match direct {
+            Some(g) => vec![*start, *g],
+            None => self.connect_trees(start, &valid_goals, cfg, &mut rng, &mut stats, t0)?,
         };
         stats.raw_waypoints = raw.len();
         let raw_path = JointPath { waypoints: raw };
@@ -318,13 +397,13 @@ impl<'a> RrtConnect<'a> {
     fn connect_trees(
         &self,
         start: &Joints,
-        goal: &Joints,
+        goals: &[Joints],
         cfg: &RrtConfig,
         rng: &mut ChaCha8Rng,
         stats: &mut RrtStats,
         t0: Instant,
     ) -> Result<Vec<Joints>, PlanError> {
-        let mut trees = [Tree::new(*start), Tree::new(*goal)];
+        let mut trees = [Tree::new(*start), Tree::with_roots(goals)];
         let mut a = 0;
         for it in 0..cfg.max_iterations {
             stats.iterations = it + 1;
@@ -339,7 +418,13 @@ impl<'a> RrtConnect<'a> {
             }
             let b = 1 - a;
             let target = if rng.random::<f64>() < cfg.goal_bias {
-                trees[b].q[0]
+                // One root: no draw, so single-goal queries keep their random sequence.
+                let roots = trees[b].roots;
+                trees[b].q[if roots > 1 {
+                    rng.random_range(0..roots)
+                } else {
+                    0
+                }]
             } else {
                 self.sample(rng)
             };
@@ -350,10 +435,13 @@ impl<'a> RrtConnect<'a> {
             if let Some(new) = new {
                 let q_new = trees[a].q[new];
                 // Connect: step the other tree towards the new node until blocked or there.
+                // After the first step the node just added is the nearest to the target (it
+                // lies on the segment towards it), so only the first step searches the tree.
+                let mut near = trees[b].nearest(&q_new);
                 loop {
-                    match self.extend(&mut trees[b], &q_new, cfg) {
+                    match self.extend_from(&mut trees[b], near, &q_new, cfg) {
                         Extend::Trapped => break,
-                        Extend::Advanced(_) => continue,
+                        Extend::Advanced(i) => near = i,
                         Extend::Reached(j) => {
                             stats.nodes = trees[0].q.len() + trees[1].q.len();
                             let mut from_a = trees[a].branch(new);
@@ -434,7 +522,10 @@ impl<'a> RrtConnect<'a> {
 
     /// Whether every state along `path` at `resolution` is free (the first included).
     pub fn path_free(&self, path: &JointPath, resolution: f64) -> bool {
-        path.interpolated(resolution).iter().all(|q| self.free(q))
+        let w = &path.waypoints;
+        w.first().is_none_or(|q| self.free(q))
+            && w.windows(2)
+                .all(|s| self.edge_free(&s[0], &s[1], resolution))
     }
 }
 

@@ -19,6 +19,8 @@ const GAP: f64 = 0.16;
 struct Slot {
     robot: RobotModel,
     model: CollisionModel,
+    /// The same cell at margin 0: what really touches.
+    touching: CollisionModel,
     start: Joints,
     goal: Joints,
     pre_goal: Joints,
@@ -46,6 +48,7 @@ fn slot() -> Slot {
         scene_box("pillar/right", [0.6, -y, 0.15], 0.0, [0.6, 0.3, 0.3]),
     ];
     let model = CollisionModel::new(&robot, Some(&gripper), &scene, MARGIN);
+    let touching = CollisionModel::new(&robot, Some(&gripper), &scene, 0.0);
     let home = RobotModelId::Ur10e.default_home();
     // Gripper block spans 0.11 m below the flange: its bottom 0.1 m below the pillar tops.
     let goal = down_at(&robot, [0.6, 0.0, 0.31], &home);
@@ -56,6 +59,7 @@ fn slot() -> Slot {
     Slot {
         robot,
         model,
+        touching,
         start,
         goal,
         pre_goal,
@@ -117,8 +121,10 @@ fn rrt_connect_solves_the_slot_in_at_least_99_of_100_seeds_with_collision_free_p
             Ok((path, stats)) => {
                 assert_eq!(path.waypoints.first(), Some(&s.start));
                 assert_eq!(path.waypoints.last(), Some(&s.goal));
+                // The planner keeps each checked state 1 cm clear and moves no point more than
+                // 1 cm between them: at twice its joint resolution nothing touches.
                 assert!(
-                    every_state_free(&s.model, &path, cfg.edge_resolution),
+                    every_state_free(&s.touching, &path, cfg.edge_resolution / 2.0),
                     "seed {seed}"
                 );
                 assert!(path.length() <= stats.raw_length + 1e-9);

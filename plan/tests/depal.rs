@@ -1,0 +1,180 @@
+//! The chapter 1 depalletization pipeline: what it extracts is really feasible (every state of
+//! every segment re-checked against a fresh collision model, the held box level along the
+//! whole transport, approach and retreat straight), its trajectories respect the joint limits,
+//! and the same spec gives the same motions.
+
+use nalgebra::Vector3;
+use plan::depal::{DepalCell, DepalOptions, DepalResult, DepalSpec, GraspSide};
+use plan::{CollisionModel, HeldBox, Limits, UprightConstraint, check_limits, time_parameterize};
+use world::{BasePolicy, CellConfig, MobileMount, RackSize, RobotModelId};
+
+fn spec(pallet: RackSize, h: f64, d: f64) -> DepalSpec {
+    DepalSpec {
+        robot: RobotModelId::Ur10,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpCentered,
+        pallet,
+        h,
+        d,
+    }
+}
+
+fn opts(max_boxes: usize) -> DepalOptions {
+    DepalOptions {
+        max_boxes: Some(max_boxes),
+        ..DepalOptions::default()
+    }
+}
+
+/// Re-check every extracted box of `result` from scratch: a new collision model per box with
+/// the boxes extracted before it gone, the held box at full size (not the planner's shrunk
+/// one) against everything but its own support contact, tilt at every 0.01 rad state.
+fn validate(cell: &DepalCell, result: &DepalResult) {
+    let opts = DepalOptions::default();
+    let limits = Limits::of(&cell.robot).unwrap();
+    let mut gone: Vec<String> = Vec::new();
+    for record in &result.extracted {
+        let e = &record.extraction;
+        // The cell with the mobile base where this pick put it (CP-centered moves it).
+        let mut scenario = cell.scenario.clone();
+        let CellConfig::Rack(rack) = &mut scenario.cell else {
+            panic!("a rack cell")
+        };
+        let shift =
+            e.world_from_base.translation.y - cell.scene.world_from_robot_base.translation.y;
+        rack.y = Some(rack.y() + shift);
+        let scene = world::Scene::build(&scenario);
+        assert!(
+            (scene.world_from_robot_base.translation.vector - e.world_from_base.translation.vector)
+                .norm()
+                < 1e-9
+        );
+        let mut model = CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, opts.margin);
+        for name in gone.iter().chain(std::iter::once(&record.name)) {
+            assert!(model.set_enabled(name, false));
+        }
+        // Pick and approach: the box still stands there (disabled: the cup touches it).
+        for (name, path) in [("pick", &e.pick), ("approach", &e.approach)] {
+            for q in path.interpolated(0.01) {
+                assert!(
+                    !model.in_collision(&q),
+                    "{} {name}: {:?}",
+                    record.name,
+                    model.collisions(&q)
+                );
+            }
+        }
+        // Retreat and transport: the robot keeps the margin (model), the held box, which starts
+        // on its support, may touch but never sink in by more than 1 mm (held: margin 0, box
+        // shrunk 1 mm per face; the planner shrinks it by margin + 1 mm at the margin).
+        let size = cell.scene.scene_box(&record.name).unwrap().size;
+        let mut held = CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, 0.0);
+        for name in gone.iter().chain(std::iter::once(&record.name)) {
+            assert!(held.set_enabled(name, false));
+        }
+        held.hold_box(HeldBox {
+            flange_from_box: e.flange_from_box,
+            size: size.map(|s| s - 0.002),
+        });
+        let c = UprightConstraint::new(
+            &cell.robot.chain,
+            e.world_from_base.inverse().rotation * Vector3::z(),
+            e.flange_from_box.rotation * Vector3::z(),
+            opts.tilt_tolerance,
+        );
+        for (name, path) in [("retreat", &e.retreat), ("transport", &e.transport)] {
+            for q in path.interpolated(0.01) {
+                assert!(
+                    !model.in_collision(&q) && !held.in_collision(&q),
+                    "{} {name}: {:?} {:?}",
+                    record.name,
+                    model.collisions(&q),
+                    held.collisions(&q)
+                );
+                assert!(
+                    c.tilt(&q) <= opts.tilt_tolerance + 1e-9,
+                    "{} {name}: box tilted {:.2} deg",
+                    record.name,
+                    c.tilt(&q).to_degrees()
+                );
+            }
+        }
+        // Approach and retreat are straight lines of the TCP.
+        for (name, path) in [("approach", &e.approach), ("retreat", &e.retreat)] {
+            let tcp = |q: &robots::Joints| {
+                (cell.robot.flange_pose(q) * cell.gripper.flange_from_tcp)
+                    .translation
+                    .vector
+            };
+            let a = tcp(path.waypoints.first().unwrap());
+            let b = tcp(path.waypoints.last().unwrap());
+            let dir = (b - a).normalize();
+            for q in &path.waypoints {
+                let p = tcp(q) - a;
+                let off_line = (p - dir * p.dot(&dir)).norm();
+                assert!(
+                    off_line < 1e-4,
+                    "{} {name}: {off_line} m off the line",
+                    record.name
+                );
+            }
+        }
+        // Every segment time-parameterizes within the joint limits.
+        for (name, path) in e.segments() {
+            let t = time_parameterize(path, &limits, 0.01).unwrap();
+            check_limits(&t, &limits, 1e-6)
+                .unwrap_or_else(|v| panic!("{} {name}: {v:?}", record.name));
+        }
+        assert!(record.motion_time_s.is_finite() && record.motion_time_s > 0.0);
+        gone.push(record.name.clone());
+    }
+}
+
+#[test]
+fn extracted_boxes_are_feasible_level_and_within_limits() {
+    let s = spec(RackSize::Medium, 0.5, 0.3);
+    let cell = DepalCell::new(&s, &opts(6)).unwrap();
+    let result = cell.run();
+    assert_eq!(result.boxes_total, 112);
+    assert_eq!(
+        result.extracted.len(),
+        6,
+        "failures by stage: {:?}",
+        result.failures
+    );
+    validate(&cell, &result);
+    // Under the shelf the first boxes of the top layer come out from the front.
+    assert!(result.count(GraspSide::Front) > 0);
+}
+
+#[test]
+fn the_same_spec_gives_the_same_motions() {
+    let s = spec(RackSize::Low, 0.2, 0.4);
+    let a = plan::depal::run(&s, &opts(3)).unwrap();
+    let b = plan::depal::run(&s, &opts(3)).unwrap();
+    assert!(
+        !a.extracted.is_empty(),
+        "nothing extracted: {:?}",
+        a.failures
+    );
+    assert_eq!(a.extracted.len(), b.extracted.len());
+    for (x, y) in a.extracted.iter().zip(&b.extracted) {
+        assert_eq!(x.name, y.name);
+        assert_eq!(x.side, y.side);
+        assert_eq!(x.extraction, y.extraction, "{}", x.name);
+        assert_eq!(x.collision_checks, y.collision_checks);
+    }
+    assert_eq!(a.failures, b.failures);
+}
+
+#[test]
+fn a_base_too_close_to_the_rack_reports_why_nothing_came_off() {
+    // The mobile base 0.1 m from a low pallet at floor height: the arm cannot reach in.
+    let s = spec(RackSize::Low, 0.0, 0.1);
+    let r = plan::depal::run(&s, &opts(1)).unwrap();
+    assert!(r.extracted.is_empty());
+    assert!(
+        r.not_started.is_some() || r.failures.iter().sum::<usize>() > 0,
+        "{r:?}"
+    );
+}
