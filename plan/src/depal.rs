@@ -33,13 +33,18 @@ use crate::error::PlanError;
 use crate::rrt::{JointPath, RrtConfig, RrtConnect};
 
 /// Candidate TCP positions of the initial configuration, from the robot base in world axes (m):
-/// ahead (towards the rack) and up, tried in order.
-const READY_OFFSETS: [[f64; 3]; 5] = [
+/// ahead (towards the rack) and up, then behind, tried in order.
+const READY_OFFSETS: [[f64; 3]; 8] = [
     [0.35, 0.0, 0.45],
     [0.2, 0.0, 0.55],
     [0.0, 0.0, 0.65],
     [0.4, 0.0, 0.2],
     [0.5, 0.0, 0.0],
+    // Behind the base, over the mobile base: vertical mounts stand at its front edge, so
+    // anything ahead of them is already in the rack.
+    [-0.2, 0.0, 0.45],
+    [-0.35, 0.0, 0.3],
+    [-0.3, 0.0, 0.6],
 ];
 
 /// One run of the study: a cell and a base placement.
