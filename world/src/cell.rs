@@ -364,56 +364,6 @@ impl DepositFixtureConfig {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn rack(mount: MobileMount) -> RackCellConfig {
-        RackCellConfig {
-            pallet: RackSize::Medium,
-            mount,
-            policy: BasePolicy::CpFixed,
-            h: 0.5,
-            d: 0.3,
-            y: None,
-            side_clearance: 0.12,
-            top_clearance: 0.1,
-            structure_thickness: 0.05,
-            deposit: None,
-        }
-    }
-
-    #[test]
-    fn vertical_mounts_put_the_base_at_h_plus_055_minus_half_width() {
-        for mount in [MobileMount::Vc, MobileMount::Vrc] {
-            let cell = rack(mount);
-            let world_from_robot =
-                cell.world_from_mobile_base() * cell.mobile_base_from_robot(RobotModelId::Ur10);
-            let z = world_from_robot.translation.z;
-            assert!((z - (0.5 + 0.55 - 0.095)).abs() < 1e-12, "{mount:?}: {z}");
-        }
-        // VC: robot z towards the rack (+x); VRC: robot z to the right (-y).
-        let vc = rack(MobileMount::Vc).mobile_base_from_robot(RobotModelId::Ur10);
-        assert!((vc.rotation * Vector3::z() - Vector3::x()).norm() < 1e-12);
-        let vrc = rack(MobileMount::Vrc).mobile_base_from_robot(RobotModelId::Ur10);
-        assert!((vrc.rotation * Vector3::z() + Vector3::y()).norm() < 1e-12);
-        assert!((vrc.translation.vector - Vector3::new(0.5, -0.4, 0.455)).norm() < 1e-12);
-    }
-
-    #[test]
-    fn horizontal_mount_is_5cm_behind_the_front_edge() {
-        let cell = rack(MobileMount::Hc);
-        let p = cell
-            .mobile_base_from_robot(RobotModelId::Ur10e)
-            .translation
-            .vector;
-        assert!((p.x + 0.095 - (0.6 - 0.05)).abs() < 1e-12);
-        let world = cell.world_from_mobile_base().translation.vector;
-        // Front edge 0.3 m in front of the pallet face at x = 0.
-        assert!((world.x + 0.6 + 0.3).abs() < 1e-12);
-    }
-}
-
 /// Parse a name as written in files and on the command line (`as_str`), or fail naming the
 /// accepted ones.
 fn parse_named<T: Copy>(
@@ -463,5 +413,55 @@ impl std::str::FromStr for RackSize {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         parse_named(s, &RackSize::ALL, RackSize::as_str, "pallet size")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rack(mount: MobileMount) -> RackCellConfig {
+        RackCellConfig {
+            pallet: RackSize::Medium,
+            mount,
+            policy: BasePolicy::CpFixed,
+            h: 0.5,
+            d: 0.3,
+            y: None,
+            side_clearance: 0.12,
+            top_clearance: 0.1,
+            structure_thickness: 0.05,
+            deposit: None,
+        }
+    }
+
+    #[test]
+    fn vertical_mounts_put_the_base_at_h_plus_055_minus_half_width() {
+        for mount in [MobileMount::Vc, MobileMount::Vrc] {
+            let cell = rack(mount);
+            let world_from_robot =
+                cell.world_from_mobile_base() * cell.mobile_base_from_robot(RobotModelId::Ur10);
+            let z = world_from_robot.translation.z;
+            assert!((z - (0.5 + 0.55 - 0.095)).abs() < 1e-12, "{mount:?}: {z}");
+        }
+        // VC: robot z towards the rack (+x); VRC: robot z to the right (-y).
+        let vc = rack(MobileMount::Vc).mobile_base_from_robot(RobotModelId::Ur10);
+        assert!((vc.rotation * Vector3::z() - Vector3::x()).norm() < 1e-12);
+        let vrc = rack(MobileMount::Vrc).mobile_base_from_robot(RobotModelId::Ur10);
+        assert!((vrc.rotation * Vector3::z() + Vector3::y()).norm() < 1e-12);
+        assert!((vrc.translation.vector - Vector3::new(0.5, -0.4, 0.455)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn horizontal_mount_is_5cm_behind_the_front_edge() {
+        let cell = rack(MobileMount::Hc);
+        let p = cell
+            .mobile_base_from_robot(RobotModelId::Ur10e)
+            .translation
+            .vector;
+        assert!((p.x + 0.095 - (0.6 - 0.05)).abs() < 1e-12);
+        let world = cell.world_from_mobile_base().translation.vector;
+        // Front edge 0.3 m in front of the pallet face at x = 0.
+        assert!((world.x + 0.6 + 0.3).abs() < 1e-12);
     }
 }
