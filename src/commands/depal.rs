@@ -204,7 +204,7 @@ pub struct PlanArgs {
     /// initial TCP].
     #[arg(long = "box", value_name = "NAME")]
     pub box_name: Option<String>,
-    /// Seed of the planners [default: the pipeline's seed for its first attempt].
+    /// Seed of the planners [default: the pipeline's seed for that box].
     #[arg(long)]
     pub seed: Option<u64>,
     /// Print JSON: outcome, box, side, planning time, collision checks, motion time, and the
@@ -419,7 +419,7 @@ pub fn merge(args: &MergeArgs) -> Result<String, Failure> {
 }
 
 /// `palletwin plan`: plan the extraction of one box from the full pallet, as the pipeline's
-/// first attempt does. A query that finds no motion is a result (`"outcome": "failed"`, exit 0).
+/// first attempt at it does. A query that finds no motion is a result (`"outcome": "failed"`, exit 0).
 pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     let spec = args.spec.spec()?;
     let cell = DepalCell::new(&spec, &DepalOptions::default())
@@ -439,7 +439,7 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
             .ok_or_else(|| Failure::Job(format!("{}: the pallet has no box", spec.label())))?,
     };
     let name = boxes[target].name.clone();
-    let seed = args.seed.unwrap_or_else(|| cell.attempt_seed(1));
+    let seed = args.seed.unwrap_or_else(|| cell.target_seed(target));
     let t0 = Instant::now();
     let (extraction, checks, failures, reason) = match cell.home() {
         Some(home) => {
