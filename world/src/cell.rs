@@ -420,6 +420,22 @@ impl std::str::FromStr for RackSize {
 mod tests {
     use super::*;
 
+    #[test]
+    fn names_parse_back_and_unknown_ones_list_the_choices() {
+        for m in MobileMount::ALL {
+            assert_eq!(m.as_str().parse::<MobileMount>(), Ok(m));
+        }
+        for p in BasePolicy::ALL {
+            assert_eq!(p.as_str().parse::<BasePolicy>(), Ok(p));
+        }
+        for r in RackSize::ALL {
+            assert_eq!(r.as_str().parse::<RackSize>(), Ok(r));
+        }
+        assert_eq!("hc".parse::<MobileMount>(), Ok(MobileMount::Hc));
+        let e = "side".parse::<MobileMount>().unwrap_err();
+        assert!(e.contains("`side`") && e.contains("HC, VC, VRC"), "{e}");
+    }
+
     fn rack(mount: MobileMount) -> RackCellConfig {
         RackCellConfig {
             pallet: RackSize::Medium,
