@@ -266,6 +266,8 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
+    // Redraw between runs too: one run can take a while.
+    bar.enable_steady_tick(std::time::Duration::from_millis(500));
     let t0 = Instant::now();
     let rows = study::run_rows(&specs, &opts, threads, &|| bar.inc(1)).map_err(Failure::Job)?;
     bar.finish_and_clear();
