@@ -68,6 +68,10 @@ struct RobotShape {
     /// Capsules and balls with the margin added to their radius: "within the margin" is then
     /// exactly a boolean intersection test, cheaper than a distance query.
     inflated: Option<SharedShape>,
+    /// Points (shape frame) and a radius: the union of the balls of that radius about the
+    /// points' hull holds the shape (capsule: its segment's ends and radius; ball: its centre
+    /// and radius; cuboid: its corners and 0). For the box-frame pretest against cuboids.
+    outline: Option<(Vec<Vector>, f64)>,
 }
 
 impl RobotShape {
@@ -78,6 +82,22 @@ impl RobotShape {
         shape: SharedShape,
     ) -> Self {
         let bound = shape_bound(&shape);
+        let outline = if let Some(c) = shape.as_capsule() {
+            Some((vec![c.segment.a, c.segment.b], c.radius))
+        } else if let Some(b) = shape.as_ball() {
+            Some((vec![Vector::ZERO], b.radius))
+        } else {
+            shape.as_cuboid().map(|c| {
+                let h = c.half_extents;
+                let corners = (0..8)
+                    .map(|k| {
+                        let sign = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+                        Vector::new(sign(1) * h.x, sign(2) * h.y, sign(4) * h.z)
+                    })
+                    .collect();
+                (corners, 0.0)
+            })
+        };
         RobotShape {
             body,
             mount,
@@ -85,6 +105,7 @@ impl RobotShape {
             shape,
             bound,
             inflated: None,
+            outline,
         }
     }
 
@@ -138,6 +159,8 @@ struct EnvShape {
     enabled: bool,
     /// Cuboids: `shape_from_world` and half extents, for the sphere pretest.
     cuboid: Option<(Isometry3<f64>, Vector3<f64>)>,
+    /// Cuboids: half extents, for the outline pretest.
+    half_extents: Option<Vector>,
 }
 
 impl EnvShape {
@@ -156,6 +179,104 @@ impl EnvShape {
             None => false,
         }
     }
+
+    /// Whether robot shape `s` at `p` is certainly farther than `margin` from this solid: the
+    /// solid is a cuboid and the bounds of `s`'s outline in the cuboid's frame, grown by the
+    /// outline radius and the margin, miss it. Exact-conservative (never clear when within the
+    /// margin), and much cheaper than GJK, which decides the pairs it cannot rule out.
+    fn outline_clear(&self, s: &RobotShape, p: &Pose, margin: f64) -> bool {
+        self.half_extents
+            .is_some_and(|h| outline_misses_cuboid(&self.pose, h, s, p, margin))
+    }
+}
+
+/// Whether the outline of `s` at `p`, grown by its radius and `margin`, misses the cuboid of
+/// half extents `h` at `cuboid_pose` along one of the cuboid's axes (so `s` is farther than
+/// `margin` from it). False when `s` has no outline.
+fn outline_misses_cuboid(
+    cuboid_pose: &Pose,
+    h: Vector,
+    s: &RobotShape,
+    p: &Pose,
+    margin: f64,
+) -> bool {
+    let Some((points, radius)) = &s.outline else {
+        return false;
+    };
+    let cuboid_from_shape = cuboid_pose.inv_mul(p);
+    let mut lo = Vector::splat(f64::INFINITY);
+    let mut hi = Vector::splat(f64::NEG_INFINITY);
+    for &v in points {
+        let w = cuboid_from_shape.transform_point(v);
+        lo = lo.min(w);
+        hi = hi.max(w);
+    }
+    let r = radius + margin;
+    (lo - r).cmpgt(h).any() || (hi + r).cmplt(-h).any()
+}
+
+/// Squared distance between segments `p1 q1` and `p2 q2` (Ericson, Real-Time Collision
+/// Detection, 5.1.9): capsule pairs in closed form instead of GJK.
+fn segment_distance_squared(p1: Vector, q1: Vector, p2: Vector, q2: Vector) -> f64 {
+    let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
+    let (a, e, f) = (d1.dot(d1), d2.dot(d2), d2.dot(r));
+    const EPS: f64 = 1e-12;
+    let (s, t) = if a <= EPS && e <= EPS {
+        (0.0, 0.0)
+    } else if a <= EPS {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(r);
+        if e <= EPS {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > EPS {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    let c1 = p1 + d1 * s;
+    let c2 = p2 + d2 * t;
+    (c1 - c2).length_squared()
+}
+
+/// Whether robot shapes `si` at `pi` and `sj` at `pj` are within `margin`: capsule pairs in
+/// closed form, a cuboid against the other's outline first, GJK for the rest.
+fn robot_pair_within(si: &RobotShape, pi: &Pose, sj: &RobotShape, pj: &Pose, margin: f64) -> bool {
+    if let (Some(ci), Some(cj)) = (si.shape.as_capsule(), sj.shape.as_capsule()) {
+        let r = ci.radius + cj.radius + margin;
+        let d2 = segment_distance_squared(
+            pi.transform_point(ci.segment.a),
+            pi.transform_point(ci.segment.b),
+            pj.transform_point(cj.segment.a),
+            pj.transform_point(cj.segment.b),
+        );
+        return d2 <= r * r;
+    }
+    if let Some(c) = si.shape.as_cuboid()
+        && outline_misses_cuboid(pi, c.half_extents, sj, pj, margin)
+    {
+        return false;
+    }
+    if let Some(c) = sj.shape.as_cuboid()
+        && outline_misses_cuboid(pj, c.half_extents, si, pi, margin)
+    {
+        return false;
+    }
+    si.within(pi, &sj.shape, pj, margin)
 }
 
 /// The non-adjacent link pairs (by body name) that can collide, found once per robot and end
@@ -357,6 +478,7 @@ impl CollisionModel {
             let h = c.half_extents;
             (world_from_shape.inverse(), Vector3::new(h.x, h.y, h.z))
         });
+        let half_extents = shape.as_cuboid().map(|c| c.half_extents);
         self.env.push(EnvShape {
             name: name.to_string(),
             pose,
@@ -364,6 +486,7 @@ impl CollisionModel {
             aabb,
             enabled: true,
             cuboid,
+            half_extents,
         });
     }
 
@@ -605,6 +728,7 @@ impl CollisionModel {
                     if !e.enabled
                         || reported.contains(&k)
                         || e.sphere_clear(&centres[i], s.bound, margin)
+                        || e.outline_clear(s, &poses[i], margin)
                     {
                         continue;
                     }
@@ -627,7 +751,7 @@ impl CollisionModel {
                     let r = si.bound + sj.bound + margin;
                     (centres[i] - centres[j]).norm_squared() <= r * r
                         && aabbs[i].loosened(margin).intersects(&aabbs[j])
-                        && si.within(&poses[i], &sj.shape, &poses[j], margin)
+                        && robot_pair_within(si, &poses[i], sj, &poses[j], margin)
                 })
             });
             if colliding && !hit(&self.bodies[a].name, &self.bodies[b].name) {

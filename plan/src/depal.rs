@@ -16,6 +16,7 @@
 //! machine and thread count. Planning time is measured and reported, not used.
 
 use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -121,6 +122,10 @@ pub struct DepalOptions {
     pub edge_resolution: f64,
     /// Grasp configurations (IK solutions) tried with full planning per side.
     pub candidates_per_side: usize,
+    /// Random shortcut attempts on each RRT-Connect path. Successful shortcuts re-check a long
+    /// edge and dominate the planning cost: 25 instead of the planner's 100 cut the checks per
+    /// box by 45 % for 4.5 % more motion time (BENCHMARKS.md).
+    pub shortcut_attempts: usize,
     /// Stop after this many extracted boxes (None: the whole pallet).
     pub max_boxes: Option<usize>,
 }
@@ -135,6 +140,7 @@ impl Default for DepalOptions {
             transport_iterations: 1500,
             edge_resolution: 0.01,
             candidates_per_side: 3,
+            shortcut_attempts: 25,
             max_boxes: None,
         }
     }
@@ -379,13 +385,7 @@ impl DepalCell {
         let robot = RobotModel::load(spec.robot)?;
         let gripper = EndEffector::new(GripperId::VacuumBlock, None);
         let scene = Scene::build(&scenario);
-        let pairs = SelfCollisionPairs::compute(
-            &robot,
-            Some(&gripper),
-            opts.margin,
-            crate::collision::SELF_PAIR_SAMPLES,
-            crate::collision::SELF_PAIR_SEED,
-        );
+        let pairs = self_pairs(spec.robot, &robot, &gripper, opts.margin);
         let mut cell = DepalCell {
             spec: *spec,
             robot,
@@ -838,6 +838,7 @@ impl DepalCell {
                     seed,
                     max_iterations: self.opts.pick_iterations,
                     edge_resolution: self.opts.edge_resolution,
+                    shortcut_attempts: self.opts.shortcut_attempts,
                     ..RrtConfig::default()
                 };
                 let out = checker.plan(home, &pre_grasp, &cfg);
@@ -854,6 +855,7 @@ impl DepalCell {
                 max_iterations: self.opts.transport_iterations,
                 edge_resolution: self.opts.edge_resolution,
                 max_step: 0.2,
+                shortcut_attempts: self.opts.shortcut_attempts,
                 ..RrtConfig::default()
             };
             let goals: Vec<Joints> = deposits.iter().take(4).copied().collect();
@@ -946,6 +948,34 @@ impl DepalCell {
         debug_assert!(out.iter().all(|q| q.len() == DOF));
         out
     }
+}
+
+/// The self-collision pairs of `robot` with the vacuum block at `margin`, sampled once per
+/// process: they are the same for every cell of the robot, and sampling them took a fifth of a
+/// short run.
+fn self_pairs(
+    id: RobotModelId,
+    robot: &RobotModel,
+    gripper: &EndEffector,
+    margin: f64,
+) -> SelfCollisionPairs {
+    type Cache = Mutex<HashMap<(RobotModelId, u64), SelfCollisionPairs>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    // A poisoned lock only means another thread panicked while sampling: sample again.
+    let mut cache = cache.lock().unwrap_or_else(|e| e.into_inner());
+    cache
+        .entry((id, margin.to_bits()))
+        .or_insert_with(|| {
+            SelfCollisionPairs::compute(
+                robot,
+                Some(gripper),
+                margin,
+                crate::collision::SELF_PAIR_SAMPLES,
+                crate::collision::SELF_PAIR_SEED,
+            )
+        })
+        .clone()
 }
 
 /// Half width of the neighbourhood `retreat_moves` looks at around the target (m).

@@ -240,10 +240,27 @@ impl<'a> RrtConnect<'a> {
     }
 
     /// Whether the straight segment from `a` (known free) to `b` is free at `resolution`:
-    /// the end first (most extensions fail there), then the states in between.
+    /// the end first (most extensions fail there), then the states in between by bisection
+    /// (the midpoint, then the quarters, ...). The states are the same as in order, so is the
+    /// answer, but an obstacle across a long edge is found after a few checks, not half of them.
     fn edge_free(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
         let n = self.edge_steps(a, b, resolution);
-        self.free(b) && (1..n).all(|k| self.free(&lerp(a, b, k as f64 / n as f64)))
+        if !self.free(b) {
+            return false;
+        }
+        let mut intervals = std::collections::VecDeque::from([(0, n)]);
+        while let Some((lo, hi)) = intervals.pop_front() {
+            if hi - lo < 2 {
+                continue;
+            }
+            let mid = (lo + hi) / 2;
+            if !self.free(&lerp(a, b, mid as f64 / n as f64)) {
+                return false;
+            }
+            intervals.push_back((lo, mid));
+            intervals.push_back((mid, hi));
+        }
+        true
     }
 
     fn extend(&self, tree: &mut Tree, target: &Joints, cfg: &RrtConfig) -> Extend {

@@ -5,7 +5,9 @@
 
 use nalgebra::Vector3;
 use plan::depal::{DepalCell, DepalOptions, DepalResult, DepalSpec, GraspSide};
-use plan::{CollisionModel, HeldBox, Limits, UprightConstraint, check_limits, time_parameterize};
+use plan::{
+    CollisionModel, HeldBox, Limits, RrtConnect, UprightConstraint, check_limits, time_parameterize,
+};
 use world::{BasePolicy, CellConfig, MobileMount, RackSize, RobotModelId};
 
 fn spec(pallet: RackSize, h: f64, d: f64) -> DepalSpec {
@@ -26,9 +28,27 @@ fn opts(max_boxes: usize) -> DepalOptions {
     }
 }
 
-/// Re-check every extracted box of `result` from scratch: a new collision model per box with
-/// the boxes extracted before it gone, the held box at full size (not the planner's shrunk
-/// one) against everything but its own support contact, tilt at every 0.01 rad state.
+/// The states the planner checks along `path`: its edge steps (0.01 rad and the sweep bound).
+fn planner_states(checker: &RrtConnect, path: &plan::JointPath) -> Vec<robots::Joints> {
+    let w = &path.waypoints;
+    let mut out = vec![w[0]];
+    for s in w.windows(2) {
+        let n = checker.edge_steps(&s[0], &s[1], 0.01);
+        out.extend((1..=n).map(|k| {
+            let t = k as f64 / n as f64;
+            std::array::from_fn(|i| s[0][i] + (s[1][i] - s[0][i]) * t)
+        }));
+    }
+    out
+}
+
+/// Re-check every extracted box of `result` from scratch, with a new collision model per box
+/// and the boxes extracted before it gone:
+/// - at the planner's own states (0.01 rad, 1 cm sweep), its claims: the robot at the margin,
+///   the held box shrunk by margin + 1 mm per face (it starts on its support);
+/// - at 0.005 rad in between, what the sweep bound guarantees there: nothing touches at margin
+///   0, the held box sinks in by no more than 1 mm + half the 1 cm sweep;
+/// - the tilt at every 0.01 rad state.
 fn validate(cell: &DepalCell, result: &DepalResult) {
     let opts = DepalOptions::default();
     let limits = Limits::of(&cell.robot).unwrap();
@@ -53,9 +73,14 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
         for name in gone.iter().chain(std::iter::once(&record.name)) {
             assert!(model.set_enabled(name, false));
         }
+        let mut exact = CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, 0.0);
+        for name in gone.iter().chain(std::iter::once(&record.name)) {
+            assert!(exact.set_enabled(name, false));
+        }
         // Pick and approach: the box still stands there (disabled: the cup touches it).
         for (name, path) in [("pick", &e.pick), ("approach", &e.approach)] {
-            for q in path.interpolated(0.01) {
+            let checker = RrtConnect::new(&model, cell.robot.chain.limits());
+            for q in planner_states(&checker, path) {
                 assert!(
                     !model.in_collision(&q),
                     "{} {name}: {:?}",
@@ -63,18 +88,33 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
                     model.collisions(&q)
                 );
             }
+            for q in path.interpolated(0.005) {
+                assert!(
+                    !exact.in_collision(&q),
+                    "{} {name} between checked states: {:?}",
+                    record.name,
+                    exact.collisions(&q)
+                );
+            }
         }
         // Retreat and transport: the robot keeps the margin (model), the held box, which starts
         // on its support, may touch but never sink in by more than 1 mm (held: margin 0, box
         // shrunk 1 mm per face; the planner shrinks it by margin + 1 mm at the margin).
         let size = cell.scene.scene_box(&record.name).unwrap().size;
-        let mut held = CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, 0.0);
+        let shrink = 2.0 * (opts.margin + 0.001);
+        let mut planned =
+            CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, opts.margin);
         for name in gone.iter().chain(std::iter::once(&record.name)) {
-            assert!(held.set_enabled(name, false));
+            assert!(planned.set_enabled(name, false));
         }
-        held.hold_box(HeldBox {
+        planned.hold_box(HeldBox {
             flange_from_box: e.flange_from_box,
-            size: size.map(|s| s - 0.002),
+            size: size.map(|s| s - shrink),
+        });
+        let mut between = exact.clone();
+        between.hold_box(HeldBox {
+            flange_from_box: e.flange_from_box,
+            size: size.map(|s| s - 2.0 * (0.001 + plan::DEFAULT_MAX_SWEEP / 2.0)),
         });
         let c = UprightConstraint::new(
             &cell.robot.chain,
@@ -83,14 +123,24 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
             opts.tilt_tolerance,
         );
         for (name, path) in [("retreat", &e.retreat), ("transport", &e.transport)] {
-            for q in path.interpolated(0.01) {
+            let checker = RrtConnect::new(&planned, cell.robot.chain.limits());
+            for q in planner_states(&checker, path) {
                 assert!(
-                    !model.in_collision(&q) && !held.in_collision(&q),
-                    "{} {name}: {:?} {:?}",
+                    !planned.in_collision(&q),
+                    "{} {name}: {:?}",
                     record.name,
-                    model.collisions(&q),
-                    held.collisions(&q)
+                    planned.collisions(&q)
                 );
+            }
+            for q in path.interpolated(0.005) {
+                assert!(
+                    !between.in_collision(&q),
+                    "{} {name} between checked states: {:?}",
+                    record.name,
+                    between.collisions(&q)
+                );
+            }
+            for q in path.interpolated(0.01) {
                 assert!(
                     c.tilt(&q) <= opts.tilt_tolerance + 1e-9,
                     "{} {name}: box tilted {:.2} deg",
@@ -177,4 +227,31 @@ fn a_base_too_close_to_the_rack_reports_why_nothing_came_off() {
         r.not_started.is_some() || r.failures.iter().sum::<usize>() > 0,
         "{r:?}"
     );
+}
+
+#[test]
+fn every_mount_unloads_boxes_onto_its_deposit() {
+    // The thesis has the UR10 depalletize medium pallets in VC and VRC as well as HC; the
+    // deposit spot must be reachable around the vertical extension. Each run is validated like
+    // the HC one above.
+    for (mount, policy, h, d) in [
+        (MobileMount::Vc, BasePolicy::CpFixed, 0.4, 0.9),
+        (MobileMount::Vrc, BasePolicy::CpShifted, 0.0, 0.2),
+    ] {
+        let s = DepalSpec {
+            mount,
+            policy,
+            ..spec(RackSize::Medium, h, d)
+        };
+        let cell = DepalCell::new(&s, &opts(2)).unwrap();
+        let result = cell.run();
+        assert_eq!(
+            result.extracted.len(),
+            2,
+            "{}: failures by stage {:?}",
+            s.label(),
+            result.failures
+        );
+        validate(&cell, &result);
+    }
 }

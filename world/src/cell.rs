@@ -132,6 +132,13 @@ pub const EXTENSION_HEIGHT: f64 = 0.55;
 /// Footprint of the vertical extension: along the face the cobot is mounted on, and its
 /// thickness (m). Not given by the thesis; chosen to carry the widest vertically mounted base.
 pub const EXTENSION_FOOTPRINT: [f64; 2] = [0.2, 0.15];
+/// Default deposit spot on the mobile base's top face (m, base frame: x towards the rack, y to
+/// the left): the right side ("a deposit configuration on the right side of the mobile base",
+/// thesis §1.3.2), just behind the middle. It is clear of the robot's footprint and of the
+/// VC/VRC extensions (x >= 0.4) for every mount. A spot on the rear quarter (x = -0.3) was
+/// tried first: a vertically mounted UR10 cannot reach it around its extension, so every VC
+/// run failed at the deposit.
+pub const DEFAULT_DEPOSIT_XY: [f64; 2] = [0.1, -0.25];
 /// Range of the base top height h (m), thesis §1.2.2.
 pub const H_RANGE: (f64, f64) = (0.0, 0.8);
 /// Range accepted for the distance d to the pallet (m); the thesis grid is 0.1-1.1 m.
@@ -177,7 +184,8 @@ pub struct RackCellConfig {
     #[serde(default = "default_rack_structure")]
     pub structure_thickness: f64,
     /// Where an unloaded box is put down, `mobile_base_from_box` (box centre; the base frame is
-    /// the centre of its top face). Default: on the right rear quarter of the top surface.
+    /// the centre of its top face). Default: [`DEFAULT_DEPOSIT_XY`], on the right side of the
+    /// top surface.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deposit: Option<PoseConfig>,
 }
@@ -190,8 +198,10 @@ impl RackCellConfig {
 
     /// The deposit pose in force, `mobile_base_from_box` for a box of height `box_height`.
     pub fn deposit(&self, box_height: f64) -> PoseConfig {
-        self.deposit
-            .unwrap_or_else(|| PoseConfig::at([-0.3, -0.2, box_height / 2.0]))
+        self.deposit.unwrap_or_else(|| {
+            let [x, y] = DEFAULT_DEPOSIT_XY;
+            PoseConfig::at([x, y, box_height / 2.0])
+        })
     }
 
     /// `world_from_mobile_base`: centre of the base's top face, x towards the rack.

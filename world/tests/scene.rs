@@ -131,3 +131,38 @@ fn moving_the_cart_moves_everything_it_carries() {
     // Cart-frame (-0.05, 0.18) turned 90 degrees: (-0.18, -0.05).
     assert!((peg.x - (2.0 - 0.18)).abs() < 1e-9 && (peg.y - (1.0 - 0.05)).abs() < 1e-9);
 }
+
+#[test]
+fn the_default_deposit_is_on_the_right_of_the_top_face_clear_of_robot_and_extension() {
+    for (mount, policy) in [
+        ("HC", "cp-fixed"),
+        ("VC", "cp-fixed"),
+        ("VRC", "cp-shifted"),
+    ] {
+        let s = load(&rack_scenario("medium", mount, policy, "ur10", 0.3, 0.4));
+        let scene = Scene::build(&s);
+        let deposit = scene.world_from_deposit.expect("rack cells have a deposit");
+        let base = scene.object("mobile_base").expect("mobile base");
+        let (c, h) = (base.world_from_object.translation.vector, half(base));
+        let box_size = scene.boxes[0].size;
+        // Any of the four yaws the planner tries: the larger footprint side in both axes.
+        let reach = box_size.x.max(box_size.y) / 2.0;
+        let p = deposit.translation.vector;
+        assert!(p.y + reach < c.y, "{mount}: on the right half of the base");
+        assert!((p.x - c.x).abs() + reach < h.x && (p.y - c.y).abs() + reach < h.y);
+        assert!(
+            (p.z - box_size.z / 2.0 - (c.z + h.z)).abs() < 1e-9,
+            "{mount}: on the top"
+        );
+        let robot = scene.world_from_robot_base.translation.vector;
+        assert!(
+            robot.x - p.x > reach + 0.1,
+            "{mount}: behind the robot's footprint"
+        );
+        if let Some(ext) = scene.object("mobile_base/extension") {
+            let (e, eh) = (ext.world_from_object.translation.vector, half(ext));
+            let apart = (p.x - e.x).abs() > reach + eh.x || (p.y - e.y).abs() > reach + eh.y;
+            assert!(apart, "{mount}: clear of the extension");
+        }
+    }
+}
