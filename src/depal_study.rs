@@ -565,12 +565,12 @@ impl StudyRow {
 }
 
 /// Run `specs` on `threads` threads (a local rayon pool); rows in the order of `specs`.
-/// `done` is called after each run (from the worker threads).
+/// `done` is called with each run's row as it finishes (from the worker threads).
 pub fn run_rows(
     specs: &[DepalSpec],
     opts: &DepalOptions,
     threads: usize,
-    done: &(dyn Fn() + Sync),
+    done: &(dyn Fn(&StudyRow) + Sync),
 ) -> Result<Vec<StudyRow>, String> {
     use rayon::prelude::*;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -581,12 +581,75 @@ pub fn run_rows(
         specs
             .par_iter()
             .map(|spec| {
-                let r = plan::depal::run(spec, opts).map_err(|e| format!("{}: {e}", spec.label()));
-                done();
-                r.map(|r| StudyRow::from_result(&r))
+                let row = plan::depal::run(spec, opts)
+                    .map(|r| StudyRow::from_result(&r))
+                    .map_err(|e| format!("{}: {e}", spec.label()))?;
+                done(&row);
+                Ok(row)
             })
             .collect()
     })
+}
+
+/// The journal of a study in progress: each run's row is appended (and flushed) as it
+/// finishes, so an interrupted study loses no finished run and can resume from it.
+pub struct Journal {
+    path: PathBuf,
+    writer: std::sync::Mutex<csv::Writer<std::fs::File>>,
+}
+
+impl Journal {
+    /// The journal's file name in an output folder: one per `--max-boxes` value, so a resumed
+    /// study never mixes runs stopped at different box counts.
+    pub fn file_name(max_boxes: Option<usize>) -> String {
+        match max_boxes {
+            None => "runs.partial.csv".into(),
+            Some(n) => format!("runs.partial-max{n}.csv"),
+        }
+    }
+
+    /// Open `path` for appending (the header is written when the file is new or empty) and
+    /// return the rows it already holds.
+    pub fn open(path: &Path) -> Result<(Journal, Vec<StudyRow>), String> {
+        let existing = if path.exists() && std::fs::metadata(path).map_or(0, |m| m.len()) > 0 {
+            read_rows(path)?
+        } else {
+            Vec::new()
+        };
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let is_new = file.metadata().map_or(true, |m| m.len() == 0);
+        let mut writer = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(file);
+        if is_new {
+            writer
+                .write_record(HEADER)
+                .and_then(|()| writer.flush().map_err(csv::Error::from))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        let journal = Journal {
+            path: path.to_path_buf(),
+            writer: std::sync::Mutex::new(writer),
+        };
+        Ok((journal, existing))
+    }
+
+    /// Append one row and flush it to disk.
+    pub fn append(&self, row: &StudyRow) -> Result<(), String> {
+        let mut w = self.writer.lock().unwrap_or_else(|e| e.into_inner());
+        w.serialize(row)
+            .and_then(|()| w.flush().map_err(csv::Error::from))
+            .map_err(|e| format!("{}: {e}", self.path.display()))
+    }
+
+    /// The journal's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
 }
 
 /// Write `rows` as CSV to `path` (header first, also with no rows).

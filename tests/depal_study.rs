@@ -346,3 +346,56 @@ fn bad_flags_exit_2_naming_the_flag() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+#[test]
+fn an_interrupted_study_resumes_from_its_journal() {
+    let dir = temp_dir("depal-resume");
+    let full = dir.join("full");
+    let o = depal(&["--threads", "1"], &full);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let journal_name = "runs.partial-max2.csv";
+    assert!(
+        !full.join(journal_name).exists(),
+        "the journal goes once runs.csv holds every run"
+    );
+    // An interrupted study: its journal holds the first run only.
+    let text = std::fs::read_to_string(full.join("runs.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let resumed = dir.join("resumed");
+    std::fs::create_dir_all(&resumed).unwrap();
+    std::fs::write(
+        resumed.join(journal_name),
+        format!("{}\n{}\n", lines[0], lines[1]),
+    )
+    .unwrap();
+    let o = depal(&["--threads", "1"], &resumed);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 2 runs already done"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        stdout(&o).contains("1 resumed from the journal"),
+        "{}",
+        stdout(&o)
+    );
+    // The journal's row is taken as it was (its wall-clock columns too), the other is run.
+    let again = std::fs::read_to_string(resumed.join("runs.csv")).unwrap();
+    assert_eq!(again.lines().nth(1), Some(lines[1]));
+    assert_eq!(
+        deterministic_columns(&full.join("runs.csv")),
+        deterministic_columns(&resumed.join("runs.csv"))
+    );
+    assert!(!resumed.join(journal_name).exists());
+    // A journal that is not one is an error that names it, and it is left as it was.
+    let broken = "robot,mount\nur10,HC\n";
+    std::fs::write(resumed.join(journal_name), broken).unwrap();
+    let o = depal(&["--threads", "1"], &resumed);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains(journal_name), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(resumed.join(journal_name)).unwrap(),
+        broken
+    );
+}

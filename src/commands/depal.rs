@@ -268,19 +268,94 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     );
     // Redraw between runs too: one run can take a while.
     bar.enable_steady_tick(std::time::Duration::from_millis(500));
+    // Finished runs go to the journal at once; a rerun with the same --out resumes from it.
+    let journal_path = dir.join(study::Journal::file_name(args.max_boxes));
+    let (journal, done_before) =
+        study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    let wanted: std::collections::HashSet<String> = specs.iter().map(DepalSpec::label).collect();
+    // Runs of the selection, each once (the first row of a run wins).
+    let mut finished = std::collections::HashSet::new();
+    let resumed: Vec<StudyRow> = done_before
+        .into_iter()
+        .filter(|r| {
+            let label = r.spec().label();
+            wanted.contains(&label) && finished.insert(label)
+        })
+        .collect();
+    let todo: Vec<DepalSpec> = specs
+        .iter()
+        .filter(|s| !finished.contains(&s.label()))
+        .copied()
+        .collect();
+    if !resumed.is_empty() {
+        eprintln!(
+            "study depal: resuming from {}: {} of {} runs already done",
+            journal_path.display(),
+            finished.len(),
+            specs.len()
+        );
+        bar.inc(finished.len() as u64);
+    }
+    // Without a terminal the bar is hidden: print a line every 5 % instead.
+    let every = (specs.len() / 20).max(1) as u64;
+    let journal_error = std::sync::Mutex::new(None::<String>);
     let t0 = Instant::now();
-    let rows = study::run_rows(&specs, &opts, threads, &|| bar.inc(1)).map_err(Failure::Job)?;
+    let new_rows = study::run_rows(&todo, &opts, threads, &|row| {
+        if let Err(e) = journal.append(row) {
+            journal_error
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .get_or_insert(e);
+        }
+        bar.inc(1);
+        if bar.is_hidden() && bar.position().is_multiple_of(every) {
+            let (k, n) = (bar.position(), specs.len() as u64);
+            eprintln!(
+                "study depal: {k}/{n} runs, {:.0} s, ETA {:.0} s",
+                t0.elapsed().as_secs_f64(),
+                bar.eta().as_secs_f64()
+            );
+        }
+    })
+    .map_err(Failure::Job)?;
     bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
+    let ran = new_rows.len();
+    let mut rows = resumed;
+    rows.extend(new_rows);
+    let order: std::collections::HashMap<String, usize> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.label(), i))
+        .collect();
+    rows.sort_by_key(|r| order[&r.spec().label()]);
     let outputs = study::write_outputs(&dir, &rows, &preamble(args, specs.len()))
         .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    // runs.csv now holds every run: the journal has done its job (kept if it could not be
+    // written completely, so nothing is lost).
+    match journal_error
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+    {
+        Some(e) => eprintln!("study depal: the journal was not fully written ({e}); kept"),
+        None => {
+            let path = journal.path().to_path_buf();
+            drop(journal);
+            std::fs::remove_file(&path)
+                .map_err(|e| Failure::Input(format!("--out: {}: {e}", path.display())))?;
+        }
+    }
     Ok(report(
         &outputs,
         &format!(
-            "{} runs on {threads} thread{} in {wall:.1} s ({:.2} runs/s)",
-            rows.len(),
+            "{ran} runs on {threads} thread{} in {wall:.1} s ({:.2} runs/s){}",
             if threads == 1 { "" } else { "s" },
-            rows.len() as f64 / wall.max(1e-9)
+            ran as f64 / wall.max(1e-9),
+            if rows.len() > ran {
+                format!(", {} resumed from the journal", rows.len() - ran)
+            } else {
+                String::new()
+            }
         ),
     ))
 }
