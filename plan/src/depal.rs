@@ -6,7 +6,7 @@
 //! 3. try a top grasp, then 4. front, left and right grasps: for each, a grasp configuration
 //!    with the gripper against the face, a straight approach along the face normal from a
 //!    pre-grasp 5 cm out, a straight retreat that pulls the held box clear of its neighbours
-//!    (up, or out of the rack), RRT-Connect from the initial configuration to the pre-grasp, and
+//!    (up, or out of the rack; top grasps may lift 2 cm and then pull out), RRT-Connect from the initial configuration to the pre-grasp, and
 //!    orientation-constrained RRT-Connect (box level within the tolerance) from the retreat to
 //!    a deposit configuration on the right side of the mobile base;
 //! 5. on success the box leaves the scene and the set of available boxes is reset; on failure the
@@ -755,7 +755,8 @@ impl DepalCell {
             ..LineConfig::default()
         };
         let target_box = &scene.boxes[target];
-        let mut line_states_memo = |kind: u8, displacement: Vector3<f64>| {
+        // Keyed by the move's kind tag, which also fixes where a chained segment starts.
+        let mut line_states_memo = |kind: u8, start: &Joints, displacement: Vector3<f64>| {
             let key = (
                 target,
                 grasp.side,
@@ -765,14 +766,14 @@ impl DepalCell {
             );
             memo.lines
                 .entry(key)
-                .or_insert_with(|| line_states(&self.robot, &grasp.q, &displacement, &line))
+                .or_insert_with(|| line_states(&self.robot, start, &displacement, &line))
                 .clone()
         };
         let world_from_base = scene.world_from_robot_base;
         let base_from_world = world_from_base.inverse();
         // Approach, planned backwards: from the grasp out along the normal.
         let approach = {
-            let states = line_states_memo(0, grasp.normal_in_base * self.opts.standoff)
+            let states = line_states_memo(0, &grasp.q, grasp.normal_in_base * self.opts.standoff)
                 .map_err(|_| FailureStage::Approach)?;
             let checker = RrtConnect::new(model, limits);
             let out = check_line(&checker, &states, line.edge_resolution);
@@ -792,11 +793,20 @@ impl DepalCell {
         });
         let result = (|| {
             let mut retreat = None;
-            for (kind, dir, dist) in retreat_moves(target_box, remaining, grasp.side) {
-                let Ok(states) = line_states_memo(kind, base_from_world.rotation * (dir * dist))
-                else {
-                    continue;
-                };
+            'moves: for (kind, segments) in retreat_moves(target_box, remaining, grasp.side) {
+                // One straight line per segment, each from where the last one ended.
+                let mut states: Vec<Joints> = Vec::new();
+                for (j, displacement) in segments.iter().enumerate() {
+                    let start = states.last().copied().unwrap_or(grasp.q);
+                    let tag = kind * 10 + j as u8;
+                    let Ok(line) =
+                        line_states_memo(tag, &start, base_from_world.rotation * displacement)
+                    else {
+                        continue 'moves;
+                    };
+                    let skip = usize::from(!states.is_empty());
+                    states.extend(line.into_iter().skip(skip));
+                }
                 let checker = RrtConnect::new(model, limits);
                 let out = check_line(&checker, &states, line.edge_resolution)
                     .map(|()| JointPath { waypoints: states });
@@ -982,7 +992,8 @@ fn self_pairs(
 const RETREAT_NEIGHBOURHOOD: f64 = 0.3;
 
 /// The remaining boxes `retreat_moves` can depend on: any in the column above `target`, and any
-/// beside or in front of it at its height (overlapping it in z, within the neighbourhood in y).
+/// beside or in front of it at its height or up to the lift above it (overlapping that z range,
+/// within the neighbourhood in y).
 fn neighbours<'a>(
     target: &'a SceneBox,
     remaining: &'a [&'a SceneBox],
@@ -991,7 +1002,7 @@ fn neighbours<'a>(
     remaining.iter().copied().filter(move |o| {
         let (olo, ohi) = bounds(o);
         let column = olo.x < hi.x && ohi.x > lo.x && olo.y < hi.y && ohi.y > lo.y;
-        let level = olo.z < hi.z + 0.001 && ohi.z > lo.z - 0.001;
+        let level = olo.z < hi.z + RETREAT_LIFT + 0.001 && ohi.z > lo.z - 0.001;
         let near_y = olo.y < hi.y + RETREAT_NEIGHBOURHOOD && ohi.y > lo.y - RETREAT_NEIGHBOURHOOD;
         column || (level && near_y)
     })
@@ -1006,15 +1017,23 @@ fn bounds(b: &SceneBox) -> (Vector3<f64>, Vector3<f64>) {
     (c - e, c + e)
 }
 
-/// Straight retreats for a box grasped on `side`, as (world direction, distance), in the order to
-/// try: up until its bottom clears the boxes around it, or out of the rack (-x) until it clears
-/// the load's front. A direction blocked by a remaining box is left out.
-/// Each move carries a kind tag for caching: 1 up, 2 out.
+/// Lift of the lift-then-pull-out retreat (m): off the support, below the shelf or box above.
+const RETREAT_LIFT: f64 = 0.02;
+
+/// Retreats for a box grasped on `side`, each a kind tag (for caching: 1 up, 2 out, 3 lift then
+/// out) and its straight segments as world displacements, in the order to try:
+/// - up until its bottom clears the boxes around it at its level;
+/// - out of the rack (-x) until it clears the load's front;
+/// - for top grasps, a 2 cm lift off the support and then out: under the shelf, or under the
+///   box above a lower-layer box, there is no room to lift clear, but the box can slide out
+///   once the boxes in front of it are gone.
+///
+/// A direction blocked by a remaining box is left out.
 fn retreat_moves(
     target: &SceneBox,
     remaining: &[&SceneBox],
     side: GraspSide,
-) -> Vec<(u8, Vector3<f64>, f64)> {
+) -> Vec<(u8, Vec<Vector3<f64>>)> {
     let (lo, hi) = bounds(target);
     let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
     let near = RETREAT_NEIGHBOURHOOD;
@@ -1039,30 +1058,36 @@ fn retreat_moves(
             })
             .map(|(_, ohi)| ohi.z)
             .fold(lo.z, f64::max);
-        (!blocked).then(|| (1, Vector3::z(), (top - lo.z + 0.02).max(0.03)))
+        (!blocked).then(|| (1, vec![Vector3::z() * (top - lo.z + 0.02).max(0.03)]))
     };
-    let out = {
+    // Out of the rack with the box's z range raised by `lift`: blocked by a box in front of it
+    // in that range, else as far as the load's front there (+2 cm).
+    let out_at = |lift: f64| {
+        let (zlo, zhi) = (lo.z + lift, hi.z + lift);
         let blocked = remaining.iter().any(|o| {
             let (olo, ohi) = bounds(o);
             overlap(lo.y, hi.y, olo.y, ohi.y)
-                && overlap(lo.z, hi.z, olo.z, ohi.z)
+                && overlap(zlo, zhi, olo.z, ohi.z)
                 && ohi.x <= lo.x + 0.001
         });
         let front = remaining
             .iter()
             .map(|o| bounds(o))
             .filter(|(olo, ohi)| {
-                olo.z < hi.z + 0.001
-                    && ohi.z > lo.z - 0.001
+                olo.z < zhi + 0.001
+                    && ohi.z > zlo - 0.001
                     && olo.y < hi.y + near
                     && ohi.y > lo.y - near
             })
             .map(|(olo, _)| olo.x)
             .fold(hi.x, f64::min);
-        (!blocked).then(|| (2, -Vector3::x(), (hi.x - front + 0.02).max(0.03)))
+        (!blocked).then(|| (hi.x - front + 0.02).max(0.03))
     };
+    let out = out_at(0.0).map(|dist| (2, vec![-Vector3::x() * dist]));
+    let lift_out = out_at(RETREAT_LIFT)
+        .map(|dist| (3, vec![Vector3::z() * RETREAT_LIFT, -Vector3::x() * dist]));
     let order = match side {
-        GraspSide::Top => [up, None],
+        GraspSide::Top => [up, lift_out],
         GraspSide::Front => [out, up],
         GraspSide::Left | GraspSide::Right => [up, out],
     };

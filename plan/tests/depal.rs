@@ -149,26 +149,32 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
                 );
             }
         }
-        // Approach and retreat are straight lines of the TCP.
-        for (name, path) in [("approach", &e.approach), ("retreat", &e.retreat)] {
-            let tcp = |q: &robots::Joints| {
-                (cell.robot.flange_pose(q) * cell.gripper.flange_from_tcp)
-                    .translation
-                    .vector
-            };
-            let a = tcp(path.waypoints.first().unwrap());
-            let b = tcp(path.waypoints.last().unwrap());
+        // The approach is a straight line of the TCP, the retreat one or two (lift, then out).
+        let tcp = |q: &robots::Joints| {
+            (cell.robot.flange_pose(q) * cell.gripper.flange_from_tcp)
+                .translation
+                .vector
+        };
+        let straight = |p: &[Vector3<f64>]| {
+            let (a, b) = (p[0], p[p.len() - 1]);
             let dir = (b - a).normalize();
-            for q in &path.waypoints {
-                let p = tcp(q) - a;
-                let off_line = (p - dir * p.dot(&dir)).norm();
-                assert!(
-                    off_line < 1e-4,
-                    "{} {name}: {off_line} m off the line",
-                    record.name
-                );
-            }
-        }
+            p.iter()
+                .all(|x| ((x - a) - dir * (x - a).dot(&dir)).norm() < 1e-4)
+        };
+        let approach: Vec<Vector3<f64>> = e.approach.waypoints.iter().map(tcp).collect();
+        assert!(
+            straight(&approach),
+            "{} approach: not straight",
+            record.name
+        );
+        let retreat: Vec<Vector3<f64>> = e.retreat.waypoints.iter().map(tcp).collect();
+        let n = retreat.len();
+        assert!(
+            straight(&retreat)
+                || (1..n - 1).any(|m| straight(&retreat[..=m]) && straight(&retreat[m..])),
+            "{} retreat: neither one nor two straight lines",
+            record.name
+        );
         // Every segment time-parameterizes within the joint limits.
         for (name, path) in e.segments() {
             let t = time_parameterize(path, &limits, 0.01).unwrap();
@@ -254,4 +260,23 @@ fn every_mount_unloads_boxes_onto_its_deposit() {
         );
         validate(&cell, &result);
     }
+}
+
+#[test]
+fn lower_layer_boxes_come_out_from_the_top_once_the_box_above_is_gone() {
+    // A low pallet: the top layer's front boxes come out from the front; the first layer's box
+    // under each then has room for the gripper but not to lift clear of its neighbours, so it
+    // lifts 2 cm and slides out. Validated like the others (the retreat as two lines).
+    let s = spec(RackSize::Low, 0.2, 0.5);
+    let cell = DepalCell::new(&s, &opts(8)).unwrap();
+    let result = cell.run();
+    assert_eq!(result.extracted.len(), 8, "{:?}", result.failures);
+    let top: Vec<&plan::depal::BoxRecord> = result
+        .extracted
+        .iter()
+        .filter(|b| b.side == GraspSide::Top)
+        .collect();
+    assert!(!top.is_empty(), "no top grasp in the first 8 boxes");
+    assert!(top.iter().all(|b| b.layer == 0), "top grasps under the shelf?");
+    validate(&cell, &result);
 }
