@@ -388,6 +388,27 @@ fn an_interrupted_study_resumes_from_its_journal() {
         deterministic_columns(&resumed.join("runs.csv"))
     );
     assert!(!resumed.join(journal_name).exists());
+    // Rows of another selection are never dropped: the journal stays.
+    let other = dir.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let foreign = lines[1].replacen("ur10", "crx10ia", 1);
+    std::fs::write(
+        other.join(journal_name),
+        format!("{}\n{foreign}\n", lines[0]),
+    )
+    .unwrap();
+    let o = depal(&["--threads", "1"], &other);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 rows outside this selection"),
+        "{}",
+        stderr(&o)
+    );
+    let kept = std::fs::read_to_string(other.join(journal_name)).unwrap();
+    assert!(
+        kept.contains(&foreign) && kept.lines().count() == 4,
+        "{kept}"
+    );
     // A journal that is not one is an error that names it, and it is left as it was.
     let broken = "robot,mount\nur10,HC\n";
     std::fs::write(resumed.join(journal_name), broken).unwrap();

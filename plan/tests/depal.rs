@@ -277,6 +277,9 @@ fn lower_layer_boxes_come_out_from_the_top_once_the_box_above_is_gone() {
         .filter(|b| b.side == GraspSide::Top)
         .collect();
     assert!(!top.is_empty(), "no top grasp in the first 8 boxes");
-    assert!(top.iter().all(|b| b.layer == 0), "top grasps under the shelf?");
+    assert!(
+        top.iter().all(|b| b.layer == 0),
+        "top grasps under the shelf?"
+    );
     validate(&cell, &result);
 }

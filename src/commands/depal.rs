@@ -273,7 +273,9 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     let (journal, done_before) =
         study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
     let wanted: std::collections::HashSet<String> = specs.iter().map(DepalSpec::label).collect();
-    // Runs of the selection, each once (the first row of a run wins).
+    // Runs of the selection, each once (the first row of a run wins). Rows of other
+    // selections (or repeated ones) stay in the journal, which is then kept.
+    let journal_rows = done_before.len();
     let mut finished = std::collections::HashSet::new();
     let resumed: Vec<StudyRow> = done_before
         .into_iter()
@@ -331,13 +333,19 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     rows.sort_by_key(|r| order[&r.spec().label()]);
     let outputs = study::write_outputs(&dir, &rows, &preamble(args, specs.len()))
         .map_err(|e| Failure::Input(format!("--out: {e}")))?;
-    // runs.csv now holds every run: the journal has done its job (kept if it could not be
-    // written completely, so nothing is lost).
+    // runs.csv now holds every run of the selection: the journal has done its job, unless it
+    // holds rows of another selection or could not be written completely (then it is kept:
+    // nothing is lost).
+    let foreign = journal_rows - finished.len();
     match journal_error
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
     {
         Some(e) => eprintln!("study depal: the journal was not fully written ({e}); kept"),
+        None if foreign > 0 => eprintln!(
+            "study depal: {} kept: it holds {foreign} rows outside this selection",
+            journal.path().display()
+        ),
         None => {
             let path = journal.path().to_path_buf();
             drop(journal);
