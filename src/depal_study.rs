@@ -652,6 +652,54 @@ impl Journal {
     }
 }
 
+/// What a journal holds for a selection: the rows to keep, the runs still to do, and how many
+/// of its rows lie outside the selection (or repeat a run).
+pub struct Resume {
+    /// Rows of the selection, each run once (the first row of a run wins).
+    pub rows: Vec<StudyRow>,
+    /// The selection's runs without a row, in selection order.
+    pub todo: Vec<DepalSpec>,
+    /// Journal rows not taken: the journal must then be kept.
+    pub foreign: usize,
+}
+
+impl Resume {
+    /// Split `specs` by the rows a journal already holds.
+    pub fn split(journal_rows: Vec<StudyRow>, specs: &[DepalSpec]) -> Resume {
+        let wanted: std::collections::HashSet<String> =
+            specs.iter().map(DepalSpec::label).collect();
+        let total = journal_rows.len();
+        let mut finished = std::collections::HashSet::new();
+        let rows: Vec<StudyRow> = journal_rows
+            .into_iter()
+            .filter(|r| {
+                let label = r.spec().label();
+                wanted.contains(&label) && finished.insert(label)
+            })
+            .collect();
+        let todo = specs
+            .iter()
+            .filter(|s| !finished.contains(&s.label()))
+            .copied()
+            .collect();
+        Resume {
+            foreign: total - rows.len(),
+            rows,
+            todo,
+        }
+    }
+}
+
+/// Sort `rows` into the order of `specs` (rows of runs outside `specs` go last).
+pub fn sort_like(rows: &mut [StudyRow], specs: &[DepalSpec]) {
+    let order: std::collections::HashMap<String, usize> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.label(), i))
+        .collect();
+    rows.sort_by_key(|r| order.get(&r.spec().label()).copied().unwrap_or(usize::MAX));
+}
+
 /// Write `rows` as CSV to `path` (header first, also with no rows).
 pub fn write_rows(path: &Path, rows: &[StudyRow]) -> Result<(), String> {
     let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());

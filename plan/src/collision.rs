@@ -157,10 +157,8 @@ struct EnvShape {
     /// World AABB loosened by the margin.
     aabb: Aabb,
     enabled: bool,
-    /// Cuboids: `shape_from_world` and half extents, for the sphere pretest.
+    /// Cuboids: `shape_from_world` and half extents, for the sphere and outline pretests.
     cuboid: Option<(Isometry3<f64>, Vector3<f64>)>,
-    /// Cuboids: half extents, for the outline pretest.
-    half_extents: Option<Vector>,
 }
 
 impl EnvShape {
@@ -185,8 +183,9 @@ impl EnvShape {
     /// outline radius and the margin, miss it. Exact-conservative (never clear when within the
     /// margin), and much cheaper than GJK, which decides the pairs it cannot rule out.
     fn outline_clear(&self, s: &RobotShape, p: &Pose, margin: f64) -> bool {
-        self.half_extents
-            .is_some_and(|h| outline_misses_cuboid(&self.pose, h, s, p, margin))
+        self.cuboid.is_some_and(|(_, h)| {
+            outline_misses_cuboid(&self.pose, Vector::new(h.x, h.y, h.z), s, p, margin)
+        })
     }
 }
 
@@ -478,7 +477,6 @@ impl CollisionModel {
             let h = c.half_extents;
             (world_from_shape.inverse(), Vector3::new(h.x, h.y, h.z))
         });
-        let half_extents = shape.as_cuboid().map(|c| c.half_extents);
         self.env.push(EnvShape {
             name: name.to_string(),
             pose,
@@ -486,7 +484,6 @@ impl CollisionModel {
             aabb,
             enabled: true,
             cuboid,
-            half_extents,
         });
     }
 

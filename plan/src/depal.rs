@@ -6,9 +6,10 @@
 //! 3. try a top grasp, then 4. front, left and right grasps: for each, a grasp configuration
 //!    with the gripper against the face, a straight approach along the face normal from a
 //!    pre-grasp 5 cm out, a straight retreat that pulls the held box clear of its neighbours
-//!    (up, or out of the rack; top grasps may lift 2 cm and then pull out), RRT-Connect from the initial configuration to the pre-grasp, and
-//!    orientation-constrained RRT-Connect (box level within the tolerance) from the retreat to
-//!    a deposit configuration on the right side of the mobile base;
+//!    (up, or out of the rack; top grasps may lift 2 cm and then pull out), RRT-Connect from
+//!    the initial configuration to the pre-grasp, and orientation-constrained RRT-Connect (box
+//!    level within the tolerance) from the retreat to a deposit configuration on the right side
+//!    of the mobile base;
 //! 5. on success the box leaves the scene and the set of available boxes is reset; on failure the
 //!    box leaves the available set until the next success.
 //!

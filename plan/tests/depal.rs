@@ -42,6 +42,27 @@ fn planner_states(checker: &RrtConnect, path: &plan::JointPath) -> Vec<robots::J
     out
 }
 
+/// A fresh collision model of `scene` at `margin` with the solids `gone` left out.
+fn model_without<'a>(
+    cell: &DepalCell,
+    scene: &world::Scene,
+    margin: f64,
+    gone: impl Iterator<Item = &'a String>,
+) -> CollisionModel {
+    let mut model = CollisionModel::new(&cell.robot, Some(&cell.gripper), scene, margin);
+    for name in gone {
+        assert!(model.set_enabled(name, false), "{name}");
+    }
+    model
+}
+
+/// Assert `model` is collision-free at every state of `states`; `what` names them.
+fn assert_free(model: &CollisionModel, states: &[robots::Joints], what: &str) {
+    for q in states {
+        assert!(!model.in_collision(q), "{what}: {:?}", model.collisions(q));
+    }
+}
+
 /// Re-check every extracted box of `result` from scratch, with a new collision model per box
 /// and the boxes extracted before it gone:
 /// - at the planner's own states (0.01 rad, 1 cm sweep), its claims: the robot at the margin,
@@ -69,44 +90,23 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
                 .norm()
                 < 1e-9
         );
-        let mut model = CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, opts.margin);
-        for name in gone.iter().chain(std::iter::once(&record.name)) {
-            assert!(model.set_enabled(name, false));
-        }
-        let mut exact = CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, 0.0);
-        for name in gone.iter().chain(std::iter::once(&record.name)) {
-            assert!(exact.set_enabled(name, false));
-        }
+        let without = || gone.iter().chain(std::iter::once(&record.name));
+        let model = model_without(cell, &scene, opts.margin, without());
+        let exact = model_without(cell, &scene, 0.0, without());
         // Pick and approach: the box still stands there (disabled: the cup touches it).
         for (name, path) in [("pick", &e.pick), ("approach", &e.approach)] {
             let checker = RrtConnect::new(&model, cell.robot.chain.limits());
-            for q in planner_states(&checker, path) {
-                assert!(
-                    !model.in_collision(&q),
-                    "{} {name}: {:?}",
-                    record.name,
-                    model.collisions(&q)
-                );
-            }
-            for q in path.interpolated(0.005) {
-                assert!(
-                    !exact.in_collision(&q),
-                    "{} {name} between checked states: {:?}",
-                    record.name,
-                    exact.collisions(&q)
-                );
-            }
+            let what = format!("{} {name}", record.name);
+            assert_free(&model, &planner_states(&checker, path), &what);
+            let between = format!("{what} between checked states");
+            assert_free(&exact, &path.interpolated(0.005), &between);
         }
-        // Retreat and transport: the robot keeps the margin (model), the held box, which starts
-        // on its support, may touch but never sink in by more than 1 mm (held: margin 0, box
-        // shrunk 1 mm per face; the planner shrinks it by margin + 1 mm at the margin).
+        // Retreat and transport: at the planner's states its own model (the held box shrunk by
+        // margin + 1 mm per face, as it starts on its support); between them margin 0, the box
+        // shrunk by 1 mm + half the sweep.
         let size = cell.scene.scene_box(&record.name).unwrap().size;
         let shrink = 2.0 * (opts.margin + 0.001);
-        let mut planned =
-            CollisionModel::new(&cell.robot, Some(&cell.gripper), &scene, opts.margin);
-        for name in gone.iter().chain(std::iter::once(&record.name)) {
-            assert!(planned.set_enabled(name, false));
-        }
+        let mut planned = model.clone();
         planned.hold_box(HeldBox {
             flange_from_box: e.flange_from_box,
             size: size.map(|s| s - shrink),
@@ -124,22 +124,10 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
         );
         for (name, path) in [("retreat", &e.retreat), ("transport", &e.transport)] {
             let checker = RrtConnect::new(&planned, cell.robot.chain.limits());
-            for q in planner_states(&checker, path) {
-                assert!(
-                    !planned.in_collision(&q),
-                    "{} {name}: {:?}",
-                    record.name,
-                    planned.collisions(&q)
-                );
-            }
-            for q in path.interpolated(0.005) {
-                assert!(
-                    !between.in_collision(&q),
-                    "{} {name} between checked states: {:?}",
-                    record.name,
-                    between.collisions(&q)
-                );
-            }
+            let what = format!("{} {name}", record.name);
+            assert_free(&planned, &planner_states(&checker, path), &what);
+            let gap = format!("{what} between checked states");
+            assert_free(&between, &path.interpolated(0.005), &gap);
             for q in path.interpolated(0.01) {
                 assert!(
                     c.tilt(&q) <= opts.tilt_tolerance + 1e-9,

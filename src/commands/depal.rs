@@ -272,31 +272,19 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     let journal_path = dir.join(study::Journal::file_name(args.max_boxes));
     let (journal, done_before) =
         study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
-    let wanted: std::collections::HashSet<String> = specs.iter().map(DepalSpec::label).collect();
-    // Runs of the selection, each once (the first row of a run wins). Rows of other
-    // selections (or repeated ones) stay in the journal, which is then kept.
-    let journal_rows = done_before.len();
-    let mut finished = std::collections::HashSet::new();
-    let resumed: Vec<StudyRow> = done_before
-        .into_iter()
-        .filter(|r| {
-            let label = r.spec().label();
-            wanted.contains(&label) && finished.insert(label)
-        })
-        .collect();
-    let todo: Vec<DepalSpec> = specs
-        .iter()
-        .filter(|s| !finished.contains(&s.label()))
-        .copied()
-        .collect();
-    if !resumed.is_empty() {
+    let study::Resume {
+        rows: resumed,
+        todo,
+        foreign,
+    } = study::Resume::split(done_before, &specs);
+    let already = resumed.len();
+    if already > 0 {
         eprintln!(
-            "study depal: resuming from {}: {} of {} runs already done",
+            "study depal: resuming from {}: {already} of {} runs already done",
             journal_path.display(),
-            finished.len(),
             specs.len()
         );
-        bar.inc(finished.len() as u64);
+        bar.inc(already as u64);
     }
     // Without a terminal the bar is hidden: print a line every 5 % instead.
     let every = (specs.len() / 20).max(1) as u64;
@@ -325,18 +313,12 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     let ran = new_rows.len();
     let mut rows = resumed;
     rows.extend(new_rows);
-    let order: std::collections::HashMap<String, usize> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.label(), i))
-        .collect();
-    rows.sort_by_key(|r| order[&r.spec().label()]);
+    study::sort_like(&mut rows, &specs);
     let outputs = study::write_outputs(&dir, &rows, &preamble(args, specs.len()))
         .map_err(|e| Failure::Input(format!("--out: {e}")))?;
     // runs.csv now holds every run of the selection: the journal has done its job, unless it
     // holds rows of another selection or could not be written completely (then it is kept:
     // nothing is lost).
-    let foreign = journal_rows - finished.len();
     match journal_error
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
