@@ -72,6 +72,29 @@ struct RobotShape {
     /// points' hull holds the shape (capsule: its segment's ends and radius; ball: its centre
     /// and radius; cuboid: its corners and 0). For the box-frame pretest against cuboids.
     outline: Option<(Vec<Vector>, f64)>,
+    /// Which checks the primitive takes part in.
+    role: Role,
+}
+
+/// Which checks a robot primitive takes part in (`ChainLink::self_collisions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    /// Against the environment and the robot's other links.
+    Both,
+    /// Against the environment only: the link has a separate self-collision model.
+    Environment,
+    /// Against the robot's other links only.
+    SelfOnly,
+}
+
+impl Role {
+    fn environment(self) -> bool {
+        self != Role::SelfOnly
+    }
+
+    fn self_pairs(self) -> bool {
+        self != Role::Environment
+    }
 }
 
 impl RobotShape {
@@ -106,7 +129,13 @@ impl RobotShape {
             bound,
             inflated: None,
             outline,
+            role: Role::Both,
         }
+    }
+
+    fn with_role(mut self, role: Role) -> Self {
+        self.role = role;
+        self
     }
 
     fn inflate(&mut self, margin: f64) {
@@ -325,8 +354,10 @@ impl SelfCollisionPairs {
                 .map(|&(a, b)| {
                     shapes.iter().enumerate().any(|(i, si)| {
                         si.body == a
+                            && si.role.self_pairs()
                             && shapes.iter().enumerate().any(|(j, sj)| {
                                 sj.body == b
+                                    && sj.role.self_pairs()
                                     && pair_distance(&poses[i], &si.shape, &poses[j], &sj.shape)
                                         <= margin
                             })
@@ -383,8 +414,10 @@ pub struct CollisionModel {
     env: Vec<EnvShape>,
     /// Broad phase over `env`'s loosened AABBs (leaf k = env[k]).
     env_bvh: Bvh,
-    /// Shape indices of each body.
+    /// Shape indices of each body checked against the environment (and the held box).
     body_shapes: Vec<Vec<usize>>,
+    /// Shape indices of each body checked against the robot's other links.
+    body_self_shapes: Vec<Vec<usize>>,
     /// While `Some`, every environment solid a query finds colliding is appended (by index in
     /// `environment_index` order): what a caller needs to know when a failed search would
     /// fail again once some solids are gone.
@@ -437,6 +470,7 @@ impl CollisionModel {
             env: Vec::new(),
             env_bvh: Bvh::new(),
             body_shapes: Vec::new(),
+            body_self_shapes: Vec::new(),
             hits: std::cell::RefCell::new(None),
         };
         model.push_env(
@@ -465,8 +499,14 @@ impl CollisionModel {
         let leaves: Vec<Aabb> = self.env.iter().map(|e| e.aabb).collect();
         self.env_bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &leaves);
         self.body_shapes = vec![Vec::new(); self.bodies.len()];
+        self.body_self_shapes = vec![Vec::new(); self.bodies.len()];
         for (i, s) in self.shapes.iter().enumerate() {
-            self.body_shapes[s.body].push(i);
+            if s.role.environment() {
+                self.body_shapes[s.body].push(i);
+            }
+            if s.role.self_pairs() {
+                self.body_self_shapes[s.body].push(i);
+            }
         }
     }
 
@@ -528,6 +568,7 @@ impl CollisionModel {
         }
         self.held_body = Some(body);
         self.body_shapes.push(vec![self.shapes.len() - 1]);
+        self.body_self_shapes.push(vec![self.shapes.len() - 1]);
     }
 
     /// Drop the held box, if any.
@@ -537,6 +578,7 @@ impl CollisionModel {
             self.self_pairs.retain(|&(a, b)| a != body && b != body);
             self.bodies.truncate(body);
             self.body_shapes.truncate(body);
+            self.body_self_shapes.truncate(body);
         }
     }
 
@@ -668,7 +710,7 @@ impl CollisionModel {
         );
         let mut best = f64::INFINITY;
         for (i, s) in self.shapes.iter().enumerate() {
-            if self.bodies[s.body].frame == 0 {
+            if self.bodies[s.body].frame == 0 || !s.role.environment() {
                 continue;
             }
             for e in self.env.iter().filter(|e| e.enabled) {
@@ -676,13 +718,26 @@ impl CollisionModel {
             }
         }
         for &(a, b) in &self.self_pairs {
-            for (i, si) in self.shapes.iter().enumerate().filter(|(_, s)| s.body == a) {
-                for (j, sj) in self.shapes.iter().enumerate().filter(|(_, s)| s.body == b) {
+            let (la, lb) = self.pair_shapes(a, b);
+            for &i in la {
+                for &j in lb {
+                    let (si, sj) = (&self.shapes[i], &self.shapes[j]);
                     best = best.min(pair_distance(&poses[i], &si.shape, &poses[j], &sj.shape));
                 }
             }
         }
         best
+    }
+
+    /// The primitives of bodies `a` and `b` checked against each other: the held box is a
+    /// solid like the environment's, so the links meet it with their environment primitives;
+    /// link against link uses the self-collision model.
+    fn pair_shapes(&self, a: usize, b: usize) -> (&[usize], &[usize]) {
+        if self.held_body == Some(a) || self.held_body == Some(b) {
+            (&self.body_shapes[a], &self.body_shapes[b])
+        } else {
+            (&self.body_self_shapes[a], &self.body_self_shapes[b])
+        }
     }
 
     /// Call `hit(robot body, other)` for each colliding pair; stop when it returns false.
@@ -742,8 +797,9 @@ impl CollisionModel {
             }
         }
         for &(a, b) in &self.self_pairs {
-            let colliding = self.body_shapes[a].iter().any(|&i| {
-                self.body_shapes[b].iter().any(|&j| {
+            let (la, lb) = self.pair_shapes(a, b);
+            let colliding = la.iter().any(|&i| {
+                lb.iter().any(|&j| {
                     let (si, sj) = (&self.shapes[i], &self.shapes[j]);
                     let r = si.bound + sj.bound + margin;
                     (centres[i] - centres[j]).norm_squared() <= r * r
@@ -834,19 +890,36 @@ fn robot_bodies(
 ) -> (Vec<Body>, Vec<RobotShape>) {
     let mut bodies = Vec::new();
     let mut shapes = Vec::new();
-    for link in chain.links.iter().filter(|l| !l.collisions.is_empty()) {
+    for link in chain
+        .links
+        .iter()
+        .filter(|l| !l.collisions.is_empty() || !l.self_collisions.is_empty())
+    {
         bodies.push(Body {
             name: link.name.clone(),
             frame: link.frame,
         });
-        for c in &link.collisions {
+        let own_role = if link.self_collisions.is_empty() {
+            Role::Both
+        } else {
+            Role::Environment
+        };
+        let placed = link
+            .collisions
+            .iter()
+            .map(|c| (c, own_role))
+            .chain(link.self_collisions.iter().map(|c| (c, Role::SelfOnly)));
+        for (c, role) in placed {
             let (primitive_from_parry, shape) = link_shape(&c.shape);
-            shapes.push(RobotShape::new(
-                bodies.len() - 1,
-                Mount::Frame(link.frame),
-                link.frame_from_link * c.link_from_shape * primitive_from_parry,
-                shape,
-            ));
+            shapes.push(
+                RobotShape::new(
+                    bodies.len() - 1,
+                    Mount::Frame(link.frame),
+                    link.frame_from_link * c.link_from_shape * primitive_from_parry,
+                    shape,
+                )
+                .with_role(role),
+            );
         }
     }
     if let Some(g) = gripper.filter(|g| !g.parts.is_empty()) {

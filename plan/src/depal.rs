@@ -117,7 +117,10 @@ pub struct DepalOptions {
     pub standoff: f64,
     /// RRT-Connect iteration budget to the pre-grasp.
     pub pick_iterations: usize,
-    /// Constrained RRT-Connect iteration budget to the deposit.
+    /// Constrained RRT-Connect iteration budget to the deposit. Three times the pick's: failed
+    /// transports were budget limits (they succeeded with more), and a failed box is retried
+    /// after every success, so a short budget cost more than it saved (BENCHMARKS.md: HC20DT
+    /// h 0.5 d 0.9 medium 98 -> 108 boxes and 68 -> 20 s at 1500 -> 4500).
     pub transport_iterations: usize,
     /// Joint-space edge resolution (rad).
     pub edge_resolution: f64,
@@ -138,7 +141,7 @@ impl Default for DepalOptions {
             tilt_tolerance: 5f64.to_radians(),
             standoff: 0.05,
             pick_iterations: 1500,
-            transport_iterations: 1500,
+            transport_iterations: 4500,
             edge_resolution: 0.01,
             candidates_per_side: 3,
             shortcut_attempts: 25,

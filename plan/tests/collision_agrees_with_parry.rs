@@ -56,13 +56,15 @@ fn reference_pairs(
                 h.size.y / 2.0,
                 h.size.z / 2.0,
             ),
+            environment: true,
+            self_pairs: true,
         });
     }
     let env = reference_env(scene);
     let self_pairs: BTreeSet<(String, String)> = model.self_pairs().into_iter().collect();
     let mut hits = BTreeSet::new();
     let mut min = f64::INFINITY;
-    for s in shapes.iter().filter(|s| s.frame != 0) {
+    for s in shapes.iter().filter(|s| s.frame != 0 && s.environment) {
         for (name, p, shape) in &env {
             let d = query::distance(&s.pose, s.shape.as_ref(), p, shape.as_ref())
                 .unwrap()
@@ -73,9 +75,21 @@ fn reference_pairs(
             }
         }
     }
+    // The held box is a solid like the environment's: links meet it with their environment
+    // primitives, and each other with their self-collision ones.
+    let takes_part = |s: &RefShape, other: &RefShape| {
+        if s.body == HELD_BOX || other.body == HELD_BOX {
+            s.environment
+        } else {
+            s.self_pairs
+        }
+    };
     for a in &shapes {
         for b in &shapes {
-            if self_pairs.contains(&(a.body.clone(), b.body.clone())) {
+            if self_pairs.contains(&(a.body.clone(), b.body.clone()))
+                && takes_part(a, b)
+                && takes_part(b, a)
+            {
                 let d = query::distance(&a.pose, a.shape.as_ref(), &b.pose, b.shape.as_ref())
                     .unwrap()
                     .distance;
@@ -91,7 +105,26 @@ fn reference_pairs(
 
 #[test]
 fn the_model_reports_exactly_the_pairs_within_the_margin_on_random_configurations() {
-    let robot = RobotModel::load(RobotModelId::Ur10e).unwrap();
+    agrees_on_random_configurations(RobotModelId::Ur10e);
+}
+
+/// The H2515 checks its links against each other with Doosan's controller capsules and
+/// against everything else with the mesh-bound ones.
+#[test]
+fn a_separate_self_collision_model_agrees_too() {
+    let robot = RobotModel::load(RobotModelId::H2515).unwrap();
+    assert!(
+        robot
+            .chain
+            .links
+            .iter()
+            .any(|l| !l.self_collisions.is_empty())
+    );
+    agrees_on_random_configurations(RobotModelId::H2515);
+}
+
+fn agrees_on_random_configurations(id: RobotModelId) {
+    let robot = RobotModel::load(id).unwrap();
     let gripper = EndEffector::new(GripperId::VacuumBlock, None);
     let scene = scene();
     let mut model = CollisionModel::new(&robot, Some(&gripper), &scene, MARGIN);
@@ -111,7 +144,7 @@ fn the_model_reports_exactly_the_pairs_within_the_margin_on_random_configuration
             model.release_box();
         }
         // Half over the whole joint range (mostly colliding), half around home (mostly free).
-        let home = RobotModelId::Ur10e.default_home();
+        let home = id.default_home();
         let q: robots::Joints = std::array::from_fn(|i| {
             if k % 4 < 2 {
                 rng.random_range(limits[i].lower..=limits[i].upper)
@@ -141,7 +174,7 @@ fn the_model_reports_exactly_the_pairs_within_the_margin_on_random_configuration
         self_hits += usize::from(
             expected
                 .iter()
-                .any(|(_, b)| b.ends_with("_link") || b == "gripper" || b == HELD_BOX),
+                .any(|(_, b)| b.contains("link") || b == "gripper" || b == HELD_BOX),
         );
         held_hits += usize::from(expected.iter().any(|(a, _)| a == HELD_BOX));
     }

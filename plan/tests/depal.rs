@@ -271,3 +271,41 @@ fn lower_layer_boxes_come_out_from_the_top_once_the_box_above_is_gone() {
     );
     validate(&cell, &result);
 }
+
+#[test]
+fn every_cobot_starts_from_a_collision_free_ready_pose() {
+    // The H2515's mesh-bound link_2 and link_4 capsules overlap once the elbow folds past
+    // ~135 deg, which every ready pose near its base needs: link against link it is checked
+    // with Doosan's controller capsules, and it starts.
+    for robot in [
+        RobotModelId::Ur10,
+        RobotModelId::Crx10ia,
+        RobotModelId::Crx10iaL,
+        RobotModelId::H2515,
+        RobotModelId::Hc20dt,
+    ] {
+        let s = DepalSpec {
+            robot,
+            policy: BasePolicy::CpFixed,
+            ..spec(RackSize::Medium, 0.5, 0.5)
+        };
+        let cell = DepalCell::new(&s, &opts(1)).unwrap();
+        assert!(cell.home().is_some(), "{}: no ready pose", s.label());
+    }
+}
+
+#[test]
+fn the_hc20dt_forearm_leaves_room_for_its_grasps() {
+    // A single capsule over the HC20DT forearm and its offset wrist housing (r 0.133 m, kinematics.md
+    // §7) put the forearm into the boxes beside the target: 11 boxes of this pallet came off.
+    // Two capsules fitted to the mesh (scripts/fit_capsules.py) leave room for them.
+    let s = DepalSpec {
+        robot: RobotModelId::Hc20dt,
+        policy: BasePolicy::CpFixed,
+        ..spec(RackSize::Medium, 0.3, 0.7)
+    };
+    let cell = DepalCell::new(&s, &opts(16)).unwrap();
+    let result = cell.run();
+    assert_eq!(result.extracted.len(), 16, "{:?}", result.failures);
+    validate(&cell, &result);
+}

@@ -92,8 +92,14 @@ pub struct ChainLink {
     pub frame_from_link: Isometry3<f64>,
     /// Mass (kg), when the URDF gives one.
     pub mass: Option<f64>,
-    /// Collision geometry.
+    /// Collision geometry: against the environment, and against the robot's other links unless
+    /// `self_collisions` is given.
     pub collisions: Vec<LinkCollision>,
+    /// A tighter model checked only against the robot's other links (a controller's own
+    /// self-collision capsules, URDF `<collision name="self_collision">`); empty: `collisions`
+    /// serve both. A controller stops the real arm on its model, so the twin allows what it
+    /// allows.
+    pub self_collisions: Vec<LinkCollision>,
 }
 
 /// A six-joint serial chain from `base_link` (the mounting face) to `tool0` (the flange, z out).

@@ -14,6 +14,9 @@ use crate::error::RobotsError;
 pub const BASE_LINK: &str = "base_link";
 /// Name of the flange link (z out of the flange face) every palletwin URDF ends in.
 pub const FLANGE_LINK: &str = "tool0";
+/// Name of a `<collision>` element that belongs to the self-collision model only
+/// (`ChainLink::self_collisions`).
+pub const SELF_COLLISION: &str = "self_collision";
 
 /// Parse URDF text into a chain. `source` names the file in errors.
 pub fn parse_chain(xml: &str, source: &str) -> Result<KinematicChain, RobotsError> {
@@ -141,6 +144,7 @@ pub fn parse_chain(xml: &str, source: &str) -> Result<KinematicChain, RobotsErro
             )));
         };
         let mut collisions = Vec::with_capacity(link.collision.len());
+        let mut self_collisions = Vec::new();
         for c in &link.collision {
             let shape = match &c.geometry {
                 urdf_rs::Geometry::Capsule { radius, length } => CollisionShape::Capsule {
@@ -162,10 +166,15 @@ pub fn parse_chain(xml: &str, source: &str) -> Result<KinematicChain, RobotsErro
                     )));
                 }
             };
-            collisions.push(LinkCollision {
+            let placed = LinkCollision {
                 link_from_shape: isometry_xyz_rpy(*c.origin.xyz, *c.origin.rpy),
                 shape,
-            });
+            };
+            if c.name.as_deref() == Some(SELF_COLLISION) {
+                self_collisions.push(placed);
+            } else {
+                collisions.push(placed);
+            }
         }
         let mass = (link.inertial.mass.value > 0.0).then_some(link.inertial.mass.value);
         links.push(ChainLink {
@@ -174,6 +183,7 @@ pub fn parse_chain(xml: &str, source: &str) -> Result<KinematicChain, RobotsErro
             frame_from_link,
             mass,
             collisions,
+            self_collisions,
         });
     }
 

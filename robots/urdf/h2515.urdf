@@ -9,8 +9,11 @@
   link_6 = Doosan flange frame (flange face centre, z out) = modified-DH T06; tool0 = link_6 (identity).
   Limits: hardware range of the controller file (MoveIt's joint_limits.yaml is tighter, a planning choice).
   Inertials: Doosan's URDF (dsr_description2).
-  Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative.
-  Doosan's official controller capsules (DRCF BV/MF_H2515.xml, tighter) are listed in kinematics.md §7.
+  Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative;
+  checked against the environment and the held box. Link against link, link_2 to link_5 use Doosan's official
+  controller capsules instead (DRCF BV/MF_H2515.xml, kinematics.md §7, <collision name="self_collision">): the
+  controller stops the real arm on those, and the mesh-bound ones (r 0.161 / 0.108 m on link_2 / link_4) overlap
+  once the elbow folds past ~135 deg, which put every ready pose near the base in self-collision.
 -->
 <robot name="h2515">
 
@@ -54,6 +57,19 @@
         <capsule radius="0.161" length="0.7046"/>
       </geometry>
     </collision>
+    <!-- self-collision model: Doosan controller capsule(s), kinematics.md §7, in this link frame -->
+    <collision name="self_collision">
+      <origin xyz="0.0010 0.0000 0.1275" rpy="0 0.0000 0.0000"/>
+      <geometry>
+        <capsule radius="0.145" length="0.2750"/>
+      </geometry>
+    </collision>
+    <collision name="self_collision">
+      <origin xyz="0.3610 0.0000 0.2500" rpy="0 1.5708 0.0000"/>
+      <geometry>
+        <capsule radius="0.120" length="0.7500"/>
+      </geometry>
+    </collision>
   </link>
 
   <link name="link_3">
@@ -66,6 +82,13 @@
       <origin xyz="0 0.004 0.027" rpy="0 0 0"/>
       <geometry>
         <capsule radius="0.108" length="0.058"/>
+      </geometry>
+    </collision>
+    <!-- self-collision model: Doosan controller capsule(s), kinematics.md §7, in this link frame -->
+    <collision name="self_collision">
+      <origin xyz="0.0000 -0.0510 0.0100" rpy="0 1.5708 -1.5708"/>
+      <geometry>
+        <capsule radius="0.090" length="0.1900"/>
       </geometry>
     </collision>
   </link>
@@ -82,6 +105,13 @@
         <capsule radius="0.108" length="0.5417"/>
       </geometry>
     </collision>
+    <!-- self-collision model: Doosan controller capsule(s), kinematics.md §7, in this link frame -->
+    <collision name="self_collision">
+      <origin xyz="0.0000 0.1225 -0.2380" rpy="0 0.4465 1.5708"/>
+      <geometry>
+        <capsule radius="0.080" length="0.5211"/>
+      </geometry>
+    </collision>
   </link>
 
   <link name="link_5">
@@ -94,6 +124,13 @@
       <origin xyz="0 0.007 0.03" rpy="0 2.3086 1.5708"/>
       <geometry>
         <capsule radius="0.101" length="0.0297"/>
+      </geometry>
+    </collision>
+    <!-- self-collision model: Doosan controller capsule(s), kinematics.md §7, in this link frame -->
+    <collision name="self_collision">
+      <origin xyz="0.0000 -0.0020 0.0000" rpy="0 1.5708 -1.5708"/>
+      <geometry>
+        <capsule radius="0.055" length="0.1500"/>
       </geometry>
     </collision>
   </link>

@@ -7,7 +7,10 @@
   0.200 m in front of the wrist centre; base_link to tool0 = modified-DH T06 * Rx(pi).
   Limits: HC20DT instructions HW1486129 as in the ROS-I package (S axis +-180 deg; the newer HC20DTP has +-210 deg).
   No inertials: total mass 140 kg is known, per-link masses/inertias are not published.
-  Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative.
+  Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative:
+  each link's capsules hold every vertex of its vendor collision mesh. link_4_r has two capsules, fitted by
+  scripts/fit_capsules.py (mesh cut across x, one capsule per piece): 26 L instead of the 51 L of the single §7
+  capsule, which ran diagonally from the elbow to the offset wrist housing with r 0.133 m.
 -->
 <robot name="hc20dt">
 
@@ -49,10 +52,18 @@
   </link>
 
   <link name="link_4_r">
+    <!-- elbow end of the forearm (x <= -0.508 m) -->
     <collision>
-      <origin xyz="-0.343 -0.089 0.001" rpy="0 1.5681 2.8094"/>
+      <origin xyz="-0.6513 0.0280 -0.0034" rpy="0 1.6133 0.3616"/>
       <geometry>
-        <capsule radius="0.133" length="0.7299"/>
+        <capsule radius="0.097" length="0.1609"/>
+      </geometry>
+    </collision>
+    <!-- forearm tube to the offset wrist housing (x >= -0.508 m) -->
+    <collision>
+      <origin xyz="-0.2336 -0.0763 0.0002" rpy="0 1.5717 -0.3246"/>
+      <geometry>
+        <capsule radius="0.096" length="0.4944"/>
       </geometry>
     </collision>
   </link>

@@ -18,12 +18,15 @@ pub fn pose(iso: &Isometry3<f64>) -> Pose {
     )
 }
 
-/// A robot primitive in the world: body name, chain frame it rides on, pose, shape.
+/// A robot primitive in the world: body name, chain frame it rides on, pose, shape, and
+/// whether it is checked against the environment and against other links.
 pub struct RefShape {
     pub body: String,
     pub frame: usize,
     pub pose: Pose,
     pub shape: SharedShape,
+    pub environment: bool,
+    pub self_pairs: bool,
 }
 
 /// Parry cylinders are along y; turn y into z.
@@ -40,7 +43,15 @@ pub fn reference_robot(
     let mut out = Vec::new();
     let link_poses = robot.chain.link_poses(q);
     for (link, base_from_link) in robot.chain.links.iter().zip(&link_poses) {
-        for c in &link.collisions {
+        // A link with a self-collision model meets other links with it, the rest with its
+        // ordinary primitives.
+        let separate = !link.self_collisions.is_empty();
+        let placed = link
+            .collisions
+            .iter()
+            .map(|c| (c, true, !separate))
+            .chain(link.self_collisions.iter().map(|c| (c, false, true)));
+        for (c, environment, self_pairs) in placed {
             let world_from_shape = world_from_base * base_from_link * c.link_from_shape;
             let (p, s) = match c.shape {
                 CollisionShape::Capsule { radius, length } => (
@@ -62,6 +73,8 @@ pub fn reference_robot(
                 frame: link.frame,
                 pose: pose(&p),
                 shape: s,
+                environment,
+                self_pairs,
             });
         }
     }
@@ -72,6 +85,8 @@ pub fn reference_robot(
             frame: 6,
             pose: pose(&(world_from_flange * part.flange_from_part)),
             shape: SharedShape::cuboid(part.size.x / 2.0, part.size.y / 2.0, part.size.z / 2.0),
+            environment: true,
+            self_pairs: true,
         });
     }
     out
