@@ -32,7 +32,7 @@ use crate::cartesian::{LineConfig, check_line, line_states};
 use crate::collision::{CollisionModel, HeldBox, SelfCollisionPairs};
 use crate::constraint::UprightConstraint;
 use crate::error::PlanError;
-use crate::rrt::{JointPath, RrtConfig, RrtConnect};
+use crate::rrt::{JointPath, RoadTree, RrtConfig, RrtConnect};
 
 /// Candidate TCP positions of the initial configuration, from the robot base in world axes (m):
 /// ahead (towards the rack) and up, then behind, tried in order.
@@ -350,16 +350,45 @@ type LineKey = (usize, GraspSide, usize, u8, i64);
 
 /// What one run can reuse between attempts: everything that depends on the robot and the target
 /// box alone, not on which other boxes are still there (grasp IK solutions, the joint states
-/// of straight moves). Boxes only ever leave the scene, so collision results are not cached.
+/// of straight moves), and the search trees of successful extractions.
 #[derive(Debug, Default)]
 pub struct Memo {
     grasps: HashMap<(usize, GraspSide), Vec<Grasp>>,
     lines: HashMap<LineKey, Result<Vec<Joints>, PlanError>>,
     /// Failed attempts by (box, side, candidate): the stage, and every environment solid that
-    /// blocked any query of the attempt. Attempts are seeded by box, side and candidate, so
-    /// while all of those solids remain a retry would make the same queries with the same
-    /// answers and fail the same way: it is skipped. Exact, not a heuristic.
+    /// blocked any query of the attempt. While all of those solids remain, the attempt is not
+    /// retried: its straight moves would meet the same solids, and its searches would run with
+    /// the same seed in the same obstacles (only from larger road trees, see `roads`).
     failures: HashMap<(usize, GraspSide, usize), (FailureStage, Vec<usize>)>,
+    /// Road trees: one rooted at home per base pose (picks), one rooted at the deposit
+    /// configurations per base pose and held-box geometry (transports). A tree grown by an
+    /// attempt is kept only when the attempt succeeds: its nodes were checked with every box
+    /// present but the target, which then leaves, so they stay valid while boxes only leave.
+    /// A failed attempt's growth is dropped (the target stays, and its nodes may pass through
+    /// it).
+    roads: HashMap<Vec<u64>, RoadTree>,
+}
+
+/// Largest road tree kept (nodes): its nearest-neighbour search is a linear scan.
+const ROAD_CAP: usize = 4000;
+
+/// Key of a road tree: the base pose and, for transports, how the box is held and its size
+/// (bit patterns: exact equality).
+fn road_key(
+    world_from_base: &Isometry3<f64>,
+    held: Option<(&Isometry3<f64>, &Vector3<f64>)>,
+) -> Vec<u64> {
+    let pose = |p: &Isometry3<f64>| {
+        let t = p.translation.vector;
+        let r = p.rotation.coords;
+        [t.x, t.y, t.z, r.x, r.y, r.z, r.w]
+    };
+    let mut key: Vec<f64> = pose(world_from_base).to_vec();
+    if let Some((flange_from_box, size)) = held {
+        key.extend(pose(flange_from_box));
+        key.extend(size.iter());
+    }
+    key.into_iter().map(f64::to_bits).collect()
 }
 
 /// The fixed parts of one run: models, the scenario and the cached configurations.
@@ -832,20 +861,27 @@ impl DepalCell {
                 self.opts.tilt_tolerance,
             );
             let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
-            let mut deposits = self.deposit_configurations(scene, grasp);
-            deposits.retain(|q| checker.valid(q));
-            deposits
-                .sort_by(|a, b| joint_distance(a, &lifted).total_cmp(&joint_distance(b, &lifted)));
+            // Every valid deposit configuration roots the transport road tree (in IK order: the
+            // roots must not depend on the query).
+            let mut valid_deposits = self.deposit_configurations(scene, grasp);
+            valid_deposits.retain(|q| checker.valid(q));
             *checks += checker.collision_checks();
-            if deposits.is_empty() {
+            if valid_deposits.is_empty() {
                 return Err(FailureStage::Deposit);
             }
             if !constraint.satisfied(&lifted) {
                 // A straight retreat keeps the orientation: the grasp itself is not level.
                 return Err(FailureStage::Retreat);
             }
-            // Pick first (without the box): cheaper and usually easy.
+            // Pick first (without the box): cheaper and usually easy. From the pre-grasp to
+            // the home road tree, then reversed.
             model.release_box();
+            let pick_key = road_key(&world_from_base, None);
+            let mut pick_road = memo
+                .roads
+                .get(&pick_key)
+                .cloned()
+                .unwrap_or_else(|| RoadTree::new(&[*home]));
             let pick = {
                 let checker = RrtConnect::new(model, limits);
                 let cfg = RrtConfig {
@@ -855,9 +891,11 @@ impl DepalCell {
                     shortcut_attempts: self.opts.shortcut_attempts,
                     ..RrtConfig::default()
                 };
-                let out = checker.plan(home, &pre_grasp, &cfg);
+                let out = checker.plan_to_tree(&pre_grasp, &mut pick_road, &cfg);
                 *checks += checker.collision_checks();
-                out.map_err(|_| FailureStage::Pick)?.0
+                let mut path = out.map_err(|_| FailureStage::Pick)?.0;
+                path.waypoints.reverse();
+                path
             };
             model.hold_box(HeldBox {
                 flange_from_box: grasp.flange_from_box,
@@ -872,10 +910,22 @@ impl DepalCell {
                 shortcut_attempts: self.opts.shortcut_attempts,
                 ..RrtConfig::default()
             };
-            let goals: Vec<Joints> = deposits.iter().take(4).copied().collect();
-            let out = checker.plan_to_any(&lifted, &goals, &cfg);
+            let held_size = target_box.size.map(|s| (s - shrink).max(0.001));
+            let transport_key =
+                road_key(&world_from_base, Some((&grasp.flange_from_box, &held_size)));
+            let mut transport_road = memo
+                .roads
+                .get(&transport_key)
+                .cloned()
+                .unwrap_or_else(|| RoadTree::new(&valid_deposits));
+            let out = checker.plan_to_tree(&lifted, &mut transport_road, &cfg);
             *checks += checker.collision_checks();
             if let Ok((transport, _)) = out {
+                for (key, road) in [(pick_key, pick_road), (transport_key, transport_road)] {
+                    if road.len() <= ROAD_CAP {
+                        memo.roads.insert(key, road);
+                    }
+                }
                 return Ok(Extraction {
                     box_name: target_box.name.clone(),
                     side: grasp.side,

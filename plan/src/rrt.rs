@@ -116,14 +116,54 @@ pub struct RrtConnect<'a> {
 /// only its samples.
 pub const DEFAULT_MAX_SWEEP: f64 = 0.01;
 
+/// Roots of a road tree that [`RrtConnect::plan_to_tree`] tries to reach by one straight edge
+/// before searching.
+pub const DIRECT_ROOTS: usize = 4;
+
 /// Random draws a constrained sampler makes before giving up on one sample.
 const PROJECTION_TRIES: usize = 20;
 
+#[derive(Debug, Clone, Default)]
 struct Tree {
     q: Vec<Joints>,
     parent: Vec<usize>,
     /// The first `roots` nodes are roots.
     roots: usize,
+}
+
+/// A tree kept between queries that share its roots: home for every pick of a cell, or the
+/// deposit configurations for every transport of one held-box geometry. A query grows it from
+/// its own state until the two meet ([`RrtConnect::plan_to_tree`]), so later queries start from
+/// what earlier ones explored. Its nodes and edges must stay valid in every model it is used
+/// with: the caller keeps it only while the obstacles it was checked against are still there
+/// or have gone (boxes only leave a depalletization scene).
+#[derive(Debug, Clone)]
+pub struct RoadTree {
+    tree: Tree,
+}
+
+impl RoadTree {
+    /// A tree of its roots only (checked valid by the caller).
+    pub fn new(roots: &[Joints]) -> RoadTree {
+        RoadTree {
+            tree: Tree::with_roots(roots),
+        }
+    }
+
+    /// Nodes, roots included.
+    pub fn len(&self) -> usize {
+        self.tree.q.len()
+    }
+
+    /// Whether it has no node (not even a root).
+    pub fn is_empty(&self) -> bool {
+        self.tree.q.is_empty()
+    }
+
+    /// The roots.
+    pub fn roots(&self) -> &[Joints] {
+        &self.tree.q[..self.tree.roots]
+    }
 }
 
 impl Tree {
@@ -395,10 +435,69 @@ impl<'a> RrtConnect<'a> {
             Some(g) => vec![*start, *g],
             None => self.connect_trees(start, &valid_goals, cfg, &mut rng, &mut stats, t0)?,
         };
+        Ok(self.finish(raw, cfg, &mut rng, stats, t0))
+    }
+
+    /// A path from `start` to one of the roots of `road`, grown in `road` (which keeps every
+    /// node it gains, also when the query fails: drop the tree, or a copy of it, when those
+    /// nodes may not stay valid). As in [`RrtConnect::plan_to_any`], a direct edge is tried
+    /// first, to the [`DIRECT_ROOTS`] roots nearest the start.
+    pub fn plan_to_tree(
+        &self,
+        start: &Joints,
+        road: &mut RoadTree,
+        cfg: &RrtConfig,
+    ) -> Result<(JointPath, RrtStats), PlanError> {
+        let t0 = Instant::now();
+        self.checks.set(0);
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(cfg.max_step)
+            || !positive(cfg.edge_resolution)
+            || !(0.0..=1.0).contains(&cfg.goal_bias)
+        {
+            return Err(PlanError::BadInput(format!(
+                "max_step {} and edge_resolution {} must be > 0, goal_bias {} in [0, 1]",
+                cfg.max_step, cfg.edge_resolution, cfg.goal_bias
+            )));
+        }
+        if road.is_empty() {
+            return Err(PlanError::BadInput("the road tree has no root".into()));
+        }
+        self.check_input(start, true)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut stats = RrtStats::default();
+        let mut nearest_roots: Vec<&Joints> = road.roots().iter().collect();
+        nearest_roots
+            .sort_by(|a, b| squared_distance(a, start).total_cmp(&squared_distance(b, start)));
+        if let Some(g) = nearest_roots
+            .into_iter()
+            .take(DIRECT_ROOTS)
+            .find(|g| self.edge_free(start, g, cfg.edge_resolution))
+        {
+            let raw = vec![*start, *g];
+            return Ok(self.finish(raw, cfg, &mut rng, stats, t0));
+        }
+        let mut trees = [Tree::new(*start), std::mem::take(&mut road.tree)];
+        let out = self.connect(&mut trees, cfg, &mut rng, &mut stats, t0);
+        let [_, grown] = trees;
+        road.tree = grown;
+        let raw = out?;
+        Ok(self.finish(raw, cfg, &mut rng, stats, t0))
+    }
+
+    /// Shortcut a raw path, re-check it as a whole, and fill in the stats.
+    fn finish(
+        &self,
+        raw: Vec<Joints>,
+        cfg: &RrtConfig,
+        rng: &mut ChaCha8Rng,
+        mut stats: RrtStats,
+        t0: Instant,
+    ) -> (JointPath, RrtStats) {
         stats.raw_waypoints = raw.len();
         let raw_path = JointPath { waypoints: raw };
         stats.raw_length = raw_path.length();
-        let short = self.shortcut(raw_path.clone(), cfg, &mut rng);
+        let short = self.shortcut(raw_path.clone(), cfg, rng);
         // Every edge was checked when it was made; the last pass re-checks the result as a whole
         // so a shortcutting bug can never hand out a colliding path.
         let path = if self.path_free(&short, cfg.edge_resolution) {
@@ -408,7 +507,7 @@ impl<'a> RrtConnect<'a> {
         };
         stats.collision_checks = self.checks.get();
         stats.seconds = t0.elapsed().as_secs_f64();
-        Ok((path, stats))
+        (path, stats)
     }
 
     fn connect_trees(
@@ -421,6 +520,19 @@ impl<'a> RrtConnect<'a> {
         t0: Instant,
     ) -> Result<Vec<Joints>, PlanError> {
         let mut trees = [Tree::new(*start), Tree::with_roots(goals)];
+        self.connect(&mut trees, cfg, rng, stats, t0)
+    }
+
+    /// RRT-Connect between `trees[0]` (rooted at the start) and `trees[1]` (rooted at the
+    /// goals): the path from the start to a goal root.
+    fn connect(
+        &self,
+        trees: &mut [Tree; 2],
+        cfg: &RrtConfig,
+        rng: &mut ChaCha8Rng,
+        stats: &mut RrtStats,
+        t0: Instant,
+    ) -> Result<Vec<Joints>, PlanError> {
         let mut a = 0;
         for it in 0..cfg.max_iterations {
             stats.iterations = it + 1;

@@ -256,3 +256,54 @@ fn colliding_or_bad_endpoints_are_named() {
         Err(PlanError::BadInput(_))
     ));
 }
+
+#[test]
+fn a_road_tree_kept_between_queries_makes_later_ones_cheaper() {
+    // Queries from several starts to the slot, each growing one tree rooted at the goal: every
+    // path runs from its start to the root and touches nothing; later queries start from what
+    // earlier ones explored, so together they need fewer checks than with a fresh tree each.
+    let s = slot();
+    let planner = RrtConnect::new(&s.model, s.robot.chain.limits());
+    let home = RobotModelId::Ur10e.default_home();
+    let starts: Vec<Joints> = [
+        [-0.1f64, 0.7, 0.5],
+        [0.1, -0.7, 0.6],
+        [-0.5, 0.3, 0.7],
+        [0.3, 0.6, 0.4],
+    ]
+    .iter()
+    .map(|xyz| {
+        let mut seed = home;
+        seed[0] = xyz[1].atan2(xyz[0]);
+        down_at(&s.robot, *xyz, &seed)
+    })
+    .collect();
+    let mut road = plan::RoadTree::new(&[s.goal]);
+    let (mut shared, mut fresh) = (0, 0);
+    for (k, start) in starts.iter().enumerate() {
+        let cfg = RrtConfig {
+            seed: k as u64,
+            ..RrtConfig::default()
+        };
+        let before = road.len();
+        let (path, stats) = planner.plan_to_tree(start, &mut road, &cfg).unwrap();
+        assert_eq!(path.waypoints.first(), Some(start));
+        assert_eq!(path.waypoints.last(), Some(&s.goal));
+        assert!(
+            every_state_free(&s.touching, &path, cfg.edge_resolution / 2.0),
+            "query {k}"
+        );
+        assert!(road.len() >= before, "the tree keeps its nodes");
+        assert_eq!(road.roots(), &[s.goal]);
+        shared += stats.collision_checks;
+        let mut own = plan::RoadTree::new(&[s.goal]);
+        fresh += planner
+            .plan_to_tree(start, &mut own, &cfg)
+            .unwrap()
+            .1
+            .collision_checks;
+    }
+    eprintln!("collision checks: {shared} with one tree, {fresh} with a fresh tree per query");
+    assert!(road.len() > 1);
+    assert!(shared < fresh, "{shared} >= {fresh}");
+}
