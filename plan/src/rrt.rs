@@ -399,16 +399,7 @@ impl<'a> RrtConnect<'a> {
     ) -> Result<(JointPath, RrtStats), PlanError> {
         let t0 = Instant::now();
         self.checks.set(0);
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !positive(cfg.max_step)
-            || !positive(cfg.edge_resolution)
-            || !(0.0..=1.0).contains(&cfg.goal_bias)
-        {
-            return Err(PlanError::BadInput(format!(
-                "max_step {} and edge_resolution {} must be > 0, goal_bias {} in [0, 1]",
-                cfg.max_step, cfg.edge_resolution, cfg.goal_bias
-            )));
-        }
+        check_config(cfg)?;
         if goals.is_empty() {
             return Err(PlanError::BadInput("no goal configuration given".into()));
         }
@@ -450,16 +441,7 @@ impl<'a> RrtConnect<'a> {
     ) -> Result<(JointPath, RrtStats), PlanError> {
         let t0 = Instant::now();
         self.checks.set(0);
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !positive(cfg.max_step)
-            || !positive(cfg.edge_resolution)
-            || !(0.0..=1.0).contains(&cfg.goal_bias)
-        {
-            return Err(PlanError::BadInput(format!(
-                "max_step {} and edge_resolution {} must be > 0, goal_bias {} in [0, 1]",
-                cfg.max_step, cfg.edge_resolution, cfg.goal_bias
-            )));
-        }
+        check_config(cfg)?;
         if road.is_empty() {
             return Err(PlanError::BadInput("the road tree has no root".into()));
         }
@@ -656,6 +638,21 @@ impl<'a> RrtConnect<'a> {
             && w.windows(2)
                 .all(|s| self.edge_free(&s[0], &s[1], resolution))
     }
+}
+
+/// The settings a query can run with.
+fn check_config(cfg: &RrtConfig) -> Result<(), PlanError> {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(cfg.max_step)
+        || !positive(cfg.edge_resolution)
+        || !(0.0..=1.0).contains(&cfg.goal_bias)
+    {
+        return Err(PlanError::BadInput(format!(
+            "max_step {} and edge_resolution {} must be > 0, goal_bias {} in [0, 1]",
+            cfg.max_step, cfg.edge_resolution, cfg.goal_bias
+        )));
+    }
+    Ok(())
 }
 
 /// Segments needed so no joint moves more than `resolution` rad per segment (at least 1).
