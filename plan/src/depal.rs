@@ -374,19 +374,16 @@ const ROAD_CAP: usize = 4000;
 
 /// Key of a road tree: the base pose and, for transports, how the box is held and its size
 /// (bit patterns: exact equality).
-fn road_key(
-    world_from_base: &Isometry3<f64>,
-    held: Option<(&Isometry3<f64>, &Vector3<f64>)>,
-) -> Vec<u64> {
+fn road_key(world_from_base: &Isometry3<f64>, held: Option<&HeldBox>) -> Vec<u64> {
     let pose = |p: &Isometry3<f64>| {
         let t = p.translation.vector;
         let r = p.rotation.coords;
         [t.x, t.y, t.z, r.x, r.y, r.z, r.w]
     };
     let mut key: Vec<f64> = pose(world_from_base).to_vec();
-    if let Some((flange_from_box, size)) = held {
-        key.extend(pose(flange_from_box));
-        key.extend(size.iter());
+    if let Some(h) = held {
+        key.extend(pose(&h.flange_from_box));
+        key.extend(h.size.iter());
     }
     key.into_iter().map(f64::to_bits).collect()
 }
@@ -820,10 +817,11 @@ impl DepalCell {
         // Retreat with the box held, shrunk by the margin plus 1 mm: it starts touching its
         // support and 5 mm from its neighbours, and must count as free there.
         let shrink = 2.0 * (self.opts.margin + 0.001);
-        model.hold_box(HeldBox {
+        let held = HeldBox {
             flange_from_box: grasp.flange_from_box,
             size: target_box.size.map(|s| (s - shrink).max(0.001)),
-        });
+        };
+        model.hold_box(held);
         let result = (|| {
             let mut retreat = None;
             'moves: for (kind, segments) in retreat_moves(target_box, remaining, grasp.side) {
@@ -897,10 +895,7 @@ impl DepalCell {
                 path.waypoints.reverse();
                 path
             };
-            model.hold_box(HeldBox {
-                flange_from_box: grasp.flange_from_box,
-                size: target_box.size.map(|s| (s - shrink).max(0.001)),
-            });
+            model.hold_box(held);
             let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
             let cfg = RrtConfig {
                 seed: seed.wrapping_add(1),
@@ -910,9 +905,7 @@ impl DepalCell {
                 shortcut_attempts: self.opts.shortcut_attempts,
                 ..RrtConfig::default()
             };
-            let held_size = target_box.size.map(|s| (s - shrink).max(0.001));
-            let transport_key =
-                road_key(&world_from_base, Some((&grasp.flange_from_box, &held_size)));
+            let transport_key = road_key(&world_from_base, Some(&held));
             let mut transport_road = memo
                 .roads
                 .get(&transport_key)
