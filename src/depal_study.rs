@@ -599,13 +599,17 @@ pub struct Journal {
 }
 
 impl Journal {
-    /// The journal's file name in an output folder: one per `--max-boxes` value, so a resumed
-    /// study never mixes runs stopped at different box counts.
-    pub fn file_name(max_boxes: Option<usize>) -> String {
-        match max_boxes {
-            None => "runs.partial.csv".into(),
-            Some(n) => format!("runs.partial-max{n}.csv"),
+    /// The journal's file name in an output folder: one per `--max-boxes` and
+    /// `--max-search-failures` value, so a resumed study never mixes runs planned differently.
+    pub fn file_name(max_boxes: Option<usize>, max_search_failures: usize) -> String {
+        let mut name = String::from("runs.partial");
+        if let Some(n) = max_boxes {
+            name += &format!("-max{n}");
         }
+        if max_search_failures != DepalOptions::default().max_search_failures {
+            name += &format!("-retry{max_search_failures}");
+        }
+        name + ".csv"
     }
 
     /// Open `path` for appending (the header is written when the file is new or empty) and

@@ -130,6 +130,13 @@ pub struct DepalOptions {
     /// edge and dominate the planning cost: 25 instead of the planner's 100 cut the checks per
     /// box by 45 % for 4.5 % more motion time (BENCHMARKS.md).
     pub shortcut_attempts: usize,
+    /// A grasp candidate whose pick or transport search has failed this many times is not
+    /// tried again in the run, even after boxes it touched have left. The pipeline (§1.3.2)
+    /// retries a failed box after every success; a seeded search in unchanged obstacles would
+    /// fail again (the failure memo skips it), but an RRT touches so many boxes that nearly
+    /// every success re-opened it, and such retries were up to 90 % of a partial run's time
+    /// for no extra box on the sample runs (BENCHMARKS.md).
+    pub max_search_failures: usize,
     /// Stop after this many extracted boxes (None: the whole pallet).
     pub max_boxes: Option<usize>,
 }
@@ -145,6 +152,7 @@ impl Default for DepalOptions {
             edge_resolution: 0.01,
             candidates_per_side: 3,
             shortcut_attempts: 25,
+            max_search_failures: 3,
             max_boxes: None,
         }
     }
@@ -355,18 +363,27 @@ type LineKey = (usize, GraspSide, usize, u8, i64);
 pub struct Memo {
     grasps: HashMap<(usize, GraspSide), Vec<Grasp>>,
     lines: HashMap<LineKey, Result<Vec<Joints>, PlanError>>,
-    /// Failed attempts by (box, side, candidate): the stage, and every environment solid that
-    /// blocked any query of the attempt. While all of those solids remain, the attempt is not
-    /// retried: its straight moves would meet the same solids, and its searches would run with
-    /// the same seed in the same obstacles (only from larger road trees, see `roads`).
-    failures: HashMap<(usize, GraspSide, usize), (FailureStage, Vec<usize>)>,
+    /// Failed attempts by (box, side, candidate). While every solid that blocked a query of
+    /// the last attempt remains, the attempt is not retried: its straight moves would meet the
+    /// same solids, and its searches would run with the same seed in the same obstacles (only
+    /// from larger road trees, see `roads`).
+    failures: HashMap<(usize, GraspSide, usize), FailedAttempt>,
     /// Road trees: one rooted at home per base pose (picks), one rooted at the deposit
-    /// configurations per base pose and held-box geometry (transports). A tree grown by an
-    /// attempt is kept only when the attempt succeeds: its nodes were checked with every box
-    /// present but the target, which then leaves, so they stay valid while boxes only leave.
-    /// A failed attempt's growth is dropped (the target stays, and its nodes may pass through
-    /// it).
+    /// configurations per base pose and held-box geometry (transports). Boxes only leave, so
+    /// a node checked against every solid present stays valid: a pick search (the target is
+    /// an obstacle) always keeps its growth; a transport search (the target is held, its slot
+    /// empty) only when the attempt succeeds and the target leaves.
     roads: HashMap<Vec<u64>, RoadTree>,
+}
+
+/// The last failure of one grasp candidate.
+#[derive(Debug, Clone)]
+struct FailedAttempt {
+    stage: FailureStage,
+    /// Environment solids (indices) that blocked any query of the attempt.
+    blockers: Vec<usize>,
+    /// How many of the candidate's attempts failed in a pick or transport search.
+    search_failures: usize,
 }
 
 /// Largest road tree kept (nodes): its nearest-neighbour search is a linear scan.
@@ -725,12 +742,15 @@ impl DepalCell {
                 }
                 tried += 1;
                 checks += checker.collision_checks();
-                if let Some((stage, blockers)) = memo.failures.get(&(target, side, k))
-                    && blockers.iter().all(|&b| model.is_enabled(b))
+                let previous = memo.failures.get(&(target, side, k));
+                if let Some(f) = previous
+                    && (f.search_failures >= self.opts.max_search_failures
+                        || f.blockers.iter().all(|&b| model.is_enabled(b)))
                 {
-                    failures.push(*stage);
+                    failures.push(f.stage);
                     continue;
                 }
+                let search_failures = previous.map_or(0, |f| f.search_failures);
                 let attempt_seed = seed ^ ((k as u64) << 32) ^ side as u64;
                 model.record_hits();
                 let out = self.attempt(
@@ -754,7 +774,16 @@ impl DepalCell {
                 match out {
                     Ok(e) => return (Some(e), checks, failures),
                     Err(stage) => {
-                        memo.failures.insert((target, side, k), (stage, blockers));
+                        let searched =
+                            matches!(stage, FailureStage::Pick | FailureStage::Transport);
+                        memo.failures.insert(
+                            (target, side, k),
+                            FailedAttempt {
+                                stage,
+                                blockers,
+                                search_failures: search_failures + usize::from(searched),
+                            },
+                        );
                         failures.push(stage);
                     }
                 }
@@ -872,7 +901,10 @@ impl DepalCell {
                 return Err(FailureStage::Retreat);
             }
             // Pick first (without the box): cheaper and usually easy. From the pre-grasp to
-            // the home road tree, then reversed.
+            // the home road tree, then reversed. The target is an obstacle here (only the
+            // approach may touch it), so every node the search adds was checked against every
+            // solid still present and stays valid while boxes only leave: the road tree keeps
+            // its growth whatever the outcome.
             model.release_box();
             let pick_key = road_key(&world_from_base, None);
             let mut pick_road = memo
@@ -880,7 +912,8 @@ impl DepalCell {
                 .get(&pick_key)
                 .cloned()
                 .unwrap_or_else(|| RoadTree::new(&[*home]));
-            let pick = {
+            model.set_enabled(&target_box.name, true);
+            let out = {
                 let checker = RrtConnect::new(model, limits);
                 let cfg = RrtConfig {
                     seed,
@@ -891,6 +924,13 @@ impl DepalCell {
                 };
                 let out = checker.plan_to_tree(&pre_grasp, &mut pick_road, &cfg);
                 *checks += checker.collision_checks();
+                out
+            };
+            model.set_enabled(&target_box.name, false);
+            if pick_road.len() <= ROAD_CAP {
+                memo.roads.insert(pick_key, pick_road);
+            }
+            let pick = {
                 let mut path = out.map_err(|_| FailureStage::Pick)?.0;
                 path.waypoints.reverse();
                 path
@@ -914,10 +954,11 @@ impl DepalCell {
             let out = checker.plan_to_tree(&lifted, &mut transport_road, &cfg);
             *checks += checker.collision_checks();
             if let Ok((transport, _)) = out {
-                for (key, road) in [(pick_key, pick_road), (transport_key, transport_road)] {
-                    if road.len() <= ROAD_CAP {
-                        memo.roads.insert(key, road);
-                    }
+                // Its nodes were checked with every box present but the target, which leaves
+                // now. A failed transport's growth is dropped: the target stays, and its nodes
+                // may pass through the slot it left.
+                if transport_road.len() <= ROAD_CAP {
+                    memo.roads.insert(transport_key, transport_road);
                 }
                 return Ok(Extraction {
                     box_name: target_box.name.clone(),

@@ -93,13 +93,19 @@ fn validate(cell: &DepalCell, result: &DepalResult) {
         let without = || gone.iter().chain(std::iter::once(&record.name));
         let model = model_without(cell, &scene, opts.margin, without());
         let exact = model_without(cell, &scene, 0.0, without());
-        // Pick and approach: the box still stands there (disabled: the cup touches it).
-        for (name, path) in [("pick", &e.pick), ("approach", &e.approach)] {
-            let checker = RrtConnect::new(&model, cell.robot.chain.limits());
+        // The pick with the box still standing there, the approach without it (the cup
+        // touches it).
+        let with_target = model_without(cell, &scene, opts.margin, gone.iter());
+        let exact_with_target = model_without(cell, &scene, 0.0, gone.iter());
+        for (name, path, model, exact) in [
+            ("pick", &e.pick, &with_target, &exact_with_target),
+            ("approach", &e.approach, &model, &exact),
+        ] {
+            let checker = RrtConnect::new(model, cell.robot.chain.limits());
             let what = format!("{} {name}", record.name);
-            assert_free(&model, &planner_states(&checker, path), &what);
+            assert_free(model, &planner_states(&checker, path), &what);
             let between = format!("{what} between checked states");
-            assert_free(&exact, &path.interpolated(0.005), &between);
+            assert_free(exact, &path.interpolated(0.005), &between);
         }
         // Retreat and transport: at the planner's states its own model (the held box shrunk by
         // margin + 1 mm per face, as it starts on its support); between them margin 0, the box
@@ -308,4 +314,43 @@ fn the_hc20dt_forearm_leaves_room_for_its_grasps() {
     let result = cell.run();
     assert_eq!(result.extracted.len(), 16, "{:?}", result.failures);
     validate(&cell, &result);
+}
+
+#[test]
+fn a_candidate_whose_searches_keep_failing_is_given_up() {
+    // In VRC on a low pallet the first boxes' failed picks are retried after every success
+    // (each success removes a box their searches touched). Giving a candidate up after one
+    // failed search saves those searches; on this run it keeps the same boxes.
+    let s = DepalSpec {
+        mount: MobileMount::Vrc,
+        policy: BasePolicy::CpShifted,
+        ..spec(RackSize::Low, 0.3, 0.5)
+    };
+    let run = |max_search_failures| {
+        let o = DepalOptions {
+            max_search_failures,
+            ..opts(6)
+        };
+        plan::depal::run(&s, &o).unwrap()
+    };
+    let (once, always) = (run(1), run(usize::MAX));
+    let names = |r: &DepalResult| {
+        r.extracted
+            .iter()
+            .map(|b| b.name.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names(&once), names(&always));
+    assert_eq!(once.extracted.len(), 6, "{:?}", once.failures);
+    assert!(
+        once.failures[plan::depal::FailureStage::Pick as usize] > 0,
+        "no failed pick to give up: {:?}",
+        once.failures
+    );
+    assert!(
+        once.collision_checks < always.collision_checks,
+        "given up after one failed search: {} checks, retried every time: {}",
+        once.collision_checks,
+        always.collision_checks
+    );
 }

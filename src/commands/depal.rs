@@ -105,6 +105,10 @@ pub struct DepalArgs {
     /// Stop each run after this many extracted boxes (a quick look: such runs are not complete).
     #[arg(long, value_name = "N")]
     pub max_boxes: Option<usize>,
+    /// Give up a grasp candidate after this many failed pick or transport searches [default:
+    /// 3]. The thesis' pipeline retries without a limit: a large number does that.
+    #[arg(long, value_name = "N")]
+    pub max_search_failures: Option<usize>,
     /// Output folder for runs.csv, tables.md and the figures [default: results/depal; with
     /// --json, nothing is written unless --out is given].
     #[arg(long, value_name = "DIR")]
@@ -248,8 +252,16 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     if args.max_boxes == Some(0) {
         return Err(Failure::Input("--max-boxes: at least 1".into()));
     }
+    if args.max_search_failures == Some(0) {
+        return Err(Failure::Input(
+            "--max-search-failures: at least 1 (every candidate gets one search)".into(),
+        ));
+    }
     let opts = DepalOptions {
         max_boxes: args.max_boxes,
+        max_search_failures: args
+            .max_search_failures
+            .unwrap_or(DepalOptions::default().max_search_failures),
         ..DepalOptions::default()
     };
     if args.json {
@@ -269,7 +281,10 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     // Redraw between runs too: one run can take a while.
     bar.enable_steady_tick(std::time::Duration::from_millis(500));
     // Finished runs go to the journal at once; a rerun with the same --out resumes from it.
-    let journal_path = dir.join(study::Journal::file_name(args.max_boxes));
+    let journal_path = dir.join(study::Journal::file_name(
+        args.max_boxes,
+        opts.max_search_failures,
+    ));
     let (journal, done_before) =
         study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
     let study::Resume {
@@ -370,10 +385,15 @@ fn preamble(args: &DepalArgs, runs: usize) -> String {
     if let Some(n) = args.max_boxes {
         parts.push(format!("--max-boxes {n}"));
     }
+    if let Some(n) = args.max_search_failures {
+        parts.push(format!("--max-search-failures {n}"));
+    }
     let o = DepalOptions::default();
+    let retries = args.max_search_failures.unwrap_or(o.max_search_failures);
     format!(
         "`palletwin study depal{}{}`: {runs} runs. Planner: margin {} mm, tilt tolerance {:.0} deg, \
-         RRT-Connect budgets {} (pick) and {} (transport) iterations, {} grasp candidates per side.{}",
+         RRT-Connect budgets {} (pick) and {} (transport) iterations, {} grasp candidates per side, \
+         a candidate given up after {} failed searches.{}",
         if parts.is_empty() { "" } else { " " },
         parts.join(" "),
         o.margin * 1e3,
@@ -381,6 +401,7 @@ fn preamble(args: &DepalArgs, runs: usize) -> String {
         o.pick_iterations,
         o.transport_iterations,
         o.candidates_per_side,
+        retries,
         if args.max_boxes.is_some() {
             " Runs stopped early by --max-boxes: Succ. and % top count only runs that emptied the pallet."
         } else {
