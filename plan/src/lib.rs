@@ -22,6 +22,7 @@ pub mod constraint;
 pub mod depal;
 mod error;
 pub mod rrt;
+pub mod tamp;
 pub mod timing;
 
 pub use cartesian::{LineConfig, check_line, line_states, straight_line};

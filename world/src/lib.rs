@@ -16,6 +16,7 @@ pub mod ids;
 pub mod load;
 pub mod scenario;
 pub mod scene;
+pub mod tamp;
 mod validate;
 
 pub use cell::{

@@ -552,7 +552,7 @@ impl Scenario {
     }
 }
 
-fn read_text(path: &Path) -> Result<String, ScenarioError> {
+pub(crate) fn read_text(path: &Path) -> Result<String, ScenarioError> {
     let bytes = std::fs::read(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
         source,
@@ -569,6 +569,38 @@ fn read_text(path: &Path) -> Result<String, ScenarioError> {
 }
 
 fn toml_error(src: &str, path: &Path, field: Option<String>, e: &toml::de::Error) -> ScenarioError {
+    toml_error_with(
+        src,
+        path,
+        field,
+        e,
+        "a scenario needs `name`, [robot] with `model`, and [cell.rack] or [cell.cart] (see scenarios/README.md)",
+    )
+}
+
+/// Parse TOML text into `T`, with errors that name the file, the line and the field;
+/// `needs` says what a file of this kind must hold (appended to a missing top-level field).
+pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(
+    src: &str,
+    path: &Path,
+    needs: &str,
+) -> Result<T, ScenarioError> {
+    let de =
+        toml::Deserializer::parse(src).map_err(|e| toml_error_with(src, path, None, &e, needs))?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let field = (field != ".").then_some(field);
+        toml_error_with(src, path, field, e.inner(), needs)
+    })
+}
+
+fn toml_error_with(
+    src: &str,
+    path: &Path,
+    field: Option<String>,
+    e: &toml::de::Error,
+    needs: &str,
+) -> ScenarioError {
     // toml's own message can span lines; keep one line.
     let mut message = e
         .message()
@@ -585,9 +617,8 @@ fn toml_error(src: &str, path: &Path, field: Option<String>, e: &toml::de::Error
         e.span().map(|s| line_col(src, s.start))
     };
     if missing_top_level {
-        message.push_str(
-            "; a scenario needs `name`, [robot] with `model`, and [cell.rack] or [cell.cart] (see scenarios/README.md)",
-        );
+        message.push_str("; ");
+        message.push_str(needs);
     } else if message.contains("wanted exactly 1 element") {
         message = "a scenario has exactly one cell: either [cell.rack] or [cell.cart]".into();
     } else if let Some(span) = e.span() {

@@ -1,0 +1,436 @@
+//! PROTAMP-RRT (thesis §2.2.4, Algorithm 1): one RRT over C x S, guided by the task plan of
+//! highest probability, the probabilistic model updated by every sample (Algorithm 2).
+//!
+//! Choices where the thesis leaves room, all written down here:
+//! - Extend is the RRT step: from the nearest configuration of the tree in state s_{r-1}
+//!   towards the sample, at most `step` rad (joint-space norm); the edge is checked at 0.01 rad
+//!   and the sweep bound, and C_new is what its first colliding state hits.
+//! - SampleState takes the sub-goal with probability P_goal, else a uniform configuration within
+//!   the joint limits; on the first visit of a sub-goal it takes the sub-goal, whose own
+//!   collision check is Algorithm 2's "goal unreachable" test.
+//! - Reaching q_end(a_r) adds a transition node (same q, state s_r) under the node that
+//!   reached it: ReachableActions descends the tree by these.
+//! - A probability set to 0 by "goal unreachable" stays 0 (a later success must not restore
+//!   it to N_min / D_min), and a sub-goal that meets the static environment makes the action 0
+//!   everywhere (sub-goals are generated free of it, so only a held object can do that).
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use robots::{DOF, Joints};
+
+use super::domain::Domain;
+use super::prob::{ProbModel, ProbParams, Sample};
+use super::state::SymState;
+use super::task::{self, TaskOutcome, TaskPlan, TaskSearch};
+
+/// PROTAMP-RRT's settings (thesis §2.3.1 defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProtampConfig {
+    /// The probabilistic model's constants.
+    pub prob: ProbParams,
+    /// A priori action probability of the heuristic.
+    pub p_h: f64,
+    /// Replan when P(alpha_best) falls below P_best P_mult.
+    pub p_mult: f64,
+    /// Sample new poses while P_obj(alpha_best) <= P_low^(unreached sub-goals).
+    pub p_low: f64,
+    /// Probability of sampling the sub-goal.
+    pub p_goal: f64,
+    /// Sample new significant poses (false: the finite symbolic space).
+    pub sample_poses: bool,
+    /// Seed.
+    pub seed: u64,
+    /// Wall-clock budget.
+    pub time_limit: Duration,
+    /// Iteration budget of the main loop.
+    pub max_iterations: usize,
+    /// RRT step (rad, joint-space norm).
+    pub step: f64,
+    /// Search nodes per task planner call.
+    pub max_task_nodes: usize,
+}
+
+impl Default for ProtampConfig {
+    fn default() -> Self {
+        ProtampConfig {
+            prob: ProbParams::default(),
+            p_h: 0.815,
+            p_mult: 0.1,
+            p_low: 0.8,
+            p_goal: 0.3,
+            sample_poses: false,
+            seed: 0,
+            time_limit: Duration::from_secs(60),
+            max_iterations: 2_000_000,
+            step: 0.3,
+            max_task_nodes: 2_000_000,
+        }
+    }
+}
+
+/// One action of a solution and the joint path that performs it (from the previous
+/// sub-goal, or q0, to q_end(a)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolvedAction {
+    /// Action index in the domain.
+    pub action: usize,
+    /// Its name.
+    pub name: String,
+    /// The symbolic state the motion happens in.
+    pub state: SymState,
+    /// Joint path, from its first to its last waypoint.
+    pub path: Vec<Joints>,
+}
+
+/// How a TAMP planner ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TampResult {
+    /// The solution, if one was found.
+    pub solution: Option<Vec<SolvedAction>>,
+    /// Why not, when none was.
+    pub failure: Option<String>,
+    /// Wall time (s).
+    pub planning_time_s: f64,
+    /// Robot configurations in the tree.
+    pub configurations: usize,
+    /// Distinct symbolic states in the tree.
+    pub symbolic_states: usize,
+    /// Main-loop iterations.
+    pub iterations: usize,
+    /// Task planner calls.
+    pub task_plans: usize,
+    /// Significant poses sampled.
+    pub sampled_poses: usize,
+    /// Collision checks.
+    pub collision_checks: usize,
+}
+
+/// The unified tree.
+struct Tree {
+    q: Vec<Joints>,
+    state: Vec<usize>,
+    parent: Vec<usize>,
+    /// The action a transition node completes.
+    via: Vec<Option<usize>>,
+    states: Vec<SymState>,
+    state_ids: HashMap<SymState, usize>,
+    by_state: Vec<Vec<usize>>,
+    /// (state before, action) -> the transition node after it.
+    reached: HashMap<(usize, usize), usize>,
+}
+
+impl Tree {
+    fn new(q0: Joints, s0: SymState) -> Tree {
+        let mut t = Tree {
+            q: Vec::new(),
+            state: Vec::new(),
+            parent: Vec::new(),
+            via: Vec::new(),
+            states: Vec::new(),
+            state_ids: HashMap::new(),
+            by_state: Vec::new(),
+            reached: HashMap::new(),
+        };
+        let s = t.intern(&s0);
+        t.push(q0, s, 0);
+        t
+    }
+
+    fn intern(&mut self, s: &SymState) -> usize {
+        if let Some(&i) = self.state_ids.get(s) {
+            return i;
+        }
+        self.states.push(s.clone());
+        self.by_state.push(Vec::new());
+        self.state_ids.insert(s.clone(), self.states.len() - 1);
+        self.states.len() - 1
+    }
+
+    fn push(&mut self, q: Joints, s: usize, parent: usize) -> usize {
+        let i = self.q.len();
+        self.q.push(q);
+        self.state.push(s);
+        self.parent.push(if i == 0 { 0 } else { parent });
+        self.via.push(None);
+        self.by_state[s].push(i);
+        i
+    }
+
+    fn nearest(&self, s: usize, target: &Joints) -> usize {
+        let mut best = (f64::INFINITY, usize::MAX);
+        for &i in &self.by_state[s] {
+            let d = dist2(&self.q[i], target);
+            if d < best.0 {
+                best = (d, i);
+            }
+        }
+        best.1
+    }
+
+    /// ReachableActions: the 0-based index of the first action of `plan` whose sub-goal the
+    /// tree has not reached along the plan (`plan.actions.len()` when all are), and the
+    /// transition node of the last one reached.
+    fn reachable(&mut self, plan: &TaskPlan) -> (usize, Option<usize>) {
+        let mut last = None;
+        for (i, &a) in plan.actions.iter().enumerate() {
+            let s = self.intern(&plan.states[i]);
+            match self.reached.get(&(s, a)) {
+                Some(&n) => last = Some(n),
+                None => return (i, last),
+            }
+        }
+        (plan.actions.len(), last)
+    }
+}
+
+fn dist2(a: &Joints, b: &Joints) -> f64 {
+    (0..DOF).map(|i| (a[i] - b[i]).powi(2)).sum()
+}
+
+fn steer(from: &Joints, to: &Joints, step: f64) -> (Joints, bool) {
+    let d = dist2(from, to).sqrt();
+    if d <= step {
+        return (*to, true);
+    }
+    let t = step / d;
+    (
+        std::array::from_fn(|i| from[i] + (to[i] - from[i]) * t),
+        false,
+    )
+}
+
+/// Run PROTAMP-RRT on `domain` from q0 and s0.
+pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
+    let t0 = Instant::now();
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut model = ProbModel::new(cfg.prob);
+    let s0 = domain.initial_state();
+    let q0 = domain.problem.home;
+    let mut tree = Tree::new(q0, s0.clone());
+    let search = TaskSearch {
+        p_h: cfg.p_h,
+        max_nodes: cfg.max_task_nodes,
+    };
+    let limits = domain.robot.chain.limits();
+    let mut result = TampResult {
+        solution: None,
+        failure: None,
+        planning_time_s: 0.0,
+        configurations: 0,
+        symbolic_states: 0,
+        iterations: 0,
+        task_plans: 0,
+        sampled_poses: 0,
+        collision_checks: 0,
+    };
+    let mut plan: Option<TaskPlan> = None;
+    let mut p_best = 1.0;
+    let mut r = 0usize;
+    let mut last_goal: Option<(usize, usize)> = None;
+    // Closest distance to the current sub-goal among the tree's nodes of its state.
+    let mut best_dist = f64::INFINITY;
+    let finish = |result: &mut TampResult, tree: &Tree, failure: Option<String>| {
+        result.failure = failure;
+        result.planning_time_s = t0.elapsed().as_secs_f64();
+        result.configurations = tree.q.len();
+        result.symbolic_states = tree.by_state.iter().filter(|v| !v.is_empty()).count();
+    };
+    // Task planning, with new poses sampled while the plan is unlikely (lines 4-11).
+    let replan = |domain: &mut Domain,
+                  model: &ProbModel,
+                  tree: &mut Tree,
+                  previous: Option<&TaskPlan>,
+                  rng: &mut ChaCha8Rng,
+                  result: &mut TampResult|
+     -> Result<(TaskPlan, usize), String> {
+        let bound = previous.map(|p| task::probability(model, p));
+        loop {
+            result.task_plans += 1;
+            let (outcome, _) =
+                task::plan(&*domain, model, &s0, &search, bound.filter(|b| *b > 0.0));
+            let found = match outcome {
+                TaskOutcome::Plan(p) => Some(p),
+                // The bound may exclude everything once the previous plan got likelier.
+                TaskOutcome::NoPlan if bound.is_some() => {
+                    match task::plan(&*domain, model, &s0, &search, None).0 {
+                        TaskOutcome::Plan(p) => Some(p),
+                        TaskOutcome::NoPlan => None,
+                        TaskOutcome::NodeLimit => return Err("task planner node limit".into()),
+                    }
+                }
+                TaskOutcome::NoPlan => None,
+                TaskOutcome::NodeLimit => return Err("task planner node limit".into()),
+            };
+            if let Some(p) = &found {
+                // Line 6 with equation 2.7: P_obj of the actions up to the first unreached one
+                // against P_low to the number of unreached ones.
+                let (r, _) = tree.reachable(p);
+                let unreached = (p.actions.len() - r) as i32;
+                let likely = task::probability_obj(model, p, r + 1) > cfg.p_low.powi(unreached);
+                if likely || !cfg.sample_poses {
+                    return Ok((found.expect("just matched"), r));
+                }
+            } else if !cfg.sample_poses {
+                return Err("no symbolic plan: every action sequence has probability 0".into());
+            }
+            if t0.elapsed() > cfg.time_limit {
+                return Err("time limit".into());
+            }
+            // SampleNewObjectPose on every region.
+            for region in 0..domain.problem.regions.len() {
+                if domain.sample_location(region, rng, 50).is_some() {
+                    result.sampled_poses += 1;
+                }
+            }
+        }
+    };
+    for it in 0..cfg.max_iterations {
+        result.iterations = it + 1;
+        if t0.elapsed() > cfg.time_limit {
+            finish(&mut result, &tree, Some("time limit".into()));
+            return result;
+        }
+        let needs_plan = match &plan {
+            None => true,
+            Some(p) => task::probability(&model, p) < p_best * cfg.p_mult,
+        };
+        if needs_plan {
+            match replan(
+                domain,
+                &model,
+                &mut tree,
+                plan.as_ref(),
+                &mut rng,
+                &mut result,
+            ) {
+                Ok((p, reach)) => {
+                    p_best = task::probability(&model, &p);
+                    r = reach;
+                    plan = Some(p);
+                }
+                Err(why) => {
+                    finish(&mut result, &tree, Some(why));
+                    return result;
+                }
+            }
+        }
+        let p = plan.as_ref().expect("planned above");
+        if r >= p.actions.len() {
+            // Every sub-goal of the plan is already in the tree.
+            let (_, last) = tree.reachable(p);
+            result.solution = Some(extract(domain, &tree, last.expect("a reached action")));
+            finish(&mut result, &tree, None);
+            return result;
+        }
+        let a = p.actions[r];
+        let s = tree.intern(&p.states[r]);
+        let state = tree.states[s].clone();
+        let q_goal = domain.actions[a].q_end;
+        domain.set_state(&state);
+        let first_visit = last_goal != Some((a, s));
+        if first_visit {
+            last_goal = Some((a, s));
+            best_dist = tree.by_state[s]
+                .iter()
+                .map(|&i| dist2(&tree.q[i], &q_goal))
+                .fold(f64::INFINITY, f64::min);
+            // The sub-goal itself: Algorithm 2's "goal unreachable" test.
+            result.collision_checks += 1;
+            let h = domain.hits(&q_goal);
+            if !h.is_empty() {
+                model.update(
+                    a,
+                    &state,
+                    &Sample::GoalUnreachable {
+                        pairs: &h.pairs,
+                        environment: h.environment,
+                    },
+                );
+                continue;
+            }
+        }
+        let target = if first_visit || rng.random::<f64>() < cfg.p_goal {
+            q_goal
+        } else {
+            std::array::from_fn(|i| {
+                let l = limits[i];
+                l.lower + rng.random::<f64>() * (l.upper - l.lower)
+            })
+        };
+        let near = tree.nearest(s, &target);
+        let (q_new, at_target) = steer(&tree.q[near], &target, cfg.step);
+        let (h, checks) = domain.motion_hits(&tree.q[near], &q_new);
+        result.collision_checks += checks;
+        if !h.is_empty() {
+            model.update(
+                a,
+                &state,
+                &Sample::Collision {
+                    environment: h.environment,
+                    pairs: &h.pairs,
+                },
+            );
+            continue;
+        }
+        let d = dist2(&q_new, &q_goal);
+        model.update(
+            a,
+            &state,
+            &Sample::Free {
+                closest: d < best_dist,
+            },
+        );
+        best_dist = best_dist.min(d);
+        let node = tree.push(q_new, s, near);
+        if at_target && target == q_goal {
+            let next = tree.intern(&p.states[r + 1]);
+            let transition = tree.push(q_goal, next, node);
+            tree.via[transition] = Some(a);
+            tree.reached.insert((s, a), transition);
+            if r + 1 == p.actions.len() {
+                result.solution = Some(extract(domain, &tree, transition));
+                finish(&mut result, &tree, None);
+                return result;
+            }
+            model.set_solved(a, &state);
+            r += 1;
+        }
+    }
+    finish(&mut result, &tree, Some("iteration limit".into()));
+    result
+}
+
+/// The solution's action paths: walk up from the last transition node, cutting at the
+/// transition nodes (the actions along the branch, which may differ from the current plan's
+/// prefix when another branch reached the same state first).
+fn extract(domain: &Domain, tree: &Tree, last: usize) -> Vec<SolvedAction> {
+    let mut chain = vec![last];
+    let mut i = last;
+    while i != 0 {
+        i = tree.parent[i];
+        chain.push(i);
+    }
+    chain.reverse();
+    let mut out = Vec::new();
+    let mut path = vec![tree.q[chain[0]]];
+    for w in chain.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        match tree.via[b] {
+            None => path.push(tree.q[b]),
+            Some(action) => {
+                out.push(SolvedAction {
+                    action,
+                    name: domain.action_name(action),
+                    state: tree.states[tree.state[a]].clone(),
+                    path: std::mem::take(&mut path),
+                });
+                path.push(tree.q[b]);
+            }
+        }
+    }
+    out
+}

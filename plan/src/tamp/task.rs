@@ -1,0 +1,344 @@
+//! PROTAMP-RRT's task planner (thesis §2.2.3): best-first search over symbolic states for the
+//! action sequence alpha that reaches the goal with the highest P(alpha) = prod P(a_i | s_i-1),
+//! expanding the node with the highest F = P(alpha') H(s), H(s) = P_H^U(s) (U: unsatisfied goal
+//! conditions). Bounded by a previous plan's probability: a partial plan below it is pruned.
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap};
+
+use super::prob::ProbModel;
+use super::state::SymState;
+
+/// What the task planner needs of a problem.
+pub trait TaskDomain {
+    /// Every action applicable in `s` and the state it leads to, appended to `out` in a fixed
+    /// order (the search is deterministic).
+    fn successors(&self, s: &SymState, out: &mut Vec<(usize, SymState)>);
+    /// Goal conditions `s` violates.
+    fn unsatisfied(&self, s: &SymState) -> usize;
+}
+
+/// A task plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskPlan {
+    /// a_1 .. a_n.
+    pub actions: Vec<usize>,
+    /// s_0 .. s_n.
+    pub states: Vec<SymState>,
+    /// P(alpha) when it was found.
+    pub probability: f64,
+}
+
+/// Settings of one search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskSearch {
+    /// A priori probability of an action in the heuristic.
+    pub p_h: f64,
+    /// Search nodes allowed before giving up (the thesis' A* ran out of 32 GB at 8 objects).
+    pub max_nodes: usize,
+}
+
+/// How a search ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskOutcome {
+    /// The best plan found.
+    Plan(TaskPlan),
+    /// No plan with a nonzero probability (or above the bound).
+    NoPlan,
+    /// `max_nodes` reached first.
+    NodeLimit,
+}
+
+/// Search effort.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TaskStats {
+    /// Nodes created.
+    pub nodes: usize,
+    /// Nodes expanded.
+    pub expanded: usize,
+}
+
+struct Open {
+    f: f64,
+    order: usize,
+    node: usize,
+}
+
+impl PartialEq for Open {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Open {}
+impl PartialOrd for Open {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Open {
+    /// Highest F first; on ties the earlier node (deterministic).
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.f
+            .total_cmp(&o.f)
+            .then_with(|| o.order.cmp(&self.order))
+    }
+}
+
+struct Node {
+    state: SymState,
+    parent: Option<usize>,
+    action: usize,
+    p: f64,
+}
+
+/// Search from `s0` for the most probable plan under `model`; with `bound`, partial plans less
+/// probable than it are pruned.
+pub fn plan(
+    domain: &impl TaskDomain,
+    model: &ProbModel,
+    s0: &SymState,
+    search: &TaskSearch,
+    bound: Option<f64>,
+) -> (TaskOutcome, TaskStats) {
+    let mut stats = TaskStats::default();
+    let mut nodes = vec![Node {
+        state: s0.clone(),
+        parent: None,
+        action: usize::MAX,
+        p: 1.0,
+    }];
+    let h = |s: &SymState| search.p_h.powi(domain.unsatisfied(s) as i32);
+    let mut best: HashMap<SymState, f64> = HashMap::from([(s0.clone(), 1.0)]);
+    let mut open = BinaryHeap::from([Open {
+        f: h(s0),
+        order: 0,
+        node: 0,
+    }]);
+    let mut succ = Vec::new();
+    stats.nodes = 1;
+    while let Some(Open { node, .. }) = open.pop() {
+        let (p, state) = (nodes[node].p, nodes[node].state.clone());
+        if best.get(&state).is_some_and(|&b| p < b) {
+            continue; // a better way here was found after this one was queued
+        }
+        if domain.unsatisfied(&state) == 0 {
+            let mut actions = Vec::new();
+            let mut states = vec![state];
+            let mut i = node;
+            while let Some(parent) = nodes[i].parent {
+                actions.push(nodes[i].action);
+                states.push(nodes[parent].state.clone());
+                i = parent;
+            }
+            actions.reverse();
+            states.reverse();
+            return (
+                TaskOutcome::Plan(TaskPlan {
+                    actions,
+                    states,
+                    probability: p,
+                }),
+                stats,
+            );
+        }
+        stats.expanded += 1;
+        succ.clear();
+        domain.successors(&state, &mut succ);
+        for (a, next) in succ.drain(..) {
+            let pn = p * model.p(a, &state);
+            if pn <= 0.0 || bound.is_some_and(|b| pn < b) {
+                continue;
+            }
+            if best.get(&next).is_some_and(|&b| pn <= b) {
+                continue;
+            }
+            if stats.nodes >= search.max_nodes {
+                return (TaskOutcome::NodeLimit, stats);
+            }
+            best.insert(next.clone(), pn);
+            let f = pn * h(&next);
+            nodes.push(Node {
+                state: next,
+                parent: Some(node),
+                action: a,
+                p: pn,
+            });
+            stats.nodes += 1;
+            open.push(Open {
+                f,
+                order: nodes.len() - 1,
+                node: nodes.len() - 1,
+            });
+        }
+    }
+    (TaskOutcome::NoPlan, stats)
+}
+
+/// P(alpha) of `plan`'s actions from its first state under `model` (equation 2.4).
+pub fn probability(model: &ProbModel, plan: &TaskPlan) -> f64 {
+    plan.actions
+        .iter()
+        .zip(&plan.states)
+        .map(|(&a, s)| model.p(a, s))
+        .product()
+}
+
+/// P_obj(alpha) of the first `r` actions (equation 2.7).
+pub fn probability_obj(model: &ProbModel, plan: &TaskPlan, r: usize) -> f64 {
+    plan.actions
+        .iter()
+        .zip(&plan.states)
+        .take(r)
+        .map(|(&a, s)| model.p_obj(a, s))
+        .product()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tamp::prob::{ProbParams, Sample};
+    use crate::tamp::state::Pair;
+
+    /// One object on a line of locations 0..n; action `2 * l + 0` moves it one step right from
+    /// l, `2 * l + 1` jumps two steps right. Goal: at location `goal`.
+    struct Line {
+        n: u32,
+        goal: u32,
+    }
+
+    impl TaskDomain for Line {
+        fn successors(&self, s: &SymState, out: &mut Vec<(usize, SymState)>) {
+            let l = s.at[0];
+            for (k, step) in [1u32, 2].into_iter().enumerate() {
+                if l + step < self.n {
+                    out.push((
+                        2 * l as usize + k,
+                        SymState {
+                            at: vec![l + step],
+                            held: None,
+                        },
+                    ));
+                }
+            }
+        }
+        fn unsatisfied(&self, s: &SymState) -> usize {
+            usize::from(s.at[0] != self.goal)
+        }
+    }
+
+    fn s(l: u32) -> SymState {
+        SymState {
+            at: vec![l],
+            held: None,
+        }
+    }
+
+    const SEARCH: TaskSearch = TaskSearch {
+        p_h: 0.815,
+        max_nodes: 10_000,
+    };
+
+    #[test]
+    fn the_most_probable_plan_is_found() {
+        let line = Line { n: 5, goal: 4 };
+        let mut model = ProbModel::new(ProbParams::default());
+        // Uniform probabilities: the fewest actions (two jumps).
+        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &SEARCH, None) else {
+            panic!("no plan")
+        };
+        assert_eq!(p.actions, vec![1, 5]);
+        assert!((p.probability - 0.81).abs() < 1e-12);
+        // Jumping from 0 keeps colliding with the environment: 0.9^3 for three steps and a jump
+        // beats 0.9 * P(jump from 0) once that is below 0.81.
+        for _ in 0..10 {
+            model.update(
+                1,
+                &s(0),
+                &Sample::Collision {
+                    environment: true,
+                    pairs: &[],
+                },
+            );
+        }
+        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &SEARCH, None) else {
+            panic!("no plan")
+        };
+        // Best by hand: step 0 -> 1, jump 1 -> 3, step 3 -> 4 = 0.9^3 = 0.729; or step, step,
+        // jump = 0.729 too; step 0 -> 1 then jump 1 -> 3 ... the first found at equal P is
+        // the one expanded first. Any of them is 0.729, all above 45/60 * 0.9 = 0.675.
+        assert!((p.probability - 0.729).abs() < 1e-12, "{p:?}");
+        assert_eq!(p.actions[0], 0);
+        assert!((probability(&model, &p) - p.probability).abs() < 1e-12);
+        // A sub-goal blocked by the environment: no plan starts with that action.
+        model.update(
+            0,
+            &s(0),
+            &Sample::GoalUnreachable {
+                pairs: &[],
+                environment: true,
+            },
+        );
+        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &SEARCH, None) else {
+            panic!("no plan")
+        };
+        assert_eq!(p.actions, vec![1, 5], "{p:?}");
+        assert!((p.probability - 0.75 * 0.9).abs() < 1e-12);
+        // A pair that can never be left behind in the goal state: no plan at all.
+        let line = Line { n: 3, goal: 2 };
+        let mut model = ProbModel::new(ProbParams::default());
+        let here = Pair {
+            object: 0,
+            location: 0,
+        };
+        for a in [0, 1] {
+            model.update(
+                a,
+                &s(0),
+                &Sample::GoalUnreachable {
+                    pairs: &[here],
+                    environment: false,
+                },
+            );
+        }
+        assert_eq!(
+            plan(&line, &model, &s(0), &SEARCH, None).0,
+            TaskOutcome::NoPlan
+        );
+    }
+
+    #[test]
+    fn the_bound_prunes_and_the_node_limit_stops() {
+        let line = Line { n: 8, goal: 7 };
+        let mut model = ProbModel::new(ProbParams::default());
+        // The jump 1 -> 3 is unlikely (P = 0.5): reached from 1 it is below any plan's
+        // probability, so a search bounded by the best plan never creates that node.
+        for _ in 0..40 {
+            model.update(
+                3,
+                &s(1),
+                &Sample::Collision {
+                    environment: true,
+                    pairs: &[],
+                },
+            );
+        }
+        let (full, all) = plan(&line, &model, &s(0), &SEARCH, None);
+        let TaskOutcome::Plan(best) = full else {
+            panic!()
+        };
+        let (again, bounded) = plan(&line, &model, &s(0), &SEARCH, Some(best.probability));
+        assert_eq!(again, TaskOutcome::Plan(best.clone()));
+        assert!(bounded.nodes < all.nodes, "{bounded:?} vs {all:?}");
+        // Above every plan's probability: nothing.
+        let (none, _) = plan(&line, &model, &s(0), &SEARCH, Some(best.probability * 1.01));
+        assert_eq!(none, TaskOutcome::NoPlan);
+        let tiny = TaskSearch {
+            max_nodes: 3,
+            ..SEARCH
+        };
+        assert_eq!(
+            plan(&line, &model, &s(0), &tiny, None).0,
+            TaskOutcome::NodeLimit
+        );
+    }
+}
