@@ -136,6 +136,11 @@ enum Command {
     /// Plan the extraction of one box in a depalletization cell (one motion query of the
     /// thesis' §1.3.2 pipeline: grasp, approach, retreat, transport to the base).
     Plan(commands::depal::PlanArgs),
+    /// Task and motion planning (thesis ch. 2): `tamp solve PROBLEM`.
+    Tamp {
+        #[command(subcommand)]
+        command: TampCommand,
+    },
     /// Studies that reproduce the thesis' tables in the twin.
     Study {
         #[command(subcommand)]
@@ -185,6 +190,12 @@ enum KinCommand {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(Debug, Subcommand)]
+enum TampCommand {
+    /// Solve one problem file (scenarios/tamp/*.toml) and validate the solution.
+    Solve(commands::tamp::SolveArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -337,6 +348,9 @@ fn main() -> ExitCode {
             json,
         }) => commands::contacts::run(config.as_deref(), points.as_deref(), json),
         Some(Command::Plan(args)) => commands::depal::plan(&args),
+        Some(Command::Tamp { command }) => match command {
+            TampCommand::Solve(args) => commands::tamp::solve_cmd(&args),
+        },
         Some(Command::Study { command }) => match command {
             StudyCommand::Depal(args) => commands::depal::depal(&args),
             StudyCommand::Merge(args) => commands::depal::merge(&args),

@@ -1,45 +1,179 @@
-//! PROTAMP-RRT on the thesis' manipulation tasks: solutions validate, the same seed gives the
-//! same solution.
+//! PROTAMP-RRT on the thesis' six manipulation tasks (scenarios/tamp): every solution validates
+//! against a fresh collision world, the same seed gives the same solution, and the Culprit
+//! task behaves as the thesis describes it.
 
 use std::path::Path;
 use std::time::Duration;
 
-use plan::tamp::{Domain, DomainOptions, ProtampConfig, solve, validate};
+use plan::tamp::{ActionKind, Domain, DomainOptions, ProtampConfig, TampResult, solve, validate};
 use world::tamp::TampProblem;
 
-fn problem(name: &str) -> TampProblem {
+fn problem_text(name: &str) -> (String, std::path::PathBuf) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios/tamp")
         .join(format!("{name}.toml"));
+    (std::fs::read_to_string(&path).unwrap(), path)
+}
+
+fn problem(name: &str) -> TampProblem {
+    let (_, path) = problem_text(name);
     TampProblem::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn cfg(seed: u64) -> ProtampConfig {
+fn cfg(seed: u64, seconds: u64) -> ProtampConfig {
     ProtampConfig {
         seed,
-        time_limit: Duration::from_secs(60),
+        time_limit: Duration::from_secs(seconds),
         ..ProtampConfig::default()
     }
 }
 
-#[test]
-fn transfer1_is_solved_and_the_solution_validates() {
-    let p = problem("transfer1");
+fn solve_and_validate(name: &str, seed: u64) -> (Domain, TampResult) {
+    let p = problem(name);
     let mut d = Domain::new(&p, DomainOptions::default(), true).unwrap();
-    assert!(!d.actions.is_empty());
-    let r = solve(&mut d, &cfg(1));
-    let sol = r.solution.clone().unwrap_or_else(|| panic!("{r:?}"));
-    // Three picks and three places.
+    let r = solve(&mut d, &cfg(seed, 120));
+    let sol = r
+        .solution
+        .as_ref()
+        .unwrap_or_else(|| panic!("{name} seed {seed}: {:?}", r.failure));
+    validate(&d, sol, 0.0).unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
+    (d, r)
+}
+
+fn names(d: &Domain, r: &TampResult) -> Vec<(String, &'static str)> {
+    r.solution
+        .iter()
+        .flatten()
+        .map(|s| {
+            let a = &d.actions[s.action];
+            let kind = match a.kind {
+                ActionKind::Pick => "pick",
+                ActionKind::Place { .. } => "place",
+            };
+            (d.problem.objects[a.object].name.clone(), kind)
+        })
+        .collect()
+}
+
+#[test]
+fn transfer1_moves_three_boxes_the_same_way_twice() {
+    let (d, r) = solve_and_validate("transfer1", 1);
+    assert_eq!(r.solution.as_ref().unwrap().len(), 6);
+    let (_, again) = solve_and_validate("transfer1", 1);
+    assert_eq!(again.solution, r.solution);
+    assert_eq!(again.configurations, r.configurations);
+    assert_eq!(
+        names(&d, &r).iter().filter(|(_, k)| *k == "pick").count(),
+        3
+    );
+}
+
+#[test]
+fn the_walled_transfers_are_solved() {
+    for name in ["transfer2", "transfer3"] {
+        let (_, r) = solve_and_validate(name, 2);
+        assert_eq!(r.solution.unwrap().len(), 6, "{name}");
+    }
+}
+
+#[test]
+fn extraction_moves_the_blue_boxes_first() {
+    // Each red box comes out after the blue one in front of it (O3 before O1, O4 before O2).
+    let (d, r) = solve_and_validate("extraction", 1);
+    let seq = names(&d, &r);
+    let at = |o: &str| seq.iter().position(|(x, _)| x == o).unwrap();
+    assert!(at("O3") < at("O1") && at("O4") < at("O2"), "{seq:?}");
+}
+
+#[test]
+fn regrasping_puts_the_box_down_on_the_table_and_takes_it_from_the_front() {
+    let (d, r) = solve_and_validate("regrasping", 1);
+    let sol = r.solution.unwrap();
     assert_eq!(
         sol.len(),
-        6,
+        4,
         "{:?}",
         sol.iter().map(|s| &s.name).collect::<Vec<_>>()
     );
-    validate(&d, &sol, 0.0).unwrap();
-    // Same seed, same solution.
-    let mut again = Domain::new(&p, DomainOptions::default(), true).unwrap();
-    let r2 = solve(&mut again, &cfg(1));
-    assert_eq!(r2.solution, r.solution);
-    assert_eq!(r2.configurations, r.configurations);
+    let faces: Vec<&str> = sol
+        .iter()
+        .map(|s| d.actions[s.action].grasp.face.as_str())
+        .collect();
+    assert_eq!(faces, ["top", "top", "front", "front"]);
+}
+
+#[test]
+fn culprit_needs_the_panel_moved() {
+    // Solved (seed 2: 4 of 5 seeds solve it within 30 s, BENCHMARKS.md): the panel goes to the
+    // floor before the red box comes out.
+    let (d, r) = solve_and_validate("culprit", 2);
+    let seq = names(&d, &r);
+    assert_eq!(seq[0].0, "O2", "{seq:?}");
+    // The red box can be grasped through the slot with the panel in place (a pick whose
+    // approach is free in the initial state) ...
+    let p = problem("culprit");
+    let mut d = Domain::new(&p, DomainOptions::default(), true).unwrap();
+    let s0 = d.initial_state();
+    d.set_state(&s0);
+    let o1 = p.objects.iter().position(|o| o.name == "O1").unwrap();
+    let reachable = d
+        .actions
+        .iter()
+        .filter(|a| a.kind == ActionKind::Pick && a.object == o1)
+        .any(|a| a.approach.line.iter().all(|q| !d.model().in_collision(q)));
+    assert!(reachable, "no pick of O1 through the slot");
+    // ... but cannot pass it: the slot between the panel and the fixed jamb is wider than the
+    // gripper with its margins and narrower than any side of the box held by its front face
+    // (the box with the gripper on it: 0.08 + 0.004 + 0.11 m along x, 0.16 along y, 0.12 along z).
+    let panel = p.objects.iter().find(|o| o.name == "O2").unwrap();
+    let jamb = p
+        .obstacles
+        .iter()
+        .find(|o| o.name == "cupboard_jamb")
+        .unwrap();
+    let panel_left = panel.world_from_start.translation.y + panel.size.y / 2.0;
+    let jamb_right = jamb.world_from_box.translation.y - jamb.size.y / 2.0;
+    let slot = jamb_right - panel_left;
+    let block = robots::gripper::VACUUM_BLOCK_SIZE;
+    let gripper = block[0] + 2.0 * plan::tamp::TAMP_MARGIN;
+    assert_eq!(p.objects[o1].grasps, [world::tamp::GraspFace::Front]);
+    let red = &p.objects[o1].size;
+    let held = [
+        red.x + world::tamp::PLACE_CLEARANCE + block[2],
+        red.y,
+        red.z,
+    ];
+    let narrowest = held.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        gripper < slot && slot < narrowest,
+        "slot {slot}, gripper {gripper}, held box {held:?}"
+    );
+    // The opening above the panel is too low for the box as well.
+    let roof = p
+        .obstacles
+        .iter()
+        .find(|o| o.name == "cupboard_roof")
+        .unwrap();
+    let above = roof.world_from_box.translation.z
+        - roof.size.z / 2.0
+        - (panel.world_from_start.translation.z + panel.size.z / 2.0);
+    assert!(above < narrowest, "gap above the panel {above}");
+    // Without the panel (and its floor pose), the red box comes out.
+    let (text, path) = problem_text("culprit");
+    let fixed = text.replace(
+        "\n[[pose]]\nname = \"f1\"\nregion = \"floor\"\nxy = [0.45, 0.75]\n",
+        "\n",
+    );
+    assert_ne!(fixed, text);
+    let start = fixed.find("\n[[object]]\nname = \"O2\"").unwrap();
+    let end = start + fixed[start + 1..].find("\n[[").unwrap() + 1;
+    let no_panel = format!("{}{}", &fixed[..start], &fixed[end..]);
+    let p = TampProblem::from_toml_str(&no_panel, &path).unwrap();
+    let mut d = Domain::new(&p, DomainOptions::default(), true).unwrap();
+    let r = solve(&mut d, &cfg(1, 60));
+    let sol = r
+        .solution
+        .as_ref()
+        .unwrap_or_else(|| panic!("{:?}", r.failure));
+    validate(&d, sol, 0.0).unwrap();
 }

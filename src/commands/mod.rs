@@ -11,6 +11,7 @@ pub mod run;
 pub mod scenario;
 pub mod serve;
 pub mod study;
+pub mod tamp;
 
 use crate::Failure;
 use world::RobotModelId;

@@ -18,6 +18,25 @@ use crate::{CollisionModel, HeldBox, RrtConnect};
 /// Collision margin of the TAMP planners (m).
 pub const TAMP_MARGIN: f64 = 0.002;
 
+/// Default length of the straight approach to a grasp or a placement (m): the RRT aims at
+/// the pre-pose this far out along the grasp face normal, as MoveIt's pick and place do.
+/// 12 cm rather than 8: Culprit's grasp through the slot then starts 4 cm clear of the panel,
+/// and 4 of 5 seeds solve it within 20 s instead of 1 (BENCHMARKS.md).
+pub const APPROACH: f64 = 0.12;
+
+/// A sub-goal with its approach: the pre-pose configuration, the joint-space line from it to
+/// q_end (0.01 rad steps, both ends included; the same IK branch, so nearly straight in
+/// Cartesian space over a few cm).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Approach {
+    /// q_end(a).
+    pub q_end: Joints,
+    /// The pre-pose.
+    pub q_pre: Joints,
+    /// q_pre .. q_end.
+    pub line: Vec<Joints>,
+}
+
 /// Settings of the action generator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DomainOptions {
@@ -27,6 +46,8 @@ pub struct DomainOptions {
     pub ik_per_grasp: usize,
     /// Collision margin (m).
     pub margin: f64,
+    /// Straight approach length (m).
+    pub approach: f64,
 }
 
 impl Default for DomainOptions {
@@ -35,6 +56,7 @@ impl Default for DomainOptions {
             turns: 2,
             ik_per_grasp: 2,
             margin: TAMP_MARGIN,
+            approach: APPROACH,
         }
     }
 }
@@ -84,6 +106,8 @@ pub struct Action {
     pub grasp: Grasp,
     /// q_end(a).
     pub q_end: Joints,
+    /// The pre-pose the approach starts from, and the line to q_end.
+    pub approach: Approach,
 }
 
 /// The collision world and the action space of one problem.
@@ -107,7 +131,7 @@ pub struct Domain {
     /// The state the model is in.
     current: Option<SymState>,
     /// Sub-goal configurations by (object, grasp, location): picks' and places' alike.
-    configs: HashMap<(usize, Grasp, usize), Vec<Joints>>,
+    configs: HashMap<(usize, Grasp, usize), Vec<Approach>>,
     /// Pick actions by (object, grasp).
     picks: HashMap<(usize, Grasp), Vec<usize>>,
     /// Applicable actions by (held pick or none, object, location) are found by scanning;
@@ -175,8 +199,11 @@ impl Domain {
         for o in 0..problem.objects.len() {
             d.add_location(Location::Start(o));
         }
-        for p in problem.poses.clone() {
-            d.add_location(Location::OnRegion(p));
+        // The unlimited symbolic space starts without predefined poses: it samples its own.
+        if finite {
+            for p in problem.poses.clone() {
+                d.add_location(Location::OnRegion(p));
+            }
         }
         Ok(d)
     }
@@ -247,28 +274,58 @@ impl Domain {
         }
     }
 
-    /// IK solutions for grasp `g` of object `o` at location `l`, nearest q0 first, free of the
-    /// static environment (with the object held when `held`).
-    fn grasp_configs(&mut self, o: usize, g: Grasp, l: usize, held: bool) -> Vec<Joints> {
-        let world_from_flange =
-            self.world_from_object(o, l) * self.flange_from_object(o, g).inverse();
-        let base_from_flange = self.problem.world_from_base.inverse() * world_from_flange;
+    /// Sub-goals for grasp `g` of object `o` at location `l`: IK solutions nearest q0 first,
+    /// each with its approach from APPROACH out along the face normal, all free of the static
+    /// environment (with the object held when `held`).
+    fn grasp_configs(&mut self, o: usize, g: Grasp, l: usize, held: bool) -> Vec<Approach> {
+        let world_from_object = self.world_from_object(o, l);
+        let world_from_flange = world_from_object * self.flange_from_object(o, g).inverse();
+        let out_dir = world_from_object.rotation * g.face.normal();
+        let world_from_pre = Translation3::from(out_dir * self.opts.approach) * world_from_flange;
+        let base_from_world = self.problem.world_from_base.inverse();
         let ik = IkOptions {
             seed: 0x7a3b,
             ..IkOptions::default()
         };
-        let mut sols = self.robot.ik_all(&base_from_flange, &ik);
+        let mut sols = self
+            .robot
+            .ik_all(&(base_from_world * world_from_flange), &ik);
+        let pres = self.robot.ik_all(&(base_from_world * world_from_pre), &ik);
         let home = self.problem.home;
         sols.sort_by(|a, b| joint_distance(a, &home).total_cmp(&joint_distance(b, &home)));
         self.set_environment_only();
         if held {
             self.model.hold_box(self.held_box(o, g));
         }
-        let out: Vec<Joints> = sols
-            .into_iter()
-            .filter(|q| !self.model.in_collision(q))
-            .take(self.opts.ik_per_grasp)
-            .collect();
+        let checker = RrtConnect::new(&self.model, self.robot.chain.limits());
+        let mut out = Vec::new();
+        for q in sols {
+            if out.len() >= self.opts.ik_per_grasp {
+                break;
+            }
+            // The pre-pose on the same IK branch: the nearest solution, well under a radian away.
+            let Some(pre) = pres
+                .iter()
+                .min_by(|a, b| joint_distance(a, &q).total_cmp(&joint_distance(b, &q)))
+                .filter(|p| joint_distance(p, &q) < 0.5)
+            else {
+                continue;
+            };
+            let n = checker.edge_steps(pre, &q, 0.01).max(1);
+            let line: Vec<Joints> = (0..=n)
+                .map(|k| {
+                    let t = k as f64 / n as f64;
+                    std::array::from_fn(|i| pre[i] + (q[i] - pre[i]) * t)
+                })
+                .collect();
+            if line.iter().all(|s| !self.model.in_collision(s)) {
+                out.push(Approach {
+                    q_end: q,
+                    q_pre: *pre,
+                    line,
+                });
+            }
+        }
         self.model.release_box();
         out
     }
@@ -329,7 +386,7 @@ impl Domain {
                 for &p in &earlier {
                     if self.actions[p].from != l {
                         for q in &place_cfg {
-                            self.push_place(p, l, *q);
+                            self.push_place(p, l, q.clone());
                         }
                     }
                 }
@@ -341,12 +398,13 @@ impl Domain {
                         from: l,
                         to: l,
                         grasp: g,
-                        q_end: q,
+                        q_end: q.q_end,
+                        approach: q,
                     });
                     self.picks.entry((o, g)).or_default().push(p);
                     self.picks_at.entry((o, l)).or_default().push(p);
                     // Places of the new pick into every other location it has configurations at.
-                    let targets: Vec<(usize, Vec<Joints>)> = self
+                    let targets: Vec<(usize, Vec<Approach>)> = self
                         .configs
                         .iter()
                         .filter(|((oo, gg, ll), _)| *oo == o && *gg == g && *ll != l)
@@ -366,7 +424,7 @@ impl Domain {
         l
     }
 
-    fn push_place(&mut self, pick: usize, to: usize, q: Joints) {
+    fn push_place(&mut self, pick: usize, to: usize, q: Approach) {
         let p = &self.actions[pick];
         let a = Action {
             kind: ActionKind::Place { pick },
@@ -374,7 +432,8 @@ impl Domain {
             from: p.from,
             to,
             grasp: p.grasp,
-            q_end: q,
+            q_end: q.q_end,
+            approach: q,
         };
         self.places_of
             .entry(pick)

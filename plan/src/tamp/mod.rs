@@ -9,7 +9,10 @@ pub mod state;
 pub mod task;
 pub mod validate;
 
-pub use domain::{Action, ActionKind, Domain, DomainOptions, Grasp, Hits, Location, TAMP_MARGIN};
+pub use domain::{
+    APPROACH, Action, ActionKind, Approach, Domain, DomainOptions, Grasp, Hits, Location,
+    TAMP_MARGIN,
+};
 pub use prob::{ProbModel, ProbParams, Sample};
 pub use protamp::{ProtampConfig, SolvedAction, TampResult, solve};
 pub use state::{Pair, SymState};

@@ -2,12 +2,21 @@
 //! highest probability, the probabilistic model updated by every sample (Algorithm 2).
 //!
 //! Choices where the thesis leaves room, all written down here:
-//! - Extend is the RRT step: from the nearest configuration of the tree in state s_{r-1}
-//!   towards the sample, at most `step` rad (joint-space norm); the edge is checked at 0.01 rad
-//!   and the sweep bound, and C_new is what its first colliding state hits.
-//! - SampleState takes the sub-goal with probability P_goal, else a uniform configuration within
-//!   the joint limits; on the first visit of a sub-goal it takes the sub-goal, whose own
-//!   collision check is Algorithm 2's "goal unreachable" test.
+//! - Extend is RRT-Connect's connect: from the nearest configuration of the tree in state
+//!   s_{r-1}, steps of at most `step` rad (joint-space norm) towards the sample until it is
+//!   reached or a step collides; edges are checked at 0.01 rad and the sweep bound. The
+//!   progress is one collision-free sample (Algorithm 2 lines 9-13, "closest" if any step got
+//!   nearer the sub-goal than the tree had been), the blocking step one colliding sample
+//!   (lines 4-7, C_new what its first colliding state hits).
+//! - Each sub-goal is reached as MoveIt's pick and place reach theirs: the RRT aims at a
+//!   pre-pose 12 cm out along the grasp face normal ([`crate::tamp::APPROACH`]), then follows the
+//!   straight approach to q_end(a); after the action it backs out along the same line in the
+//!   new state when that is free (the retreat). The narrow last centimetres of a grasp are
+//!   not left to random sampling.
+//! - SampleState takes the pre-pose with probability P_goal, else a uniform configuration
+//!   within the joint limits; on the first visit of a sub-goal it takes the pre-pose, and the
+//!   approach line's own check against the objects of the state is Algorithm 2's "goal
+//!   unreachable" test.
 //! - Reaching q_end(a_r) adds a transition node (same q, state s_r) under the node that
 //!   reached it: ReachableActions descends the tree by these.
 //! - A probability set to 0 by "goal unreachable" stays 0 (a later success must not restore
@@ -22,7 +31,7 @@ use rand_chacha::ChaCha8Rng;
 
 use robots::{DOF, Joints};
 
-use super::domain::Domain;
+use super::domain::{Domain, Hits};
 use super::prob::{ProbModel, ProbParams, Sample};
 use super::state::SymState;
 use super::task::{self, TaskOutcome, TaskPlan, TaskSearch};
@@ -329,7 +338,10 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
         let a = p.actions[r];
         let s = tree.intern(&p.states[r]);
         let state = tree.states[s].clone();
-        let q_goal = domain.actions[a].q_end;
+        // The RRT aims at the pre-pose; the approach line from it to q_end(a) is checked
+        // once, on the first visit, with the sub-goal itself.
+        let approach = domain.actions[a].approach.clone();
+        let q_goal = approach.q_pre;
         domain.set_state(&state);
         let first_visit = last_goal != Some((a, s));
         if first_visit {
@@ -339,8 +351,19 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                 .map(|&i| dist2(&tree.q[i], &q_goal))
                 .fold(f64::INFINITY, f64::min);
             // The sub-goal itself: Algorithm 2's "goal unreachable" test.
-            result.collision_checks += 1;
-            let h = domain.hits(&q_goal);
+            let mut h = Hits::default();
+            for q in &approach.line {
+                result.collision_checks += 1;
+                if domain.model().in_collision(q) {
+                    let more = domain.hits(q);
+                    h.environment |= more.environment;
+                    for c in more.pairs {
+                        if !h.pairs.contains(&c) {
+                            h.pairs.push(c);
+                        }
+                    }
+                }
+            }
             if !h.is_empty() {
                 model.update(
                     a,
@@ -353,7 +376,8 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                 continue;
             }
         }
-        let target = if first_visit || rng.random::<f64>() < cfg.p_goal {
+        let towards_goal = first_visit || rng.random::<f64>() < cfg.p_goal;
+        let target = if towards_goal {
             q_goal
         } else {
             std::array::from_fn(|i| {
@@ -361,11 +385,35 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                 l.lower + rng.random::<f64>() * (l.upper - l.lower)
             })
         };
-        let near = tree.nearest(s, &target);
-        let (q_new, at_target) = steer(&tree.q[near], &target, cfg.step);
-        let (h, checks) = domain.motion_hits(&tree.q[near], &q_new);
-        result.collision_checks += checks;
-        if !h.is_empty() {
+        // Extend greedily (RRT-Connect's connect): step towards the target until it is reached
+        // or a step collides. Progress and the blocking collision each count as a sample.
+        let mut node = tree.nearest(s, &target);
+        let mut blocked = None;
+        let mut reached = false;
+        let mut closest = false;
+        let mut progressed = false;
+        loop {
+            let (q_new, at_target) = steer(&tree.q[node], &target, cfg.step);
+            let (h, checks) = domain.motion_hits(&tree.q[node], &q_new);
+            result.collision_checks += checks;
+            if !h.is_empty() {
+                blocked = Some(h);
+                break;
+            }
+            let d = dist2(&q_new, &q_goal);
+            closest |= d < best_dist;
+            best_dist = best_dist.min(d);
+            node = tree.push(q_new, s, node);
+            progressed = true;
+            if at_target {
+                reached = true;
+                break;
+            }
+        }
+        if progressed {
+            model.update(a, &state, &Sample::Free { closest });
+        }
+        if let Some(h) = &blocked {
             model.update(
                 a,
                 &state,
@@ -374,27 +422,33 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                     pairs: &h.pairs,
                 },
             );
-            continue;
         }
-        let d = dist2(&q_new, &q_goal);
-        model.update(
-            a,
-            &state,
-            &Sample::Free {
-                closest: d < best_dist,
-            },
-        );
-        best_dist = best_dist.min(d);
-        let node = tree.push(q_new, s, near);
-        if at_target && target == q_goal {
-            let next = tree.intern(&p.states[r + 1]);
-            let transition = tree.push(q_goal, next, node);
+        if reached && towards_goal {
+            // Down the approach to q_end(a), then the transition, then back out along the
+            // approach in the new state when that is free (the retreat).
+            for q in approach.line.iter().skip(1) {
+                node = tree.push(*q, s, node);
+            }
+            let next_state = p.states[r + 1].clone();
+            let next = tree.intern(&next_state);
+            let transition = tree.push(approach.q_end, next, node);
             tree.via[transition] = Some(a);
             tree.reached.insert((s, a), transition);
             if r + 1 == p.actions.len() {
                 result.solution = Some(extract(domain, &tree, transition));
                 finish(&mut result, &tree, None);
                 return result;
+            }
+            domain.set_state(&next_state);
+            let retreat_free = approach.line.iter().rev().skip(1).all(|q| {
+                result.collision_checks += 1;
+                !domain.model().in_collision(q)
+            });
+            if retreat_free {
+                let mut back = transition;
+                for q in approach.line.iter().rev().skip(1) {
+                    back = tree.push(*q, next, back);
+                }
             }
             model.set_solved(a, &state);
             r += 1;

@@ -126,5 +126,5 @@ pub fn sampled_locations(d: &Domain) -> usize {
         .iter()
         .filter(|l| matches!(l, Location::OnRegion(_)))
         .count()
-        .saturating_sub(d.problem.poses.len())
+        .saturating_sub(if d.finite() { d.problem.poses.len() } else { 0 })
 }

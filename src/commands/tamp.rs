@@ -1,0 +1,142 @@
+//! `palletwin tamp solve`: one TAMP problem (thesis ch. 2) with PROTAMP-RRT, the solution
+//! replayed by the validator.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use plan::tamp::{ActionKind, Domain, DomainOptions, ProtampConfig, solve, validate};
+use world::tamp::TampProblem;
+
+use crate::Failure;
+
+/// The TAMP planners.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Planner {
+    /// PROTAMP-RRT (thesis §2.2).
+    Protamp,
+}
+
+/// `palletwin tamp solve`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SolveArgs {
+    /// The problem file (scenarios/tamp/*.toml).
+    pub scenario: PathBuf,
+    /// The planner.
+    #[arg(long, value_enum, default_value_t = Planner::Protamp)]
+    pub planner: Planner,
+    /// Planner seed: the same seed gives the same solution.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Wall-clock budget (s).
+    #[arg(long, default_value_t = 60.0)]
+    pub time_limit: f64,
+    /// Sample new significant poses and aim at the goal regions (the unlimited symbolic space);
+    /// without it, the file's predefined poses only, and the goals at their poses.
+    #[arg(long)]
+    pub unlimited: bool,
+    /// Print JSON: solved, planning_time_s, configurations, symbolic_states, actions (with
+    /// their joint paths, rad), and the validator's verdict.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Solve, validate, report.
+pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        return Err(Failure::Input(format!(
+            "--time-limit: {} is not a positive number of seconds",
+            args.time_limit
+        )));
+    }
+    let problem = TampProblem::load(&args.scenario).map_err(|e| Failure::Input(e.to_string()))?;
+    let mut domain = Domain::new(&problem, DomainOptions::default(), !args.unlimited)
+        .map_err(|e| Failure::Job(e.to_string()))?;
+    let cfg = ProtampConfig {
+        seed: args.seed,
+        time_limit: Duration::from_secs_f64(args.time_limit),
+        sample_poses: args.unlimited,
+        ..ProtampConfig::default()
+    };
+    let result = match args.planner {
+        Planner::Protamp => solve(&mut domain, &cfg),
+    };
+    let verdict = result
+        .solution
+        .as_ref()
+        .map(|s| validate(&domain, s, 0.0).map_err(|e| e.to_string()));
+    if args.json {
+        let actions: Vec<serde_json::Value> = result
+            .solution
+            .iter()
+            .flatten()
+            .map(|s| {
+                let a = &domain.actions[s.action];
+                serde_json::json!({
+                    "name": s.name,
+                    "kind": match a.kind { ActionKind::Pick => "pick", ActionKind::Place { .. } => "place" },
+                    "object": domain.problem.objects[a.object].name,
+                    "from_location": a.from,
+                    "to_location": a.to,
+                    "grasp": a.grasp.face.as_str(),
+                    "q_end": a.q_end,
+                    "path": s.path,
+                })
+            })
+            .collect();
+        let v = serde_json::json!({
+            "problem": problem.name,
+            "planner": "protamp",
+            "seed": args.seed,
+            "solved": result.solution.is_some(),
+            "failure": result.failure,
+            "valid": verdict.as_ref().map(|v| v.is_ok()),
+            "invalid_reason": verdict.as_ref().and_then(|v| v.as_ref().err()),
+            "planning_time_s": result.planning_time_s,
+            "configurations": result.configurations,
+            "symbolic_states": result.symbolic_states,
+            "iterations": result.iterations,
+            "task_plans": result.task_plans,
+            "sampled_poses": result.sampled_poses,
+            "collision_checks": result.collision_checks,
+            "actions": actions,
+        });
+        return Ok(format!("{v:#}\n"));
+    }
+    let picks = domain
+        .actions
+        .iter()
+        .filter(|a| a.kind == ActionKind::Pick)
+        .count();
+    let mut out = format!(
+        "{} locations, {} pick and {} place actions\n",
+        domain.locations.len(),
+        picks,
+        domain.actions.len() - picks
+    );
+    out += &format!(
+        "{}: {} in {:.3} s ({} configurations, {} symbolic states, {} task plans, {} sampled poses, {} collision checks)\n",
+        problem.name,
+        match &result.solution {
+            Some(s) => format!("solved, {} actions", s.len()),
+            None => format!(
+                "not solved ({})",
+                result.failure.as_deref().unwrap_or("unknown")
+            ),
+        },
+        result.planning_time_s,
+        result.configurations,
+        result.symbolic_states,
+        result.task_plans,
+        result.sampled_poses,
+        result.collision_checks,
+    );
+    for (i, s) in result.solution.iter().flatten().enumerate() {
+        out += &format!("  {:>2}. {} ({} waypoints)\n", i + 1, s.name, s.path.len());
+    }
+    match verdict {
+        Some(Ok(())) => out += "validated: every state collision-free at 0.005 rad, goal met\n",
+        Some(Err(e)) => return Err(Failure::Job(format!("{out}invalid solution: {e}"))),
+        None => {}
+    }
+    Ok(out)
+}
