@@ -716,3 +716,40 @@ fn the_cycle_study_writes_table_4_3() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--configs: `M5`"), "{}", stderr(&o));
 }
+
+#[test]
+fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
+    let file = repo("scenarios/tamp/transfer1.toml");
+    let o = palletwin(&["tamp", "solve", file.to_str().unwrap(), "--seed", "3", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["solved"], true, "{v}");
+    assert_eq!(v["valid"], true, "{v}");
+    assert!(v["planning_time_s"].as_f64().unwrap() > 0.0);
+    assert!(v["configurations"].as_u64().unwrap() > 1);
+    assert!(v["symbolic_states"].as_u64().unwrap() >= 7);
+    let actions = v["actions"].as_array().unwrap();
+    assert_eq!(actions.len(), 6);
+    assert_eq!(actions[0]["kind"], "pick");
+    assert!(actions[0]["path"].as_array().unwrap().len() >= 2);
+    // Text output names the actions and the validator's verdict.
+    let text = stdout(&palletwin(&["tamp", "solve", file.to_str().unwrap(), "--seed", "3"]));
+    assert!(text.contains("validated") && text.contains("place(O3"), "{text}");
+    // A bad field: one line naming the file, the field and the fix; exit 2.
+    let dir = std::env::temp_dir().join(format!("palletwin-tamp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    let src = std::fs::read_to_string(&file).unwrap();
+    std::fs::write(&bad, src.replace("grasps = [\"top\"]", "grasps = []")).unwrap();
+    let o = palletwin(&["tamp", "solve", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.toml") && err.contains("object[0].grasps") && err.contains("fix:"),
+        "{err}"
+    );
+    let o = palletwin(&["tamp", "solve", file.to_str().unwrap(), "--time-limit", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--time-limit"));
+    std::fs::remove_dir_all(&dir).ok();
+}
