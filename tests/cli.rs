@@ -720,7 +720,14 @@ fn the_cycle_study_writes_table_4_3() {
 #[test]
 fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
     let file = repo("scenarios/tamp/transfer1.toml");
-    let o = palletwin(&["tamp", "solve", file.to_str().unwrap(), "--seed", "3", "--json"]);
+    let o = palletwin(&[
+        "tamp",
+        "solve",
+        file.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["solved"], true, "{v}");
@@ -733,8 +740,17 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
     assert_eq!(actions[0]["kind"], "pick");
     assert!(actions[0]["path"].as_array().unwrap().len() >= 2);
     // Text output names the actions and the validator's verdict.
-    let text = stdout(&palletwin(&["tamp", "solve", file.to_str().unwrap(), "--seed", "3"]));
-    assert!(text.contains("validated") && text.contains("place(O3"), "{text}");
+    let text = stdout(&palletwin(&[
+        "tamp",
+        "solve",
+        file.to_str().unwrap(),
+        "--seed",
+        "3",
+    ]));
+    assert!(
+        text.contains("validated") && text.contains("place(O3"),
+        "{text}"
+    );
     // A bad field: one line naming the file, the field and the fix; exit 2.
     let dir = std::env::temp_dir().join(format!("palletwin-tamp-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

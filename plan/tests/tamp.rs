@@ -177,3 +177,45 @@ fn culprit_needs_the_panel_moved() {
         .unwrap_or_else(|| panic!("{:?}", r.failure));
     validate(&d, sol, 0.0).unwrap();
 }
+
+#[test]
+fn sampled_poses_lie_in_their_region_are_reachable_and_add_actions() {
+    use rand::SeedableRng;
+    let p = problem("transfer1");
+    let sample = |seed: u64| {
+        let mut d = Domain::new(&p, DomainOptions::default(), false).unwrap();
+        // The unlimited space starts from the starts alone: no place action yet.
+        assert_eq!(d.locations.len(), 3);
+        assert!(d.actions.iter().all(|a| a.kind == ActionKind::Pick));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut added = Vec::new();
+        for _ in 0..4 {
+            let before = d.actions.len();
+            let l = d
+                .sample_location(0, &mut rng, 50)
+                .expect("a reachable pose");
+            let plan::tamp::Location::OnRegion(pose) = d.locations[l] else {
+                panic!("a region pose")
+            };
+            let region = &p.regions[0];
+            assert!(
+                region.holds(&p.objects[0].size, pose.xy, pose.yaw),
+                "{pose:?}"
+            );
+            // Reachable: picks at the new pose, and places into it from the starts.
+            let new = &d.actions[before..];
+            assert!(
+                new.iter()
+                    .any(|a| a.kind == ActionKind::Pick && a.from == l)
+            );
+            assert!(
+                new.iter()
+                    .any(|a| matches!(a.kind, ActionKind::Place { .. }) && a.to == l)
+            );
+            added.push(pose.xy);
+        }
+        added
+    };
+    assert_eq!(sample(5), sample(5), "same seed, same poses");
+    assert_ne!(sample(5), sample(6));
+}
