@@ -409,25 +409,7 @@ fn describe(e: &Event) -> (TextLogLevel, String) {
 
 impl Observer for Recorder {
     fn start(&mut self, twin: &Twin) -> Result<(), String> {
-        self.capsules = twin
-            .model()
-            .chain
-            .links
-            .iter()
-            .flat_map(|l| {
-                l.collisions.iter().filter_map(move |c| match c.shape {
-                    CollisionShape::Capsule { radius, length } => Some((
-                        l.frame,
-                        l.frame_from_link
-                            * c.link_from_shape
-                            * Isometry3::translation(0.0, 0.0, -length / 2.0),
-                        length,
-                        radius,
-                    )),
-                    _ => None,
-                })
-            })
-            .collect();
+        self.capsules = arm_capsules(&twin.model().chain);
         self.log_static_scene(twin).map_err(err)?;
         let obs = robots::Robot::observe(twin);
         self.log_tick(twin, &obs, 0).map_err(err)
@@ -444,6 +426,153 @@ impl Observer for Recorder {
             .map_err(err)?;
         self.flush()
     }
+}
+
+/// The arm's capsules: chain frame, `frame_from_capsule` (base of the +z capsule), length,
+/// radius.
+fn arm_capsules(chain: &robots::KinematicChain) -> Vec<(usize, Isometry3<f64>, f64, f64)> {
+    chain
+        .links
+        .iter()
+        .flat_map(|l| {
+            l.collisions.iter().filter_map(move |c| match c.shape {
+                CollisionShape::Capsule { radius, length } => Some((
+                    l.frame,
+                    l.frame_from_link
+                        * c.link_from_shape
+                        * Isometry3::translation(0.0, 0.0, -length / 2.0),
+                    length,
+                    radius,
+                )),
+                _ => None,
+            })
+        })
+        .collect()
+}
+
+/// Write a TAMP solution (thesis ch. 2) to `path`: the obstacles and regions, the objects where
+/// each action leaves them, the arm along every path (timeline `step`, one state per 0.05 rad),
+/// the TCP of every configuration of the tree, and the action names as a text log.
+pub fn record_tamp(
+    path: &Path,
+    domain: &plan::tamp::Domain,
+    result: &plan::tamp::TampResult,
+) -> Result<(), String> {
+    let p = &domain.problem;
+    let rec = RecordingStreamBuilder::new(APP_ID)
+        .recording_id(format!("tamp-{}", p.name))
+        .save(path)
+        .map_err(|e| format!("--record {}: {e}", path.display()))?;
+    rec.set_log_time_enabled(false);
+    let log = || -> Result<(), rerun::RecordingStreamError> {
+        rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        rec.log_static(
+            "world/obstacles",
+            &Boxes3D::from_centers_and_half_sizes(
+                p.obstacles
+                    .iter()
+                    .map(|o| v3(&o.world_from_box.translation.vector)),
+                p.obstacles.iter().map(|o| v3(&(o.size / 2.0))),
+            )
+            .with_colors([Color::from_rgb(150, 150, 160)])
+            .with_fill_mode(rerun::FillMode::Solid),
+        )?;
+        rec.log_static(
+            "world/regions",
+            &Boxes3D::from_centers_and_half_sizes(
+                p.regions
+                    .iter()
+                    .map(|r| v3(&(r.center + Vector3::new(0.0, 0.0, 0.002)))),
+                p.regions
+                    .iter()
+                    .map(|r| [r.size[0] as f32 / 2.0, r.size[1] as f32 / 2.0, 0.002]),
+            )
+            .with_labels(p.regions.iter().map(|r| r.name.clone()))
+            .with_colors([Color::from_rgb(80, 160, 80)]),
+        )?;
+        let chain = &domain.robot.chain;
+        let capsules = arm_capsules(chain);
+        rec.log_static(
+            "world/robot/links",
+            &Capsules3D::update_fields()
+                .with_lengths(capsules.iter().map(|c| c.2 as f32))
+                .with_radii(capsules.iter().map(|c| c.3 as f32))
+                .with_colors([Color::from_rgb(120, 170, 220)]),
+        )?;
+        let tcp = |q: &robots::Joints| {
+            (p.world_from_base * chain.flange_pose(q) * domain.gripper.flange_from_tcp)
+                .translation
+                .vector
+        };
+        rec.log_static(
+            "world/tree",
+            &Points3D::new(result.tree.iter().map(|q| v3(&tcp(q))))
+                .with_radii([0.003f32])
+                .with_colors([Color::from_rgb(200, 200, 60)]),
+        )?;
+        let colors: Vec<Color> = p
+            .objects
+            .iter()
+            .map(|o| match o.color.as_deref() {
+                Some("red") => Color::from_rgb(210, 50, 50),
+                Some("blue") => Color::from_rgb(50, 80, 210),
+                _ => Color::from_rgb(200, 160, 90),
+            })
+            .collect();
+        rec.log_static(
+            "world/objects",
+            &Boxes3D::update_fields()
+                .with_half_sizes(p.objects.iter().map(|o| v3(&(o.size / 2.0))))
+                .with_labels(p.objects.iter().map(|o| o.name.clone()))
+                .with_colors(colors)
+                .with_fill_mode(rerun::FillMode::Solid),
+        )?;
+        let mut step = 0i64;
+        for solved in result.solution.iter().flatten() {
+            rec.set_time_sequence("step", step);
+            rec.log("log", &TextLog::new(solved.name.clone()))?;
+            let held = solved.state.held.map(|(o, pick)| {
+                let g = domain.actions[pick as usize].grasp;
+                (o as usize, domain.flange_from_object(o as usize, g))
+            });
+            let path = plan::JointPath {
+                waypoints: solved.path.clone(),
+            };
+            for q in path.interpolated(0.05) {
+                rec.set_time_sequence("step", step);
+                let frames = chain.frames(&q);
+                let poses: Vec<Isometry3<f64>> = capsules
+                    .iter()
+                    .map(|(k, f, _, _)| p.world_from_base * frames.base_from_frame[*k] * f)
+                    .collect();
+                rec.log(
+                    "world/robot/links",
+                    &Capsules3D::update_fields()
+                        .with_translations(poses.iter().map(|x| v3(&x.translation.vector)))
+                        .with_quaternions(poses.iter().map(quat)),
+                )?;
+                let world_from_flange = p.world_from_base * frames.base_from_flange;
+                let objects: Vec<Isometry3<f64>> = (0..p.objects.len())
+                    .map(|o| match held {
+                        Some((h, flange_from_object)) if h == o => {
+                            world_from_flange * flange_from_object
+                        }
+                        _ => domain.world_from_object(o, solved.state.at[o] as usize),
+                    })
+                    .collect();
+                rec.log(
+                    "world/objects",
+                    &Boxes3D::update_fields()
+                        .with_centers(objects.iter().map(|x| v3(&x.translation.vector)))
+                        .with_quaternions(objects.iter().map(quat)),
+                )?;
+                step += 1;
+            }
+        }
+        Ok(())
+    };
+    log().map_err(err)?;
+    rec.flush_blocking().map_err(err)
 }
 
 /// The report without its wall-clock fields, for recordings that repeat bit for bit.

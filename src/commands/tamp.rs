@@ -34,6 +34,9 @@ pub struct SolveArgs {
     /// without it, the file's predefined poses only, and the goals at their poses.
     #[arg(long)]
     pub unlimited: bool,
+    /// Write a Rerun recording (.rrd) of the tree and the solution.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
     /// Print JSON: solved, planning_time_s, configurations, symbolic_states, actions (with
     /// their joint paths, rad), and the validator's verdict.
     #[arg(long)]
@@ -64,6 +67,9 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
         .solution
         .as_ref()
         .map(|s| validate(&domain, s, 0.0).map_err(|e| e.to_string()));
+    if let Some(path) = &args.record {
+        palletwin::record::record_tamp(path, &domain, &result).map_err(Failure::Job)?;
+    }
     if args.json {
         let actions: Vec<serde_json::Value> = result
             .solution

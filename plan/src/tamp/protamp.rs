@@ -116,6 +116,8 @@ pub struct TampResult {
     pub sampled_poses: usize,
     /// Collision checks.
     pub collision_checks: usize,
+    /// Every configuration of the tree (for recordings).
+    pub tree: Vec<Joints>,
 }
 
 /// The unified tree.
@@ -235,6 +237,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
         task_plans: 0,
         sampled_poses: 0,
         collision_checks: 0,
+        tree: Vec::new(),
     };
     let mut plan: Option<TaskPlan> = None;
     let mut p_best = 1.0;
@@ -247,6 +250,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
         result.planning_time_s = t0.elapsed().as_secs_f64();
         result.configurations = tree.q.len();
         result.symbolic_states = tree.by_state.iter().filter(|v| !v.is_empty()).count();
+        result.tree = tree.q.clone();
     };
     // Task planning, with new poses sampled while the plan is unlikely (lines 4-11).
     let replan = |domain: &mut Domain,
