@@ -764,6 +764,20 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
         err.contains("bad.toml") && err.contains("object[0].grasps") && err.contains("fix:"),
         "{err}"
     );
+    let o = palletwin(&[
+        "tamp",
+        "solve",
+        file.to_str().unwrap(),
+        "--planner",
+        "tm-rrt",
+        "--unlimited",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("finite symbolic space"),
+        "{}",
+        stderr(&o)
+    );
     let o = palletwin(&["tamp", "solve", file.to_str().unwrap(), "--time-limit", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--time-limit"));

@@ -219,3 +219,39 @@ fn sampled_poses_lie_in_their_region_are_reachable_and_add_actions() {
     assert_eq!(sample(5), sample(5), "same seed, same poses");
     assert_ne!(sample(5), sample(6));
 }
+
+#[test]
+fn tm_rrt_solves_transfer1_and_extraction_and_repeats_itself() {
+    use plan::tamp::tmrrt::{TmRrtConfig, solve as tm_solve};
+    for name in ["transfer1", "extraction"] {
+        let p = problem(name);
+        let run = |seed| {
+            let mut d = Domain::new(&p, DomainOptions::default(), true).unwrap();
+            let cfg = TmRrtConfig {
+                seed,
+                time_limit: Duration::from_secs(120),
+                ..TmRrtConfig::default()
+            };
+            let r = tm_solve(&mut d, &cfg);
+            let sol = r
+                .solution
+                .clone()
+                .unwrap_or_else(|| panic!("{name} seed {seed}: {:?}", r.failure));
+            validate(&d, &sol, 0.0).unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
+            r
+        };
+        for seed in 1..=3 {
+            let r = run(seed);
+            assert_eq!(r.task_plans, 0, "TM-RRT has no task planner");
+        }
+        assert_eq!(
+            run(7).solution,
+            run(7).solution,
+            "{name}: same seed, same solution"
+        );
+    }
+    // Unlimited space is PROTAMP-RRT's alone: TM-RRT refuses a domain without goal poses.
+    let mut d = Domain::new(&problem("transfer1"), DomainOptions::default(), false).unwrap();
+    let r = tm_solve(&mut d, &TmRrtConfig::default());
+    assert!(r.solution.is_none() && r.failure.unwrap().contains("finite"));
+}

@@ -14,6 +14,17 @@ use crate::Failure;
 pub enum Planner {
     /// PROTAMP-RRT (thesis §2.2).
     Protamp,
+    /// TM-RRT (Caccavale & Finzi 2022; finite symbolic space only).
+    TmRrt,
+}
+
+impl Planner {
+    fn as_str(self) -> &'static str {
+        match self {
+            Planner::Protamp => "protamp",
+            Planner::TmRrt => "tm-rrt",
+        }
+    }
 }
 
 /// `palletwin tamp solve`.
@@ -60,8 +71,22 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
         sample_poses: args.unlimited,
         ..ProtampConfig::default()
     };
+    if args.unlimited && args.planner != Planner::Protamp {
+        return Err(Failure::Input(format!(
+            "--unlimited: {} plans in the finite symbolic space only; leave --unlimited out",
+            args.planner.as_str()
+        )));
+    }
     let result = match args.planner {
         Planner::Protamp => solve(&mut domain, &cfg),
+        Planner::TmRrt => plan::tamp::tmrrt::solve(
+            &mut domain,
+            &plan::tamp::tmrrt::TmRrtConfig {
+                seed: args.seed,
+                time_limit: cfg.time_limit,
+                ..Default::default()
+            },
+        ),
     };
     let verdict = result
         .solution
@@ -91,7 +116,7 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
             .collect();
         let v = serde_json::json!({
             "problem": problem.name,
-            "planner": "protamp",
+            "planner": args.planner.as_str(),
             "seed": args.seed,
             "solved": result.solution.is_some(),
             "failure": result.failure,

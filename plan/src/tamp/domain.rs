@@ -590,6 +590,33 @@ impl Domain {
         }
     }
 
+    /// Every object/pose pair an object may take (one per slot of the collision world), sorted.
+    pub fn all_pairs(&self) -> Vec<Pair> {
+        let mut v: Vec<Pair> = self.slot_pairs.values().copied().collect();
+        v.sort();
+        v
+    }
+
+    /// The goal as pairs, in the finite space: each goal object at the location of its goal
+    /// pose (`None` when a goal has no pose or its pose is not a location).
+    pub fn goal_pairs(&self) -> Option<Vec<Pair>> {
+        self.problem
+            .goals
+            .iter()
+            .map(|g| {
+                let pose = self.problem.poses[g.pose?];
+                let l = self
+                    .locations
+                    .iter()
+                    .position(|l| *l == Location::OnRegion(pose))?;
+                Some(Pair {
+                    object: g.object as u32,
+                    location: l as u32,
+                })
+            })
+            .collect()
+    }
+
     /// A readable name of action `a`.
     pub fn action_name(&self, a: usize) -> String {
         let act = &self.actions[a];

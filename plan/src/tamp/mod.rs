@@ -7,6 +7,8 @@ pub mod prob;
 pub mod protamp;
 pub mod state;
 pub mod task;
+pub mod tmrrt;
+mod tree;
 pub mod validate;
 
 pub use domain::{

@@ -23,18 +23,18 @@
 //!   it to N_min / D_min), and a sub-goal that meets the static environment makes the action 0
 //!   everywhere (sub-goals are generated free of it, so only a held object can do that).
 
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use robots::{DOF, Joints};
+use robots::Joints;
 
 use super::domain::{Domain, Hits};
 use super::prob::{ProbModel, ProbParams, Sample};
 use super::state::SymState;
 use super::task::{self, TaskOutcome, TaskPlan, TaskSearch};
+use super::tree::{Tree, dist2, extract, steer};
 
 /// PROTAMP-RRT's settings (thesis §2.3.1 defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,100 +118,6 @@ pub struct TampResult {
     pub collision_checks: usize,
     /// Every configuration of the tree (for recordings).
     pub tree: Vec<Joints>,
-}
-
-/// The unified tree.
-struct Tree {
-    q: Vec<Joints>,
-    state: Vec<usize>,
-    parent: Vec<usize>,
-    /// The action a transition node completes.
-    via: Vec<Option<usize>>,
-    states: Vec<SymState>,
-    state_ids: HashMap<SymState, usize>,
-    by_state: Vec<Vec<usize>>,
-    /// (state before, action) -> the transition node after it.
-    reached: HashMap<(usize, usize), usize>,
-}
-
-impl Tree {
-    fn new(q0: Joints, s0: SymState) -> Tree {
-        let mut t = Tree {
-            q: Vec::new(),
-            state: Vec::new(),
-            parent: Vec::new(),
-            via: Vec::new(),
-            states: Vec::new(),
-            state_ids: HashMap::new(),
-            by_state: Vec::new(),
-            reached: HashMap::new(),
-        };
-        let s = t.intern(&s0);
-        t.push(q0, s, 0);
-        t
-    }
-
-    fn intern(&mut self, s: &SymState) -> usize {
-        if let Some(&i) = self.state_ids.get(s) {
-            return i;
-        }
-        self.states.push(s.clone());
-        self.by_state.push(Vec::new());
-        self.state_ids.insert(s.clone(), self.states.len() - 1);
-        self.states.len() - 1
-    }
-
-    fn push(&mut self, q: Joints, s: usize, parent: usize) -> usize {
-        let i = self.q.len();
-        self.q.push(q);
-        self.state.push(s);
-        self.parent.push(if i == 0 { 0 } else { parent });
-        self.via.push(None);
-        self.by_state[s].push(i);
-        i
-    }
-
-    fn nearest(&self, s: usize, target: &Joints) -> usize {
-        let mut best = (f64::INFINITY, usize::MAX);
-        for &i in &self.by_state[s] {
-            let d = dist2(&self.q[i], target);
-            if d < best.0 {
-                best = (d, i);
-            }
-        }
-        best.1
-    }
-
-    /// ReachableActions: the 0-based index of the first action of `plan` whose sub-goal the
-    /// tree has not reached along the plan (`plan.actions.len()` when all are), and the
-    /// transition node of the last one reached.
-    fn reachable(&mut self, plan: &TaskPlan) -> (usize, Option<usize>) {
-        let mut last = None;
-        for (i, &a) in plan.actions.iter().enumerate() {
-            let s = self.intern(&plan.states[i]);
-            match self.reached.get(&(s, a)) {
-                Some(&n) => last = Some(n),
-                None => return (i, last),
-            }
-        }
-        (plan.actions.len(), last)
-    }
-}
-
-fn dist2(a: &Joints, b: &Joints) -> f64 {
-    (0..DOF).map(|i| (a[i] - b[i]).powi(2)).sum()
-}
-
-fn steer(from: &Joints, to: &Joints, step: f64) -> (Joints, bool) {
-    let d = dist2(from, to).sqrt();
-    if d <= step {
-        return (*to, true);
-    }
-    let t = step / d;
-    (
-        std::array::from_fn(|i| from[i] + (to[i] - from[i]) * t),
-        false,
-    )
 }
 
 /// Run PROTAMP-RRT on `domain` from q0 and s0.
@@ -460,35 +366,4 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
     }
     finish(&mut result, &tree, Some("iteration limit".into()));
     result
-}
-
-/// The solution's action paths: walk up from the last transition node, cutting at the
-/// transition nodes (the actions along the branch, which may differ from the current plan's
-/// prefix when another branch reached the same state first).
-fn extract(domain: &Domain, tree: &Tree, last: usize) -> Vec<SolvedAction> {
-    let mut chain = vec![last];
-    let mut i = last;
-    while i != 0 {
-        i = tree.parent[i];
-        chain.push(i);
-    }
-    chain.reverse();
-    let mut out = Vec::new();
-    let mut path = vec![tree.q[chain[0]]];
-    for w in chain.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        match tree.via[b] {
-            None => path.push(tree.q[b]),
-            Some(action) => {
-                out.push(SolvedAction {
-                    action,
-                    name: domain.action_name(action),
-                    state: tree.states[tree.state[a]].clone(),
-                    path: std::mem::take(&mut path),
-                });
-                path.push(tree.q[b]);
-            }
-        }
-    }
-    out
 }
