@@ -156,26 +156,31 @@ def regrasping():
 def culprit():
     s = header(
         "culprit",
-        "Take O1 out of the cupboard to the table; the panel O2 must go to the floor first",
-        "Culprit: red O1 (0.16 m wide) sits in a cupboard; blue panel O2 stands in front of the\n# opening and leaves an 0.11 m slot: the gripper (0.10 m) reaches O1 through it and can move it\n# inside, but O1 (0.12 m at its narrowest) cannot pass. With the panel on the floor, O1 comes out.",
+        "Take O1 out of the chest to the table; the panel O2 on the chest's opening must go to the floor first",
+        "Culprit: red O1 (0.16 x 0.16 x 0.12 m) stands in a closed chest under a 0.30 m square\n# opening in its lid; blue panel O2 lies on the lid and leaves 0.14 m of the opening free: the\n# gripper (0.10 m) reaches O1 through it and can lift and slide it inside, but O1 does not fit\n# through. With the panel on the floor, O1 comes out.",
     )
-    s += table("cupboard_table", 0.56, 0.98, -0.72, -0.12)
-    x0, x1, y0, y1, z1 = 0.62, 0.94, -0.67, -0.17, TOP + 0.32
-    s += obstacle("cupboard_roof", (x0, y0 - 0.02, z1), (x1, y1 + 0.02, z1 + 0.02))
-    s += obstacle("cupboard_back", (x1 - 0.02, y0 - 0.02, TOP), (x1, y1 + 0.02, z1))
-    s += obstacle("cupboard_left", (x0, y1, TOP), (x1 - 0.02, y1 + 0.02, z1))
-    s += obstacle("cupboard_right", (x0, y0 - 0.02, TOP), (x1 - 0.02, y0, z1))
-    s += table("table_body", 0.58, 0.95, 0.2, 0.7)
-    s += region("table", (0.76, 0.45, TOP), (0.36, 0.5))
-    s += region("floor", (0.45, 0.75, 0.0), (0.4, 0.6))
-    red = (0.08, 0.16, 0.12)
-    s += obj("O1", "red", red, ["front"], ["table"], (0.7, -0.29))
-    slot = (-0.345, -0.235)
-    # A fixed jamb closes the opening left of the slot; the panel closes it on the right.
-    s += obstacle("cupboard_jamb", (0.59, slot[1], TOP), (x0, y1 + 0.02, z1))
-    panel = (0.02, r(slot[0] - y0 + 0.02), 0.30)
-    s += obj("O2", "blue", panel, ["front"], ["floor"], (0.6, r((y0 - 0.02 + slot[0]) / 2)))
-    s += pose("t1", "table", (0.64, 0.45)) + pose("f1", "floor", (0.45, 0.75))
+    s += table("chest_table", 0.56, 0.98, -0.72, -0.18)
+    x0, x1, y0, y1, t = 0.6, 0.96, -0.63, -0.27, 0.02  # outer walls
+    red = (0.16, 0.16, 0.12)
+    lid = TOP + CLEAR + red[2] + 0.06  # 6 cm to lift O1 inside
+    s += obstacle("chest_front", (x0, y0, TOP), (x0 + t, y1, lid))
+    s += obstacle("chest_back", (x1 - t, y0, TOP), (x1, y1, lid))
+    s += obstacle("chest_left", (x0 + t, y1 - t, TOP), (x1 - t, y1, lid))
+    s += obstacle("chest_right", (x0 + t, y0, TOP), (x1 - t, y0 + t, lid))
+    # The lid around a 0.30 x 0.30 m opening at x 0.63-0.93, y -0.60 - -0.30.
+    hx0, hx1, hy0, hy1 = 0.63, 0.93, -0.60, -0.30
+    s += obstacle("lid_front", (x0, y0, lid), (hx0, y1, lid + t))
+    s += obstacle("lid_back", (hx1, y0, lid), (x1, y1, lid + t))
+    s += obstacle("lid_left", (hx0, hy1, lid), (hx1, y1, lid + t))
+    s += obstacle("lid_right", (hx0, y0, lid), (hx1, hy0, lid + t))
+    s += table("table_body", 0.45, 0.95, 0.2, 0.7)
+    s += region("table", (0.7, 0.45, TOP), (0.4, 0.4))
+    s += region("floor", (-0.5, 0.0, 0.0), (0.4, 0.5))  # behind the robot, within reach
+    # O1 under the free part of the opening (x 0.79-0.93).
+    s += obj("O1", "red", red, ["top"], ["table"], (0.85, -0.45))
+    panel = (0.18, 0.36, 0.02)  # x 0.61-0.79: 0.14 m of the opening left free
+    s += obj("O2", "blue", panel, ["top"], ["floor"], (0.61 + panel[0] / 2, -0.45), support=lid + t)
+    s += pose("t1", "table", (0.7, 0.45)) + pose("f1", "floor", (-0.5, 0.0))
     s += goal("O1", "table", "t1")
     return s
 

@@ -104,12 +104,11 @@ fn regrasping_puts_the_box_down_on_the_table_and_takes_it_from_the_front() {
 
 #[test]
 fn culprit_needs_the_panel_moved() {
-    // Solved (seed 2: 4 of 5 seeds solve it within 30 s, BENCHMARKS.md): the panel goes to the
-    // floor before the red box comes out.
-    let (d, r) = solve_and_validate("culprit", 2);
+    // Solved: the panel goes to the floor before the red box comes out.
+    let (d, r) = solve_and_validate("culprit", 1);
     let seq = names(&d, &r);
     assert_eq!(seq[0].0, "O2", "{seq:?}");
-    // The red box can be grasped through the slot with the panel in place (a pick whose
+    // The red box can be grasped through the opening with the panel in place (a pick whose
     // approach is free in the initial state) ...
     let p = problem("culprit");
     let mut d = Domain::new(&p, DomainOptions::default(), true).unwrap();
@@ -121,47 +120,26 @@ fn culprit_needs_the_panel_moved() {
         .iter()
         .filter(|a| a.kind == ActionKind::Pick && a.object == o1)
         .any(|a| a.approach.line.iter().all(|q| !d.model().in_collision(q)));
-    assert!(reachable, "no pick of O1 through the slot");
-    // ... but cannot pass it: the slot between the panel and the fixed jamb is wider than the
-    // gripper with its margins and narrower than any side of the box held by its front face
-    // (the box with the gripper on it: 0.08 + 0.004 + 0.11 m along x, 0.16 along y, 0.12 along z).
+    assert!(reachable, "no pick of O1 through the opening");
+    // ... but cannot pass it: the part of the lid's opening the panel leaves free is wider
+    // than the gripper with its margins and narrower than the box held by its top face.
     let panel = p.objects.iter().find(|o| o.name == "O2").unwrap();
-    let jamb = p
-        .obstacles
-        .iter()
-        .find(|o| o.name == "cupboard_jamb")
-        .unwrap();
-    let panel_left = panel.world_from_start.translation.y + panel.size.y / 2.0;
-    let jamb_right = jamb.world_from_box.translation.y - jamb.size.y / 2.0;
-    let slot = jamb_right - panel_left;
+    let lid_back = p.obstacles.iter().find(|o| o.name == "lid_back").unwrap();
+    let panel_edge = panel.world_from_start.translation.x + panel.size.x / 2.0;
+    let lid_edge = lid_back.world_from_box.translation.x - lid_back.size.x / 2.0;
+    let free = lid_edge - panel_edge;
     let block = robots::gripper::VACUUM_BLOCK_SIZE;
     let gripper = block[0] + 2.0 * plan::tamp::TAMP_MARGIN;
-    assert_eq!(p.objects[o1].grasps, [world::tamp::GraspFace::Front]);
+    assert_eq!(p.objects[o1].grasps, [world::tamp::GraspFace::Top]);
     let red = &p.objects[o1].size;
-    let held = [
-        red.x + world::tamp::PLACE_CLEARANCE + block[2],
-        red.y,
-        red.z,
-    ];
-    let narrowest = held.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(
-        gripper < slot && slot < narrowest,
-        "slot {slot}, gripper {gripper}, held box {held:?}"
+        gripper < free && free < red.x.min(red.y),
+        "free {free}, gripper {gripper}, box {red:?}"
     );
-    // The opening above the panel is too low for the box as well.
-    let roof = p
-        .obstacles
-        .iter()
-        .find(|o| o.name == "cupboard_roof")
-        .unwrap();
-    let above = roof.world_from_box.translation.z
-        - roof.size.z / 2.0
-        - (panel.world_from_start.translation.z + panel.size.z / 2.0);
-    assert!(above < narrowest, "gap above the panel {above}");
     // Without the panel (and its floor pose), the red box comes out.
     let (text, path) = problem_text("culprit");
     let fixed = text.replace(
-        "\n[[pose]]\nname = \"f1\"\nregion = \"floor\"\nxy = [0.45, 0.75]\n",
+        "\n[[pose]]\nname = \"f1\"\nregion = \"floor\"\nxy = [-0.5, 0.0]\n",
         "\n",
     );
     assert_ne!(fixed, text);

@@ -20,8 +20,9 @@ pub const TAMP_MARGIN: f64 = 0.002;
 
 /// Default length of the straight approach to a grasp or a placement (m): the RRT aims at
 /// the pre-pose this far out along the grasp face normal, as MoveIt's pick and place do.
-/// 12 cm rather than 8: Culprit's grasp through the slot then starts 4 cm clear of the panel,
-/// and 4 of 5 seeds solve it within 20 s instead of 1 (BENCHMARKS.md).
+/// 12 cm rather than 8: on a first Culprit layout (a side slot 3 mm wider than the gripper each
+/// side) the grasp through the slot then started 4 cm clear of it, and 4 of 5 seeds solved it
+/// within 20 s instead of 1 (BENCHMARKS.md).
 pub const APPROACH: f64 = 0.12;
 
 /// A sub-goal with its approach: the pre-pose configuration, the joint-space line from it to
