@@ -163,10 +163,7 @@ def culprit():
     x0, x1, y0, y1, t = 0.6, 0.96, -0.63, -0.27, 0.02  # outer walls
     red = (0.16, 0.16, 0.12)
     lid = TOP + CLEAR + red[2] + 0.06  # 6 cm to lift O1 inside
-    s += obstacle("chest_front", (x0, y0, TOP), (x0 + t, y1, lid))
-    s += obstacle("chest_back", (x1 - t, y0, TOP), (x1, y1, lid))
-    s += obstacle("chest_left", (x0 + t, y1 - t, TOP), (x1 - t, y1, lid))
-    s += obstacle("chest_right", (x0 + t, y0, TOP), (x1 - t, y0 + t, lid))
+    s += walls("chest", (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2 - t, lid - TOP, t)
     # The lid around a 0.30 x 0.30 m opening at x 0.63-0.93, y -0.60 - -0.30.
     hx0, hx1, hy0, hy1 = 0.63, 0.93, -0.60, -0.30
     s += obstacle("lid_front", (x0, y0, lid), (hx0, y1, lid + t))

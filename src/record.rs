@@ -269,17 +269,7 @@ impl Recorder {
         if self.last_q != Some(obs.q) {
             self.last_q = Some(obs.q);
             let frames = twin.link_frames();
-            let poses: Vec<Isometry3<f64>> = self
-                .capsules
-                .iter()
-                .map(|(k, frame_from_capsule, _, _)| frames[*k] * frame_from_capsule)
-                .collect();
-            rec.log(
-                "world/robot/links",
-                &Capsules3D::update_fields()
-                    .with_translations(poses.iter().map(|p| v3(&p.translation.vector)))
-                    .with_quaternions(poses.iter().map(quat)),
-            )?;
+            log_links(rec, &self.capsules, |k| frames[k])?;
             if let Some(f) = frames.last() {
                 rec.log(
                     "world/robot/flange",
@@ -450,6 +440,24 @@ fn arm_capsules(chain: &robots::KinematicChain) -> Vec<(usize, Isometry3<f64>, f
         .collect()
 }
 
+/// Log the arm's capsule poses (`world/robot/links`) given each chain frame's world pose.
+fn log_links(
+    rec: &RecordingStream,
+    capsules: &[(usize, Isometry3<f64>, f64, f64)],
+    world_from_frame: impl Fn(usize) -> Isometry3<f64>,
+) -> Result<(), rerun::RecordingStreamError> {
+    let poses: Vec<Isometry3<f64>> = capsules
+        .iter()
+        .map(|(k, frame_from_capsule, _, _)| world_from_frame(*k) * frame_from_capsule)
+        .collect();
+    rec.log(
+        "world/robot/links",
+        &Capsules3D::update_fields()
+            .with_translations(poses.iter().map(|p| v3(&p.translation.vector)))
+            .with_quaternions(poses.iter().map(quat)),
+    )
+}
+
 /// Write a TAMP solution (thesis ch. 2) to `path`: the obstacles and regions, the objects where
 /// each action leaves them, the arm along every path (timeline `step`, one state per 0.05 rad),
 /// the TCP of every configuration of the tree, and the action names as a text log.
@@ -541,16 +549,9 @@ pub fn record_tamp(
             for q in path.interpolated(0.05) {
                 rec.set_time_sequence("step", step);
                 let frames = chain.frames(&q);
-                let poses: Vec<Isometry3<f64>> = capsules
-                    .iter()
-                    .map(|(k, f, _, _)| p.world_from_base * frames.base_from_frame[*k] * f)
-                    .collect();
-                rec.log(
-                    "world/robot/links",
-                    &Capsules3D::update_fields()
-                        .with_translations(poses.iter().map(|x| v3(&x.translation.vector)))
-                        .with_quaternions(poses.iter().map(quat)),
-                )?;
+                log_links(&rec, &capsules, |k| {
+                    p.world_from_base * frames.base_from_frame[k]
+                })?;
                 let world_from_flange = p.world_from_base * frames.base_from_flange;
                 let objects: Vec<Isometry3<f64>> = (0..p.objects.len())
                     .map(|o| match held {

@@ -432,12 +432,7 @@ impl ScenarioFile {
                 path: path.to_path_buf(),
             });
         }
-        let de = toml::Deserializer::parse(src).map_err(|e| toml_error(src, path, None, &e))?;
-        serde_path_to_error::deserialize(de).map_err(|e| {
-            let field = e.path().to_string();
-            let field = (field != ".").then_some(field);
-            toml_error(src, path, field, e.inner())
-        })
+        parse_toml(src, path, SCENARIO_NEEDS)
     }
 
     /// Read and parse a scenario file.
@@ -568,15 +563,8 @@ pub(crate) fn read_text(path: &Path) -> Result<String, ScenarioError> {
     })
 }
 
-fn toml_error(src: &str, path: &Path, field: Option<String>, e: &toml::de::Error) -> ScenarioError {
-    toml_error_with(
-        src,
-        path,
-        field,
-        e,
-        "a scenario needs `name`, [robot] with `model`, and [cell.rack] or [cell.cart] (see scenarios/README.md)",
-    )
-}
+/// What a scenario file must hold (appended to a missing-field error).
+const SCENARIO_NEEDS: &str = "a scenario needs `name`, [robot] with `model`, and [cell.rack] or [cell.cart] (see scenarios/README.md)";
 
 /// Parse TOML text into `T`, with errors that name the file, the line and the field;
 /// `needs` says what a file of this kind must hold (appended to a missing top-level field).
@@ -585,16 +573,15 @@ pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(
     path: &Path,
     needs: &str,
 ) -> Result<T, ScenarioError> {
-    let de =
-        toml::Deserializer::parse(src).map_err(|e| toml_error_with(src, path, None, &e, needs))?;
+    let de = toml::Deserializer::parse(src).map_err(|e| toml_error(src, path, None, &e, needs))?;
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
         let field = (field != ".").then_some(field);
-        toml_error_with(src, path, field, e.inner(), needs)
+        toml_error(src, path, field, e.inner(), needs)
     })
 }
 
-fn toml_error_with(
+fn toml_error(
     src: &str,
     path: &Path,
     field: Option<String>,

@@ -135,9 +135,9 @@ pub struct Domain {
     configs: HashMap<(usize, Grasp, usize), Vec<Approach>>,
     /// Pick actions by (object, grasp).
     picks: HashMap<(usize, Grasp), Vec<usize>>,
-    /// Applicable actions by (held pick or none, object, location) are found by scanning;
-    /// picks by (object, location) and places by pick speed that up.
+    /// Pick actions by (object, location): the candidates when nothing is held.
     picks_at: HashMap<(usize, usize), Vec<usize>>,
+    /// Place actions by the pick they follow: the candidates while it holds.
     places_of: HashMap<usize, Vec<usize>>,
 }
 

@@ -96,7 +96,7 @@ pub struct SolvedAction {
 }
 
 /// How a TAMP planner ended.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct TampResult {
     /// The solution, if one was found.
     pub solution: Option<Vec<SolvedAction>>,
@@ -133,31 +133,13 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
         max_nodes: cfg.max_task_nodes,
     };
     let limits = domain.robot.chain.limits();
-    let mut result = TampResult {
-        solution: None,
-        failure: None,
-        planning_time_s: 0.0,
-        configurations: 0,
-        symbolic_states: 0,
-        iterations: 0,
-        task_plans: 0,
-        sampled_poses: 0,
-        collision_checks: 0,
-        tree: Vec::new(),
-    };
+    let mut result = TampResult::default();
     let mut plan: Option<TaskPlan> = None;
     let mut p_best = 1.0;
     let mut r = 0usize;
     let mut last_goal: Option<(usize, usize)> = None;
     // Closest distance to the current sub-goal among the tree's nodes of its state.
     let mut best_dist = f64::INFINITY;
-    let finish = |result: &mut TampResult, tree: &Tree, failure: Option<String>| {
-        result.failure = failure;
-        result.planning_time_s = t0.elapsed().as_secs_f64();
-        result.configurations = tree.q.len();
-        result.symbolic_states = tree.by_state.iter().filter(|v| !v.is_empty()).count();
-        result.tree = tree.q.clone();
-    };
     // Task planning, with new poses sampled while the plan is unlikely (lines 4-11).
     let replan = |domain: &mut Domain,
                   model: &ProbModel,
@@ -210,7 +192,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
     for it in 0..cfg.max_iterations {
         result.iterations = it + 1;
         if t0.elapsed() > cfg.time_limit {
-            finish(&mut result, &tree, Some("time limit".into()));
+            tree.finish(&mut result, t0, Some("time limit".into()));
             return result;
         }
         let needs_plan = match &plan {
@@ -232,7 +214,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                     plan = Some(p);
                 }
                 Err(why) => {
-                    finish(&mut result, &tree, Some(why));
+                    tree.finish(&mut result, t0, Some(why));
                     return result;
                 }
             }
@@ -242,7 +224,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
             // Every sub-goal of the plan is already in the tree.
             let (_, last) = tree.reachable(p);
             result.solution = Some(extract(domain, &tree, last.expect("a reached action")));
-            finish(&mut result, &tree, None);
+            tree.finish(&mut result, t0, None);
             return result;
         }
         let a = p.actions[r];
@@ -336,34 +318,17 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
         if reached && towards_goal {
             // Down the approach to q_end(a), then the transition, then back out along the
             // approach in the new state when that is free (the retreat).
-            for q in approach.line.iter().skip(1) {
-                node = tree.push(*q, s, node);
-            }
-            let next_state = p.states[r + 1].clone();
-            let next = tree.intern(&next_state);
-            let transition = tree.push(approach.q_end, next, node);
-            tree.via[transition] = Some(a);
-            tree.reached.insert((s, a), transition);
+            let transition = tree.add_action(node, s, a, &approach, &p.states[r + 1]);
             if r + 1 == p.actions.len() {
                 result.solution = Some(extract(domain, &tree, transition));
-                finish(&mut result, &tree, None);
+                tree.finish(&mut result, t0, None);
                 return result;
             }
-            domain.set_state(&next_state);
-            let retreat_free = approach.line.iter().rev().skip(1).all(|q| {
-                result.collision_checks += 1;
-                !domain.model().in_collision(q)
-            });
-            if retreat_free {
-                let mut back = transition;
-                for q in approach.line.iter().rev().skip(1) {
-                    back = tree.push(*q, next, back);
-                }
-            }
+            result.collision_checks += tree.add_retreat(domain, transition, &approach);
             model.set_solved(a, &state);
             r += 1;
         }
     }
-    finish(&mut result, &tree, Some("iteration limit".into()));
+    tree.finish(&mut result, t0, Some("iteration limit".into()));
     result
 }

@@ -155,29 +155,11 @@ pub fn solve(domain: &mut Domain, cfg: &TmRrtConfig) -> TampResult {
     let mut tree = Tree::new(domain.problem.home, s0);
     let limits = domain.robot.chain.limits();
     let atoms = Atoms::of(domain);
-    let mut result = TampResult {
-        solution: None,
-        failure: None,
-        planning_time_s: 0.0,
-        configurations: 0,
-        symbolic_states: 0,
-        iterations: 0,
-        task_plans: 0,
-        sampled_poses: 0,
-        collision_checks: 0,
-        tree: Vec::new(),
-    };
-    let finish = |result: &mut TampResult, tree: &Tree, failure: Option<String>| {
-        result.failure = failure;
-        result.planning_time_s = t0.elapsed().as_secs_f64();
-        result.configurations = tree.q.len();
-        result.symbolic_states = tree.by_state.iter().filter(|v| !v.is_empty()).count();
-        result.tree = tree.q.clone();
-    };
+    let mut result = TampResult::default();
     let Some(goal_pairs) = domain.goal_pairs() else {
-        finish(
+        tree.finish(
             &mut result,
-            &tree,
+            t0,
             Some("TM-RRT needs a goal pose for every goal (the finite symbolic space)".into()),
         );
         return result;
@@ -201,7 +183,7 @@ pub fn solve(domain: &mut Domain, cfg: &TmRrtConfig) -> TampResult {
     for it in 0..cfg.max_iterations {
         result.iterations = it + 1;
         if t0.elapsed() > cfg.time_limit {
-            finish(&mut result, &tree, Some("time limit".into()));
+            tree.finish(&mut result, t0, Some("time limit".into()));
             return result;
         }
         // RANDOM_SYM.
@@ -333,31 +315,15 @@ pub fn solve(domain: &mut Domain, cfg: &TmRrtConfig) -> TampResult {
         if !approach_free {
             continue;
         }
-        for q in approach.line.iter().skip(1) {
-            node = tree.push(*q, s, node);
-        }
         let next_state = domain.apply(a, &state).expect("applicable: checked above");
-        let next = tree.intern(&next_state);
-        let transition = tree.push(approach.q_end, next, node);
-        tree.via[transition] = Some(a);
-        tree.reached.insert((s, a), transition);
+        let transition = tree.add_action(node, s, a, &approach, &next_state);
         if domain.unsatisfied(&next_state) == 0 {
             result.solution = Some(extract(domain, &tree, transition));
-            finish(&mut result, &tree, None);
+            tree.finish(&mut result, t0, None);
             return result;
         }
-        domain.set_state(&next_state);
-        let retreat_free = approach.line.iter().rev().skip(1).all(|q| {
-            result.collision_checks += 1;
-            !domain.model().in_collision(q)
-        });
-        if retreat_free {
-            let mut back = transition;
-            for q in approach.line.iter().rev().skip(1) {
-                back = tree.push(*q, next, back);
-            }
-        }
+        result.collision_checks += tree.add_retreat(domain, transition, &approach);
     }
-    finish(&mut result, &tree, Some("iteration limit".into()));
+    tree.finish(&mut result, t0, Some("iteration limit".into()));
     result
 }

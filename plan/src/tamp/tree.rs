@@ -3,11 +3,12 @@
 //! from it.
 
 use std::collections::HashMap;
+use std::time::Instant;
 
 use robots::{DOF, Joints};
 
-use super::domain::Domain;
-use super::protamp::SolvedAction;
+use super::domain::{Approach, Domain};
+use super::protamp::{SolvedAction, TampResult};
 use super::state::SymState;
 use super::task::TaskPlan;
 
@@ -86,6 +87,63 @@ impl Tree {
             }
         }
         (plan.actions.len(), last)
+    }
+}
+
+impl Tree {
+    /// From `node` (at the action's pre-pose, state `s`) down the approach to q_end(a), then
+    /// the transition node into `next_state`, recorded as completing `a`. Returns it.
+    pub(crate) fn add_action(
+        &mut self,
+        node: usize,
+        s: usize,
+        a: usize,
+        approach: &Approach,
+        next_state: &SymState,
+    ) -> usize {
+        let mut node = node;
+        for q in approach.line.iter().skip(1) {
+            node = self.push(*q, s, node);
+        }
+        let next = self.intern(next_state);
+        let transition = self.push(approach.q_end, next, node);
+        self.via[transition] = Some(a);
+        self.reached.insert((s, a), transition);
+        transition
+    }
+
+    /// Back out along the approach from `transition` in its (new) state, when that is free:
+    /// the retreat. Returns the collision checks made.
+    pub(crate) fn add_retreat(
+        &mut self,
+        domain: &mut Domain,
+        transition: usize,
+        approach: &Approach,
+    ) -> usize {
+        let next = self.state[transition];
+        domain.set_state(&self.states[next].clone());
+        let mut checks = 0;
+        let free = approach.line.iter().rev().skip(1).all(|q| {
+            checks += 1;
+            !domain.model().in_collision(q)
+        });
+        if free {
+            let mut back = transition;
+            for q in approach.line.iter().rev().skip(1) {
+                back = self.push(*q, next, back);
+            }
+        }
+        checks
+    }
+
+    /// Fill in a planner's result from the tree: its size, the time since `t0`, why it
+    /// stopped (`None`: solved).
+    pub(crate) fn finish(&self, result: &mut TampResult, t0: Instant, failure: Option<String>) {
+        result.failure = failure;
+        result.planning_time_s = t0.elapsed().as_secs_f64();
+        result.configurations = self.q.len();
+        result.symbolic_states = self.by_state.iter().filter(|v| !v.is_empty()).count();
+        result.tree = self.q.clone();
     }
 }
 

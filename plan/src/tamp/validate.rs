@@ -4,7 +4,7 @@
 
 use robots::Joints;
 
-use super::domain::{Domain, DomainOptions, Location};
+use super::domain::{Domain, DomainOptions};
 use super::protamp::SolvedAction;
 use super::task::TaskDomain;
 
@@ -118,13 +118,4 @@ pub fn validate(
         0 => Ok(()),
         n => Err(InvalidSolution::GoalNotMet(n)),
     }
-}
-
-/// Locations sampled beyond the problem's own (for reports).
-pub fn sampled_locations(d: &Domain) -> usize {
-    d.locations
-        .iter()
-        .filter(|l| matches!(l, Location::OnRegion(_)))
-        .count()
-        .saturating_sub(if d.finite() { d.problem.poses.len() } else { 0 })
 }
