@@ -739,18 +739,22 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
     assert_eq!(actions.len(), 6);
     assert_eq!(actions[0]["kind"], "pick");
     assert!(actions[0]["path"].as_array().unwrap().len() >= 2);
-    // Text output names the actions and the validator's verdict.
-    let text = stdout(&palletwin(&[
-        "tamp",
-        "solve",
-        file.to_str().unwrap(),
-        "--seed",
-        "3",
-    ]));
-    assert!(
-        text.contains("validated") && text.contains("place(O3"),
-        "{text}"
-    );
+    // Text output names the actions and the validator's verdict, for every planner.
+    for planner in ["protamp", "tm-rrt", "planet"] {
+        let text = stdout(&palletwin(&[
+            "tamp",
+            "solve",
+            file.to_str().unwrap(),
+            "--seed",
+            "3",
+            "--planner",
+            planner,
+        ]));
+        assert!(
+            text.contains("validated") && text.contains("place(O3"),
+            "{planner}: {text}"
+        );
+    }
     // A bad field: one line naming the file, the field and the fix; exit 2.
     let dir = std::env::temp_dir().join(format!("palletwin-tamp-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -769,7 +773,7 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
         "solve",
         file.to_str().unwrap(),
         "--planner",
-        "tm-rrt",
+        "planet",
         "--unlimited",
     ]);
     assert_eq!(o.status.code(), Some(2));

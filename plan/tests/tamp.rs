@@ -233,3 +233,77 @@ fn tm_rrt_solves_transfer1_and_extraction_and_repeats_itself() {
     let r = tm_solve(&mut d, &TmRrtConfig::default());
     assert!(r.solution.is_none() && r.failure.unwrap().contains("finite"));
 }
+
+#[test]
+fn planets_relaxed_plan_takes_a_pick_and_a_place_per_box_still_to_move() {
+    use plan::tamp::TaskDomain;
+    use plan::tamp::planet::Relaxed;
+    let d = Domain::new(&problem("transfer1"), DomainOptions::default(), true).unwrap();
+    let goal = d.goal_pairs().unwrap();
+    let relaxed = Relaxed::new(&d, &goal);
+    let s0 = d.initial_state();
+    let (h, helpful) = relaxed.plan(&s0).unwrap();
+    assert_eq!(h, 6, "three boxes: pick and place each");
+    let mut objects: Vec<usize> = helpful.iter().map(|&a| d.actions[a].object).collect();
+    objects.dedup();
+    assert_eq!(objects.len(), 3, "one helpful pick per box: {helpful:?}");
+    assert!(
+        helpful
+            .iter()
+            .all(|&a| d.actions[a].kind == ActionKind::Pick)
+    );
+    // Pick a box and put it on its goal pose: two actions fewer.
+    let pick = helpful[0];
+    let held = d.apply(pick, &s0).unwrap();
+    assert_eq!(relaxed.plan(&held).unwrap().0, 5);
+    let mut succ = Vec::new();
+    d.successors(&held, &mut succ);
+    let placed = succ
+        .iter()
+        .map(|(_, n)| n.clone())
+        .find(|n| d.unsatisfied(n) == 2)
+        .expect("a place on the goal pose");
+    assert_eq!(relaxed.plan(&placed).unwrap().0, 4);
+    // At the goal the relaxed plan is empty.
+    let mut at_goal = s0.clone();
+    for c in &goal {
+        at_goal.at[c.object as usize] = c.location;
+    }
+    assert_eq!(relaxed.plan(&at_goal).unwrap(), (0, vec![]));
+}
+
+#[test]
+fn planet_solves_transfer1_and_extraction_and_repeats_itself() {
+    use plan::tamp::planet::{PlanetConfig, solve as planet_solve};
+    for name in ["transfer1", "extraction"] {
+        let p = problem(name);
+        let run = |seed| {
+            let mut d = Domain::new(&p, DomainOptions::default(), true).unwrap();
+            let cfg = PlanetConfig {
+                seed,
+                time_limit: Duration::from_secs(120),
+                ..PlanetConfig::default()
+            };
+            let r = planet_solve(&mut d, &cfg);
+            let sol = r
+                .solution
+                .clone()
+                .unwrap_or_else(|| panic!("{name} seed {seed}: {:?}", r.failure));
+            validate(&d, &sol, 0.0).unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
+            r
+        };
+        for seed in 1..=3 {
+            let r = run(seed);
+            assert_eq!(r.task_plans, 0, "Planet has no task planner");
+            assert!(r.symbolic_states >= 2);
+        }
+        assert_eq!(
+            run(7).solution,
+            run(7).solution,
+            "{name}: same seed, same solution"
+        );
+    }
+    let mut d = Domain::new(&problem("transfer1"), DomainOptions::default(), false).unwrap();
+    let r = planet_solve(&mut d, &PlanetConfig::default());
+    assert!(r.solution.is_none() && r.failure.unwrap().contains("finite"));
+}

@@ -1,10 +1,10 @@
-//! `palletwin tamp solve`: one TAMP problem (thesis ch. 2) with PROTAMP-RRT, the solution
+//! `palletwin tamp solve`: one TAMP problem (thesis ch. 2) with PROTAMP-RRT, TM-RRT or Planet, the solution
 //! replayed by the validator.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
-use plan::tamp::{ActionKind, Domain, DomainOptions, ProtampConfig, solve, validate};
+use plan::tamp::{ActionKind, Domain, DomainOptions, PlannerKind, ProtampConfig, validate};
 use world::tamp::TampProblem;
 
 use crate::Failure;
@@ -16,14 +16,21 @@ pub enum Planner {
     Protamp,
     /// TM-RRT (Caccavale & Finzi 2022; finite symbolic space only).
     TmRrt,
+    /// Planet (Thomason & Knepper 2019; finite symbolic space only).
+    Planet,
 }
 
 impl Planner {
-    fn as_str(self) -> &'static str {
+    pub fn kind(self) -> PlannerKind {
         match self {
-            Planner::Protamp => "protamp",
-            Planner::TmRrt => "tm-rrt",
+            Planner::Protamp => PlannerKind::Protamp,
+            Planner::TmRrt => PlannerKind::TmRrt,
+            Planner::Planet => PlannerKind::Planet,
         }
+    }
+
+    fn as_str(self) -> &'static str {
+        self.kind().as_str()
     }
 }
 
@@ -65,29 +72,21 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
     let problem = TampProblem::load(&args.scenario).map_err(|e| Failure::Input(e.to_string()))?;
     let mut domain = Domain::new(&problem, DomainOptions::default(), !args.unlimited)
         .map_err(|e| Failure::Job(e.to_string()))?;
-    let cfg = ProtampConfig {
-        seed: args.seed,
-        time_limit: Duration::from_secs_f64(args.time_limit),
-        sample_poses: args.unlimited,
-        ..ProtampConfig::default()
-    };
-    if args.unlimited && args.planner != Planner::Protamp {
+    if args.unlimited && !args.planner.kind().samples_poses() {
         return Err(Failure::Input(format!(
             "--unlimited: {} plans in the finite symbolic space only; leave --unlimited out",
             args.planner.as_str()
         )));
     }
-    let result = match args.planner {
-        Planner::Protamp => solve(&mut domain, &cfg),
-        Planner::TmRrt => plan::tamp::tmrrt::solve(
-            &mut domain,
-            &plan::tamp::tmrrt::TmRrtConfig {
-                seed: args.seed,
-                time_limit: cfg.time_limit,
-                ..Default::default()
-            },
-        ),
-    };
+    let result = args.planner.kind().solve(
+        &mut domain,
+        args.seed,
+        Duration::from_secs_f64(args.time_limit),
+        ProtampConfig {
+            sample_poses: args.unlimited,
+            ..ProtampConfig::default()
+        },
+    );
     let verdict = result
         .solution
         .as_ref()
