@@ -17,6 +17,8 @@ import os
 TOP = 0.75
 CLEAR = 0.004
 BOX = (0.08, 0.08, 0.12)
+# Box counts of the scalability study (thesis Fig. 2.14: 1-8; 12 for the issue's target).
+SCALING = [1, 2, 3, 4, 5, 6, 7, 8, 10, 12]
 OUT = os.path.join(os.path.dirname(__file__), "..", "scenarios", "tamp")
 
 HEAD = """[robot]
@@ -81,10 +83,10 @@ def header(name, desc, comment):
     return f"# Thesis §2.3.2, {comment}\n# Written by scripts/tamp_scenarios.py; dimensions and why: scenarios/tamp/README.md.\nname = \"{name}\"\ndescription = \"{desc}\"\n\n" + HEAD + PEDESTAL
 
 
-def transfer(name, desc, comment, extra, n=3, side=0.4):
+def transfer(name, desc, comment, extra, n=3, side=0.4, pick_table=(0.45, 0.95, -0.7, -0.2)):
     """Transfer 1-3; `n` boxes, the place table side `side` (Fig. 2.14 scales it)."""
     s = header(name, desc, comment)
-    s += table("picktable", 0.45, 0.95, -0.7, -0.2)
+    s += table("picktable", *pick_table)
     half = max(side / 2 + 0.05, 0.25)
     s += table("placetable_body", 0.7 - half, 0.7 + half, 0.45 - half, 0.45 + half)
     s += region("placetable", (0.7, 0.45, TOP), (side, side))
@@ -103,6 +105,37 @@ def transfer(name, desc, comment, extra, n=3, side=0.4):
     for i in range(n):
         s += goal(f"O{i + 1}", "placetable", f"g{i + 1}")
     return s
+
+
+def pick_walls(n, height):
+    """Walls around the start grid of `n` boxes (3 per row, rows 0.12 m apart), and a pick
+    table under them; for n <= 3 exactly Transfer 2's."""
+    rows = math.ceil(n / 3)
+    cy = -0.49 + 0.06 * (rows - 1)
+    y_lo, y_hi = -0.59, -0.55 + 0.12 * (rows - 1) + 0.06 + 0.04
+    half = max(0.2, (y_hi - y_lo) / 2 + 0.1)
+    table_xy = (
+        min(0.45, 0.72 - half - 0.01),
+        max(0.95, 0.72 + half + 0.01),
+        min(-0.7, cy - half - 0.01),
+        max(-0.2, cy + half + 0.01),
+    )
+    return walls("pickwall", 0.72, r(cy), r(half), height), tuple(r(v) for v in table_xy)
+
+
+def transfer2_scaled(n):
+    """Fig. 2.14: Transfer 2 with n boxes, the place table side 0.4 sqrt(n / 3) m."""
+    side = r(0.4 * math.sqrt(n / 3))
+    extra, pick_table = pick_walls(n, 0.15)
+    return transfer(
+        f"transfer2_n{n}",
+        f"Transfer 2 with {n} boxes inside 0.15 m walls; the place table side 0.4 sqrt(n/3) = {side} m",
+        f"Transfer 2 scaled to {n} boxes (Fig. 2.14): the place region side 0.4 sqrt(n/3) m, the\n# walls and the pick table grown to hold the start grid.",
+        extra,
+        n=n,
+        side=side,
+        pick_table=pick_table,
+    )
 
 
 def extraction():
@@ -209,6 +242,10 @@ def main():
     for name, text in files.items():
         with open(os.path.join(OUT, f"{name}.toml"), "w") as f:
             f.write(text)
+    os.makedirs(os.path.join(OUT, "scaling"), exist_ok=True)
+    for n in SCALING:
+        with open(os.path.join(OUT, "scaling", f"transfer2_n{n}.toml"), "w") as f:
+            f.write(transfer2_scaled(n))
 
 
 if __name__ == "__main__":

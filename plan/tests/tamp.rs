@@ -307,3 +307,57 @@ fn planet_solves_transfer1_and_extraction_and_repeats_itself() {
     let r = planet_solve(&mut d, &PlanetConfig::default());
     assert!(r.solution.is_none() && r.failure.unwrap().contains("finite"));
 }
+
+fn scaled(n: usize) -> TampProblem {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../scenarios/tamp/scaling/transfer2_n{n}.toml"));
+    TampProblem::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn twelve_boxes_are_planned_in_bounded_memory_and_poses_do_not_overlap() {
+    use plan::tamp::{Strategy, TaskDomain};
+    let p = scaled(12);
+    let mut d = Domain::new(&p, DomainOptions::default(), false).unwrap();
+    // No region pose yet: no plan can exist, and the task planner says so without searching.
+    assert!(!d.may_reach_goal(&d.initial_state()));
+    let cfg = ProtampConfig {
+        seed: 1,
+        time_limit: Duration::from_secs(300),
+        sample_poses: true,
+        ..ProtampConfig::default()
+    };
+    assert_eq!(cfg.task_strategy, Strategy::Hybrid);
+    let r = solve(&mut d, &cfg);
+    let sol = r
+        .solution
+        .as_ref()
+        .unwrap_or_else(|| panic!("12 boxes: {:?}", r.failure));
+    validate(&d, sol, 0.0).unwrap_or_else(|e| panic!("12 boxes: {e}"));
+    assert_eq!(sol.len(), 24, "a pick and a place per box");
+    assert!(r.sampled_poses >= 12);
+    // The node bound holds: 200k nodes of a 12-box state are well under 100 MB.
+    assert!(
+        r.task_peak_bytes > 0 && r.task_peak_bytes < 100 << 20,
+        "{} bytes",
+        r.task_peak_bytes
+    );
+    // Sampled poses keep the boxes' footprints and the gripper's overhang apart.
+    let poses: Vec<[f64; 2]> = d
+        .locations
+        .iter()
+        .filter_map(|l| match l {
+            plan::tamp::Location::OnRegion(p) => Some(p.xy),
+            _ => None,
+        })
+        .collect();
+    for (i, a) in poses.iter().enumerate() {
+        for b in &poses[i + 1..] {
+            let gap = (a[0] - b[0]).abs().max((a[1] - b[1]).abs());
+            assert!(
+                gap >= 0.08 + 2.0 * plan::tamp::POSE_CLEARANCE,
+                "{a:?} {b:?}"
+            );
+        }
+    }
+}

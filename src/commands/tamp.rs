@@ -4,7 +4,9 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use plan::tamp::{ActionKind, Domain, DomainOptions, PlannerKind, ProtampConfig, validate};
+use plan::tamp::{
+    ActionKind, Domain, DomainOptions, PlannerKind, ProtampConfig, Strategy, validate,
+};
 use world::tamp::TampProblem;
 
 use crate::Failure;
@@ -34,6 +36,25 @@ impl Planner {
     }
 }
 
+/// PROTAMP-RRT's task planners.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TaskPlanner {
+    /// Best-first with depth-first dives and bounded memory (beyond the thesis).
+    Hybrid,
+    /// The thesis' A*-like best-first search.
+    BestFirst,
+}
+
+impl TaskPlanner {
+    /// The search it names.
+    pub fn strategy(self) -> Strategy {
+        match self {
+            TaskPlanner::Hybrid => Strategy::Hybrid,
+            TaskPlanner::BestFirst => Strategy::BestFirst,
+        }
+    }
+}
+
 /// `palletwin tamp solve`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SolveArgs {
@@ -52,6 +73,14 @@ pub struct SolveArgs {
     /// without it, the file's predefined poses only, and the goals at their poses.
     #[arg(long)]
     pub unlimited: bool,
+    /// PROTAMP-RRT's task planner: `hybrid` (best-first with depth-first dives, bounded
+    /// memory) or `best-first` (the thesis' A*-like search).
+    #[arg(long, value_enum, default_value_t = TaskPlanner::Hybrid)]
+    pub task_planner: TaskPlanner,
+    /// Search nodes each task planner call may hold (its memory bound; about 330 bytes each
+    /// at 8 boxes).
+    #[arg(long, default_value_t = ProtampConfig::default().max_task_nodes)]
+    pub task_nodes: usize,
     /// Write a Rerun recording (.rrd) of the tree and the solution.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
@@ -72,6 +101,11 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
     let problem = TampProblem::load(&args.scenario).map_err(|e| Failure::Input(e.to_string()))?;
     let mut domain = Domain::new(&problem, DomainOptions::default(), !args.unlimited)
         .map_err(|e| Failure::Job(e.to_string()))?;
+    if args.task_nodes == 0 {
+        return Err(Failure::Input(
+            "--task-nodes: at least 1 (the search's root)".into(),
+        ));
+    }
     if args.unlimited && !args.planner.kind().samples_poses() {
         return Err(Failure::Input(format!(
             "--unlimited: {} plans in the finite symbolic space only; leave --unlimited out",
@@ -84,6 +118,8 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
         Duration::from_secs_f64(args.time_limit),
         ProtampConfig {
             sample_poses: args.unlimited,
+            task_strategy: args.task_planner.strategy(),
+            max_task_nodes: args.task_nodes,
             ..ProtampConfig::default()
         },
     );
@@ -126,6 +162,8 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
             "symbolic_states": result.symbolic_states,
             "iterations": result.iterations,
             "task_plans": result.task_plans,
+            "task_peak_bytes": result.task_peak_bytes,
+            "task_time_s": result.task_times_s.iter().sum::<f64>(),
             "sampled_poses": result.sampled_poses,
             "collision_checks": result.collision_checks,
             "actions": actions,

@@ -62,6 +62,11 @@ impl Default for DomainOptions {
     }
 }
 
+/// Clearance each side of an object's footprint that a sampled pose keeps from the other
+/// significant poses (m): the 0.1 m gripper over a 0.08 m box overhangs it by 1 cm a side, and
+/// 2 cm leave room for its approach.
+pub const POSE_CLEARANCE: f64 = 0.02;
+
 /// A significant object pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Location {
@@ -479,11 +484,55 @@ impl Domain {
                             .is_empty()
                     })
             });
-            if reachable {
+            if reachable && !self.overlaps_a_location(&pose, &objects) {
                 return Some(self.add_location(Location::OnRegion(pose)));
             }
         }
         None
+    }
+
+    /// Whether the footprint of the largest of `objects` at `pose`, widened by the gripper's
+    /// overhang ([`POSE_CLEARANCE`] each side), overlaps another significant pose's. Two
+    /// objects can never stand on overlapping poses, so such a pose only grows the symbolic
+    /// space with states that fail (each pick and place variant once, the probabilistic model
+    /// being per action). Rectangles are compared axis-aligned, each the bounding box of its
+    /// footprint turned by its yaw.
+    fn overlaps_a_location(&self, pose: &RegionPose, objects: &[usize]) -> bool {
+        let half = |size: &Vector3<f64>, yaw: f64| {
+            let (s, c) = yaw.sin_cos();
+            [
+                (c.abs() * size.x + s.abs() * size.y) / 2.0 + POSE_CLEARANCE,
+                (s.abs() * size.x + c.abs() * size.y) / 2.0 + POSE_CLEARANCE,
+            ]
+        };
+        let largest = |obs: &mut dyn Iterator<Item = usize>| {
+            obs.map(|o| self.problem.objects[o].size)
+                .fold(Vector3::zeros(), |m: Vector3<f64>, s| m.sup(&s))
+        };
+        let mine = half(&largest(&mut objects.iter().copied()), pose.yaw);
+        let world = |o: usize, l: usize| {
+            let t = self.world_from_object(o, l).translation.vector;
+            [t.x, t.y]
+        };
+        (0..self.locations.len()).any(|l| {
+            let (xy, other) = match self.locations[l] {
+                Location::Start(o) => (
+                    world(o, l),
+                    half(&self.problem.objects[o].size, {
+                        let r = self.problem.objects[o].world_from_start.rotation;
+                        r.euler_angles().2
+                    }),
+                ),
+                Location::OnRegion(p) => {
+                    let allowed: Vec<usize> = (0..self.problem.objects.len())
+                        .filter(|&o| self.problem.objects[o].regions.contains(&p.region))
+                        .collect();
+                    (p.xy, half(&largest(&mut allowed.into_iter()), p.yaw))
+                }
+            };
+            (xy[0] - pose.xy[0]).abs() < mine[0] + other[0]
+                && (xy[1] - pose.xy[1]).abs() < mine[1] + other[1]
+        })
     }
 
     /// Put the collision model in state `s`: its objects at their locations, the held one on
@@ -655,6 +704,45 @@ impl TaskDomain for Domain {
                 }
             }
         }
+    }
+
+    /// Every goal object needs a location of its own that meets its goal: a matching of goal
+    /// objects to such locations must exist (Kuhn's augmenting paths). Without one no plan
+    /// exists, however long: the unlimited space must sample more poses first.
+    fn may_reach_goal(&self, _s: &SymState) -> bool {
+        let candidates: Vec<Vec<usize>> = self
+            .problem
+            .goals
+            .iter()
+            .map(|g| {
+                (0..self.locations.len())
+                    .filter(|&l| self.meets(g.object, l, g.target(self.finite)))
+                    .collect()
+            })
+            .collect();
+        let mut owner: Vec<Option<usize>> = vec![None; self.locations.len()];
+        fn augment(
+            g: usize,
+            candidates: &[Vec<usize>],
+            owner: &mut [Option<usize>],
+            seen: &mut [bool],
+        ) -> bool {
+            for &l in &candidates[g] {
+                if seen[l] {
+                    continue;
+                }
+                seen[l] = true;
+                if owner[l].is_none_or(|o| augment(o, candidates, owner, seen)) {
+                    owner[l] = Some(g);
+                    return true;
+                }
+            }
+            false
+        }
+        (0..candidates.len()).all(|g| {
+            let mut seen = vec![false; self.locations.len()];
+            augment(g, &candidates, &mut owner, &mut seen)
+        })
     }
 
     fn unsatisfied(&self, s: &SymState) -> usize {

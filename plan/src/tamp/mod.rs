@@ -14,12 +14,12 @@ pub mod validate;
 
 pub use domain::{
     APPROACH, Action, ActionKind, Approach, Domain, DomainOptions, Grasp, Hits, Location,
-    TAMP_MARGIN,
+    POSE_CLEARANCE, TAMP_MARGIN,
 };
 pub use prob::{ProbModel, ProbParams, Sample};
 pub use protamp::{ProtampConfig, SolvedAction, TampResult, solve};
 pub use state::{Pair, SymState};
-pub use task::{TaskDomain, TaskOutcome, TaskPlan, TaskSearch};
+pub use task::{Strategy, TaskDomain, TaskOutcome, TaskPlan, TaskSearch};
 pub use validate::{InvalidSolution, validate};
 
 /// The three planners of thesis §2.3.4.

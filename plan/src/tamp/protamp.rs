@@ -33,7 +33,7 @@ use robots::Joints;
 use super::domain::{Domain, Hits};
 use super::prob::{ProbModel, ProbParams, Sample};
 use super::state::SymState;
-use super::task::{self, TaskOutcome, TaskPlan, TaskSearch};
+use super::task::{self, Strategy, TaskOutcome, TaskPlan, TaskSearch};
 use super::tree::{Tree, dist2, extract, steer};
 
 /// PROTAMP-RRT's settings (thesis §2.3.1 defaults).
@@ -59,8 +59,10 @@ pub struct ProtampConfig {
     pub max_iterations: usize,
     /// RRT step (rad, joint-space norm).
     pub step: f64,
-    /// Search nodes per task planner call.
+    /// Search nodes per task planner call (its memory bound).
     pub max_task_nodes: usize,
+    /// The task planner's search.
+    pub task_strategy: Strategy,
 }
 
 impl Default for ProtampConfig {
@@ -76,7 +78,8 @@ impl Default for ProtampConfig {
             time_limit: Duration::from_secs(60),
             max_iterations: 2_000_000,
             step: 0.3,
-            max_task_nodes: 2_000_000,
+            max_task_nodes: 200_000,
+            task_strategy: Strategy::Hybrid,
         }
     }
 }
@@ -112,6 +115,10 @@ pub struct TampResult {
     pub iterations: usize,
     /// Task planner calls.
     pub task_plans: usize,
+    /// Wall time of each task planner call, in order (s).
+    pub task_times_s: Vec<f64>,
+    /// The most bytes one task planner call held ([`task::TaskStats::bytes`]).
+    pub task_peak_bytes: usize,
     /// Significant poses sampled.
     pub sampled_poses: usize,
     /// Collision checks.
@@ -131,6 +138,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
     let search = TaskSearch {
         p_h: cfg.p_h,
         max_nodes: cfg.max_task_nodes,
+        strategy: cfg.task_strategy,
     };
     let limits = domain.robot.chain.limits();
     let mut result = TampResult::default();
@@ -151,18 +159,22 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
         let bound = previous.map(|p| task::probability(model, p));
         loop {
             result.task_plans += 1;
-            let (outcome, _) =
+            let started = Instant::now();
+            let (outcome, stats) =
                 task::plan(&*domain, model, &s0, &search, bound.filter(|b| *b > 0.0));
-            let found = match outcome {
-                TaskOutcome::Plan(p) => Some(p),
+            result.task_peak_bytes = result.task_peak_bytes.max(stats.bytes);
+            let outcome = match outcome {
                 // The bound may exclude everything once the previous plan got likelier.
                 TaskOutcome::NoPlan if bound.is_some() => {
-                    match task::plan(&*domain, model, &s0, &search, None).0 {
-                        TaskOutcome::Plan(p) => Some(p),
-                        TaskOutcome::NoPlan => None,
-                        TaskOutcome::NodeLimit => return Err("task planner node limit".into()),
-                    }
+                    let (again, stats) = task::plan(&*domain, model, &s0, &search, None);
+                    result.task_peak_bytes = result.task_peak_bytes.max(stats.bytes);
+                    again
                 }
+                other => other,
+            };
+            result.task_times_s.push(started.elapsed().as_secs_f64());
+            let found = match outcome {
+                TaskOutcome::Plan(p) => Some(p),
                 TaskOutcome::NoPlan => None,
                 TaskOutcome::NodeLimit => return Err("task planner node limit".into()),
             };

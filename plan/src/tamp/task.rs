@@ -16,6 +16,26 @@ pub trait TaskDomain {
     fn successors(&self, s: &SymState, out: &mut Vec<(usize, SymState)>);
     /// Goal conditions `s` violates.
     fn unsatisfied(&self, s: &SymState) -> usize;
+    /// A necessary condition for a plan from `s` to exist, cheap to test (false: no plan, the
+    /// search is skipped). The default claims nothing.
+    fn may_reach_goal(&self, _s: &SymState) -> bool {
+        true
+    }
+}
+
+/// Which search the task planner runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Strategy {
+    /// The thesis' A*-like best-first search: the first goal state it expands.
+    BestFirst,
+    /// Best-first with depth-first dives (beyond the thesis, issue item 7): every node taken
+    /// from the open list is followed down its most promising child to a goal or a dead end,
+    /// the siblings queued; a plan found so far prunes every partial plan no more probable
+    /// than it. It stops on the A* criterion (no open node's F above the best plan's
+    /// probability), returning what A* would, or, at the node limit, with the best plan
+    /// found: bounded memory, and a plan from the first dive on.
+    #[default]
+    Hybrid,
 }
 
 /// A task plan.
@@ -34,8 +54,11 @@ pub struct TaskPlan {
 pub struct TaskSearch {
     /// A priori probability of an action in the heuristic.
     pub p_h: f64,
-    /// Search nodes allowed before giving up (the thesis' A* ran out of 32 GB at 8 objects).
+    /// Search nodes allowed before giving up (the thesis' A* ran out of 32 GB at 8 objects);
+    /// the hybrid search returns its best plan there.
     pub max_nodes: usize,
+    /// The search.
+    pub strategy: Strategy,
 }
 
 /// How a search ended.
@@ -56,6 +79,9 @@ pub struct TaskStats {
     pub nodes: usize,
     /// Nodes expanded.
     pub expanded: usize,
+    /// Bytes the search held at its end (node arena, open list, duplicate table; an estimate
+    /// from their sizes, allocator overhead left out).
+    pub bytes: usize,
 }
 
 struct Open {
@@ -100,6 +126,149 @@ pub fn plan(
     search: &TaskSearch,
     bound: Option<f64>,
 ) -> (TaskOutcome, TaskStats) {
+    if !domain.may_reach_goal(s0) {
+        return (TaskOutcome::NoPlan, TaskStats::default());
+    }
+    match search.strategy {
+        Strategy::BestFirst => best_first(domain, model, s0, search, bound),
+        Strategy::Hybrid => hybrid(domain, model, s0, search, bound),
+    }
+}
+
+/// The plan that ends at `node`.
+fn plan_to(nodes: &[Node], node: usize) -> TaskPlan {
+    let mut actions = Vec::new();
+    let mut states = vec![nodes[node].state.clone()];
+    let mut i = node;
+    while let Some(parent) = nodes[i].parent {
+        actions.push(nodes[i].action);
+        states.push(nodes[parent].state.clone());
+        i = parent;
+    }
+    actions.reverse();
+    states.reverse();
+    TaskPlan {
+        actions,
+        states,
+        probability: nodes[node].p,
+    }
+}
+
+/// What the search holds: nodes (with their states' heap part), open entries, table entries.
+fn held_bytes(nodes: &[Node], open: usize, table: usize) -> usize {
+    let state_heap = nodes.first().map_or(0, |n| n.state.at.len() * 4);
+    let entry = std::mem::size_of::<SymState>() + state_heap;
+    nodes.len() * (std::mem::size_of::<Node>() + state_heap)
+        + open * std::mem::size_of::<Open>()
+        + table * (entry + std::mem::size_of::<f64>() + 8)
+}
+
+/// [`Strategy::Hybrid`].
+fn hybrid(
+    domain: &impl TaskDomain,
+    model: &ProbModel,
+    s0: &SymState,
+    search: &TaskSearch,
+    bound: Option<f64>,
+) -> (TaskOutcome, TaskStats) {
+    let mut stats = TaskStats {
+        nodes: 1,
+        ..TaskStats::default()
+    };
+    let h = |s: &SymState| search.p_h.powi(domain.unsatisfied(s) as i32);
+    let mut nodes = vec![Node {
+        state: s0.clone(),
+        parent: None,
+        action: usize::MAX,
+        p: 1.0,
+    }];
+    let mut best: HashMap<SymState, f64> = HashMap::from([(s0.clone(), 1.0)]);
+    let mut open = BinaryHeap::from([Open {
+        f: h(s0),
+        order: 0,
+        node: 0,
+    }]);
+    // The best plan so far: its last node and probability.
+    let mut incumbent: Option<(usize, f64)> = None;
+    let mut full = false;
+    let mut succ = Vec::new();
+    let mut children: Vec<Open> = Vec::new();
+    'search: while let Some(Open { f, node, .. }) = open.pop() {
+        if incumbent.is_some_and(|(_, p)| f <= p) {
+            break; // A*'s criterion: the incumbent beats everything still open
+        }
+        if best
+            .get(&nodes[node].state)
+            .is_some_and(|&b| nodes[node].p < b)
+        {
+            continue;
+        }
+        let mut cur = node;
+        loop {
+            let (p, state) = (nodes[cur].p, nodes[cur].state.clone());
+            if domain.unsatisfied(&state) == 0 {
+                if incumbent.is_none_or(|(_, q)| p > q) {
+                    incumbent = Some((cur, p));
+                }
+                break;
+            }
+            stats.expanded += 1;
+            succ.clear();
+            domain.successors(&state, &mut succ);
+            children.clear();
+            for (a, next) in succ.drain(..) {
+                let pn = p * model.p(a, &state);
+                if pn <= 0.0
+                    || bound.is_some_and(|b| pn < b)
+                    || incumbent.is_some_and(|(_, q)| pn <= q)
+                    || best.get(&next).is_some_and(|&b| pn <= b)
+                {
+                    continue;
+                }
+                if stats.nodes >= search.max_nodes {
+                    full = true;
+                    break 'search;
+                }
+                best.insert(next.clone(), pn);
+                let f = pn * h(&next);
+                nodes.push(Node {
+                    state: next,
+                    parent: Some(cur),
+                    action: a,
+                    p: pn,
+                });
+                stats.nodes += 1;
+                children.push(Open {
+                    f,
+                    order: nodes.len() - 1,
+                    node: nodes.len() - 1,
+                });
+            }
+            // Dive into the best child; queue the others.
+            let Some(k) = (0..children.len()).max_by(|&i, &j| children[i].cmp(&children[j])) else {
+                break;
+            };
+            let dive = children.swap_remove(k);
+            open.extend(children.drain(..));
+            cur = dive.node;
+        }
+    }
+    stats.bytes = held_bytes(&nodes, open.len(), best.len());
+    match incumbent {
+        Some((node, _)) => (TaskOutcome::Plan(plan_to(&nodes, node)), stats),
+        None if full => (TaskOutcome::NodeLimit, stats),
+        None => (TaskOutcome::NoPlan, stats),
+    }
+}
+
+/// [`Strategy::BestFirst`].
+fn best_first(
+    domain: &impl TaskDomain,
+    model: &ProbModel,
+    s0: &SymState,
+    search: &TaskSearch,
+    bound: Option<f64>,
+) -> (TaskOutcome, TaskStats) {
     let mut stats = TaskStats::default();
     let mut nodes = vec![Node {
         state: s0.clone(),
@@ -122,24 +291,8 @@ pub fn plan(
             continue; // a better way here was found after this one was queued
         }
         if domain.unsatisfied(&state) == 0 {
-            let mut actions = Vec::new();
-            let mut states = vec![state];
-            let mut i = node;
-            while let Some(parent) = nodes[i].parent {
-                actions.push(nodes[i].action);
-                states.push(nodes[parent].state.clone());
-                i = parent;
-            }
-            actions.reverse();
-            states.reverse();
-            return (
-                TaskOutcome::Plan(TaskPlan {
-                    actions,
-                    states,
-                    probability: p,
-                }),
-                stats,
-            );
+            stats.bytes = held_bytes(&nodes, open.len(), best.len());
+            return (TaskOutcome::Plan(plan_to(&nodes, node)), stats);
         }
         stats.expanded += 1;
         succ.clear();
@@ -153,6 +306,7 @@ pub fn plan(
                 continue;
             }
             if stats.nodes >= search.max_nodes {
+                stats.bytes = held_bytes(&nodes, open.len(), best.len());
                 return (TaskOutcome::NodeLimit, stats);
             }
             best.insert(next.clone(), pn);
@@ -171,6 +325,7 @@ pub fn plan(
             });
         }
     }
+    stats.bytes = held_bytes(&nodes, open.len(), best.len());
     (TaskOutcome::NoPlan, stats)
 }
 
@@ -236,14 +391,24 @@ mod tests {
     const SEARCH: TaskSearch = TaskSearch {
         p_h: 0.815,
         max_nodes: 10_000,
+        strategy: Strategy::BestFirst,
     };
+
+    /// Both searches, on every test: they return the same plans.
+    const STRATEGIES: [Strategy; 2] = [Strategy::BestFirst, Strategy::Hybrid];
 
     #[test]
     fn the_most_probable_plan_is_found() {
+        for strategy in STRATEGIES {
+            most_probable(TaskSearch { strategy, ..SEARCH });
+        }
+    }
+
+    fn most_probable(search: TaskSearch) {
         let line = Line { n: 5, goal: 4 };
         let mut model = ProbModel::new(ProbParams::default());
         // Uniform probabilities: the fewest actions (two jumps).
-        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &SEARCH, None) else {
+        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &search, None) else {
             panic!("no plan")
         };
         assert_eq!(p.actions, vec![1, 5]);
@@ -260,7 +425,7 @@ mod tests {
                 },
             );
         }
-        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &SEARCH, None) else {
+        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &search, None) else {
             panic!("no plan")
         };
         // Best by hand: step 0 -> 1, jump 1 -> 3, step 3 -> 4 = 0.9^3 = 0.729; or step, step,
@@ -278,7 +443,7 @@ mod tests {
                 environment: true,
             },
         );
-        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &SEARCH, None) else {
+        let (TaskOutcome::Plan(p), _) = plan(&line, &model, &s(0), &search, None) else {
             panic!("no plan")
         };
         assert_eq!(p.actions, vec![1, 5], "{p:?}");
@@ -301,13 +466,19 @@ mod tests {
             );
         }
         assert_eq!(
-            plan(&line, &model, &s(0), &SEARCH, None).0,
+            plan(&line, &model, &s(0), &search, None).0,
             TaskOutcome::NoPlan
         );
     }
 
     #[test]
     fn the_bound_prunes_and_the_node_limit_stops() {
+        for strategy in STRATEGIES {
+            bound_and_limit(TaskSearch { strategy, ..SEARCH });
+        }
+    }
+
+    fn bound_and_limit(search: TaskSearch) {
         let line = Line { n: 8, goal: 7 };
         let mut model = ProbModel::new(ProbParams::default());
         // The jump 1 -> 3 is unlikely (P = 0.5): reached from 1 it is below any plan's
@@ -322,23 +493,93 @@ mod tests {
                 },
             );
         }
-        let (full, all) = plan(&line, &model, &s(0), &SEARCH, None);
+        let (full, all) = plan(&line, &model, &s(0), &search, None);
         let TaskOutcome::Plan(best) = full else {
             panic!()
         };
-        let (again, bounded) = plan(&line, &model, &s(0), &SEARCH, Some(best.probability));
+        let (again, bounded) = plan(&line, &model, &s(0), &search, Some(best.probability));
         assert_eq!(again, TaskOutcome::Plan(best.clone()));
         assert!(bounded.nodes < all.nodes, "{bounded:?} vs {all:?}");
         // Above every plan's probability: nothing.
-        let (none, _) = plan(&line, &model, &s(0), &SEARCH, Some(best.probability * 1.01));
+        let (none, _) = plan(&line, &model, &s(0), &search, Some(best.probability * 1.01));
         assert_eq!(none, TaskOutcome::NoPlan);
         let tiny = TaskSearch {
             max_nodes: 3,
-            ..SEARCH
+            ..search
         };
         assert_eq!(
             plan(&line, &model, &s(0), &tiny, None).0,
             TaskOutcome::NodeLimit
         );
+    }
+
+    /// `k` boxes to carry, one at a time: lift box i (action i), drop it done (action k + i).
+    /// Two actions per goal condition, as pick and place: with uniform probabilities and
+    /// P_H ~ P_0^2 every order of the boxes is about as promising, the thesis' A* trap.
+    struct Carry {
+        k: usize,
+    }
+
+    impl TaskDomain for Carry {
+        fn successors(&self, s: &SymState, out: &mut Vec<(usize, SymState)>) {
+            if let Some((i, _)) = s.held {
+                let mut n = s.clone();
+                n.at[i as usize] = 1;
+                n.held = None;
+                out.push((self.k + i as usize, n));
+                return;
+            }
+            for i in 0..self.k {
+                if s.at[i] == 0 {
+                    let mut n = s.clone();
+                    n.held = Some((i as u32, 0));
+                    out.push((i, n));
+                }
+            }
+        }
+        fn unsatisfied(&self, s: &SymState) -> usize {
+            s.at.iter().filter(|&&a| a == 0).count()
+        }
+    }
+
+    #[test]
+    fn the_hybrid_search_plans_where_best_first_runs_out_of_nodes() {
+        let carry = Carry { k: 12 };
+        let s0 = SymState {
+            at: vec![0; 12],
+            held: None,
+        };
+        let model = ProbModel::new(ProbParams::default());
+        let search = TaskSearch {
+            max_nodes: 2_000,
+            ..SEARCH
+        };
+        let (outcome, stats) = plan(&carry, &model, &s0, &search, None);
+        assert_eq!(outcome, TaskOutcome::NodeLimit, "{stats:?}");
+        let hybrid = TaskSearch {
+            strategy: Strategy::Hybrid,
+            ..search
+        };
+        let (TaskOutcome::Plan(p), hs) = plan(&carry, &model, &s0, &hybrid, None) else {
+            panic!("the first dive reaches the goal")
+        };
+        assert_eq!(p.actions.len(), 24);
+        assert!((p.probability - 0.9f64.powi(24)).abs() < 1e-12);
+        // The dive's 24 expansions and their siblings, and then nothing open beats the plan.
+        assert!(hs.expanded <= 30 && hs.nodes < 200, "{hs:?}");
+        assert!(
+            hs.bytes > 0 && hs.bytes < stats.bytes,
+            "{hs:?} vs {stats:?}"
+        );
+        // Given the nodes, best-first finds a plan equally probable.
+        let roomy = TaskSearch {
+            max_nodes: 1_000_000,
+            ..SEARCH
+        };
+        let (TaskOutcome::Plan(q), all) = plan(&carry, &model, &s0, &roomy, None) else {
+            panic!()
+        };
+        assert!((q.probability - p.probability).abs() < 1e-12);
+        assert!(all.nodes > 20 * hs.nodes, "{all:?} vs {hs:?}");
     }
 }
