@@ -7,3 +7,4 @@ pub mod episode;
 pub mod estimation;
 pub mod record;
 pub mod study;
+pub mod tamp_study;

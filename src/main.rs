@@ -203,6 +203,9 @@ enum StudyCommand {
     /// Chapter 1: depalletization over the thesis grid (cobot, mount, policy, pallet, h, d) on
     /// every core; writes runs.csv, tables.md (Tables 1.2-1.5) and Figs. 1.10-1.14 to --out.
     Depal(commands::depal::DepalArgs),
+    /// Chapter 2: the TAMP experiments (planner comparison, unlimited space, hyperparameter
+    /// grids, scalability); writes runs.csv, tables.md and Figs. 2.10-2.15 to --out.
+    Tamp(commands::tamp::StudyArgs),
     /// Merge the runs.csv of `study depal --shard` runs into one, with its tables and figures.
     Merge(commands::depal::MergeArgs),
     /// Tables 4.1 and 4.2: in-hand estimation per contact configuration and execution mode.
@@ -354,6 +357,7 @@ fn main() -> ExitCode {
         Some(Command::Study { command }) => match command {
             StudyCommand::Depal(args) => commands::depal::depal(&args),
             StudyCommand::Merge(args) => commands::depal::merge(&args),
+            StudyCommand::Tamp(args) => commands::tamp::study_cmd(&args),
             StudyCommand::Estimation {
                 trials,
                 configs,

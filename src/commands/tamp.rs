@@ -9,6 +9,8 @@ use plan::tamp::{
 };
 use world::tamp::TampProblem;
 
+use palletwin::tamp_study::Experiment;
+
 use crate::Failure;
 
 /// The TAMP planners.
@@ -206,5 +208,166 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
         Some(Err(e)) => return Err(Failure::Job(format!("{out}invalid solution: {e}"))),
         None => {}
     }
+    Ok(out)
+}
+
+/// `palletwin study tamp`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StudyArgs {
+    /// Experiments, comma separated [default: compare,unlimited,grid-prob,grid-task,scaling].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub experiments: Vec<Experiment>,
+    /// Planners of the comparison, comma separated [default: all three].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub planners: Vec<Planner>,
+    /// Tasks, comma separated [default: transfer1,transfer2,transfer3,extraction,regrasping,culprit].
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Box counts of the scalability experiment [default: 1,2,3,4,5,6,7,8,10,12].
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Vec<usize>,
+    /// Runs per task and planner (compare, unlimited; the thesis: 50).
+    #[arg(long, default_value_t = 50)]
+    pub runs: usize,
+    /// Runs per grid cell and box count (the thesis: 25).
+    #[arg(long, default_value_t = 25)]
+    pub grid_runs: usize,
+    /// Time limit of each run (s; the thesis: 600).
+    #[arg(long, default_value_t = 600.0)]
+    pub time_limit: f64,
+    /// Worker threads [default: every core].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output directory.
+    #[arg(long, default_value = "results/tamp")]
+    pub out: PathBuf,
+    /// Where the task files are [default: this checkout's scenarios/tamp].
+    #[arg(long, value_name = "DIR")]
+    pub scenarios: Option<PathBuf>,
+}
+
+/// Run the experiments, write runs.csv, tables.md and the figures.
+pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
+    use palletwin::tamp_study as ts;
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        return Err(Failure::Input(format!(
+            "--time-limit: {} is not a positive number of seconds",
+            args.time_limit
+        )));
+    }
+    if args.runs == 0 || args.grid_runs == 0 {
+        return Err(Failure::Input("--runs, --grid-runs: at least 1".into()));
+    }
+    let root = args
+        .scenarios
+        .clone()
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/tamp"));
+    let tasks: Vec<String> = if args.tasks.is_empty() {
+        ts::TASKS.iter().map(|s| s.to_string()).collect()
+    } else {
+        args.tasks.clone()
+    };
+    for t in &tasks {
+        if !ts::TASKS.contains(&t.as_str()) {
+            return Err(Failure::Input(format!(
+                "--tasks: `{t}` is not a task; use {}",
+                ts::TASKS.join(", ")
+            )));
+        }
+    }
+    let objects = if args.objects.is_empty() {
+        ts::SCALING.to_vec()
+    } else {
+        args.objects.clone()
+    };
+    for &n in &objects {
+        if !ts::SCALING.contains(&n) {
+            return Err(Failure::Input(format!(
+                "--objects: no scaled Transfer 2 with {n} boxes; use {:?} (scripts/tamp_scenarios.py writes more)",
+                ts::SCALING
+            )));
+        }
+    }
+    let plan = ts::Plan {
+        experiments: if args.experiments.is_empty() {
+            vec![
+                Experiment::Compare,
+                Experiment::Unlimited,
+                Experiment::GridProb,
+                Experiment::GridTask,
+                Experiment::Scaling,
+            ]
+        } else {
+            args.experiments.clone()
+        },
+        planners: if args.planners.is_empty() {
+            PlannerKind::ALL.to_vec()
+        } else {
+            args.planners.iter().map(|p| p.kind()).collect()
+        },
+        tasks,
+        objects,
+        runs: args.runs,
+        grid_runs: args.grid_runs,
+    };
+    let specs = ts::specs(&plan, &root);
+    if specs.is_empty() {
+        return Err(Failure::Input(
+            "the selection holds no run (the grids need transfer2 or culprit in --tasks)".into(),
+        ));
+    }
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if threads == 0 {
+        return Err(Failure::Input("--threads: at least 1".into()));
+    }
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| Failure::Input(format!("--out {}: {e}", args.out.display())))?;
+    let limit = Duration::from_secs_f64(args.time_limit);
+    let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} tamp {bar:30} {pos}/{len} runs, ETA {eta} [{elapsed_precise}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.enable_steady_tick(Duration::from_millis(500));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Failure::Job(format!("cannot start {threads} threads: {e}")))?;
+    let t0 = std::time::Instant::now();
+    let rows: Result<Vec<ts::TampRow>, String> = pool.install(|| {
+        use rayon::prelude::*;
+        specs
+            .par_iter()
+            .map(|s| {
+                let row = ts::run(s, limit);
+                bar.inc(1);
+                row
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let rows = rows.map_err(Failure::Job)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let preamble = format!(
+        "# palletwin study tamp\n\n`palletwin study tamp --experiments {} --runs {} --grid-runs {} --time-limit {}`: {} runs on {threads} threads in {wall:.0} s. Means are over all runs (an unsolved run counts at its time); success = solved and validated.",
+        plan.experiments
+            .iter()
+            .map(|e| e.as_str())
+            .collect::<Vec<_>>()
+            .join(","),
+        args.runs,
+        args.grid_runs,
+        args.time_limit,
+        rows.len(),
+    );
+    let written = ts::write_outputs(&args.out, &rows, &preamble).map_err(Failure::Job)?;
+    let mut out = format!("{} runs in {wall:.1} s on {threads} threads\n", rows.len());
+    for p in written {
+        out += &format!("wrote {}\n", p.display());
+    }
+    out += &ts::tables(&ts::cells(&rows));
     Ok(out)
 }

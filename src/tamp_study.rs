@@ -1,0 +1,621 @@
+//! The chapter 2 experiments (`palletwin study tamp`): the three planners on the six tasks in
+//! the finite symbolic space (Figs. 2.10-2.11), PROTAMP-RRT in the unlimited space (Figs.
+//! 2.12-2.13), the hyperparameter grids of §2.3.3 (Figs. 2.7-2.9) and the scalability of
+//! Transfer 2 (Figs. 2.14-2.15). Every run is seeded by its index (1..=runs), so results do not
+//! depend on the thread count; every solution is replayed by the validator.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use plan::tamp::{
+    Domain, DomainOptions, PlannerKind, ProbParams, ProtampConfig, Strategy, validate,
+};
+use serde::{Deserialize, Serialize};
+use world::tamp::TampProblem;
+
+mod plots;
+
+/// The six tasks of thesis §2.3.2, in its order.
+pub const TASKS: [&str; 6] = [
+    "transfer1",
+    "transfer2",
+    "transfer3",
+    "extraction",
+    "regrasping",
+    "culprit",
+];
+
+/// Box counts of the scalability experiment (Fig. 2.14: 1-8; 10 and 12 beyond it).
+pub const SCALING: [usize; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 10, 12];
+
+/// The experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Experiment {
+    /// Figs. 2.10-2.11: every planner on every task, finite symbolic space.
+    Compare,
+    /// Figs. 2.12-2.13: PROTAMP-RRT on every task, unlimited symbolic space.
+    Unlimited,
+    /// Figs. 2.7-2.8: D x P_0^e x P_min on Transfer 2 and Culprit (unlimited space).
+    GridProb,
+    /// Fig. 2.9: P_mult x P_low on Transfer 2 and Culprit (unlimited space).
+    GridTask,
+    /// Figs. 2.14-2.15: Transfer 2 with 1-12 boxes, both task planners (unlimited space).
+    Scaling,
+}
+
+impl Experiment {
+    /// Its CLI name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Experiment::Compare => "compare",
+            Experiment::Unlimited => "unlimited",
+            Experiment::GridProb => "grid-prob",
+            Experiment::GridTask => "grid-task",
+            Experiment::Scaling => "scaling",
+        }
+    }
+}
+
+/// One run to do.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// Task name (file stem).
+    pub task: String,
+    /// Its problem file.
+    pub file: PathBuf,
+    /// The planner.
+    pub planner: PlannerKind,
+    /// Seed (the run's index).
+    pub seed: u64,
+    /// Unlimited symbolic space.
+    pub unlimited: bool,
+    /// PROTAMP-RRT's settings (seed and time limit replaced per run).
+    pub protamp: ProtampConfig,
+    /// The settings that differ from the defaults, for the tables ("" when none).
+    pub params: String,
+    /// Boxes (scaling) or 0.
+    pub objects: usize,
+}
+
+/// What a run came to: a row of runs.csv.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TampRow {
+    /// Experiment name.
+    pub experiment: String,
+    /// Task.
+    pub task: String,
+    /// Planner.
+    pub planner: String,
+    /// PROTAMP-RRT's task planner (hybrid, best-first) or "-".
+    pub task_planner: String,
+    /// Non-default settings.
+    pub params: String,
+    /// Boxes (scaling) or 0.
+    pub objects: usize,
+    /// Seed.
+    pub seed: u64,
+    /// The time limit (s).
+    pub time_limit_s: f64,
+    /// Solved and validated.
+    pub solved: bool,
+    /// Why not, if not.
+    pub failure: String,
+    /// Wall time (s).
+    pub planning_time_s: f64,
+    /// Robot configurations in the tree.
+    pub configurations: usize,
+    /// Symbolic states in the tree.
+    pub symbolic_states: usize,
+    /// Significant poses sampled.
+    pub sampled_poses: usize,
+    /// Task planner calls.
+    pub task_plans: usize,
+    /// Mean wall time of the first 10 task planner calls (s; 0 without calls).
+    pub task_time_first10_s: f64,
+    /// Bytes the largest task planner call held.
+    pub task_peak_bytes: usize,
+    /// Collision checks.
+    pub collision_checks: usize,
+    /// Actions of the solution (0 if none).
+    pub actions: usize,
+}
+
+/// The task files under `root` (the repository's scenarios/tamp).
+pub fn task_file(root: &Path, task: &str) -> PathBuf {
+    root.join(format!("{task}.toml"))
+}
+
+/// The scaled Transfer 2 with `n` boxes.
+pub fn scaling_file(root: &Path, n: usize) -> PathBuf {
+    root.join("scaling").join(format!("transfer2_n{n}.toml"))
+}
+
+/// The model constants of the first grid: all denominators D, N_0^c = D - 1.
+pub fn grid_prob_params(d: u32, p0e: f64, pmin: f64) -> ProbParams {
+    ProbParams {
+        n0e: (p0e * d as f64).round() as u32,
+        d0e: d,
+        n0c: d - 1,
+        d0c: d,
+        nmin: (pmin * d as f64).round() as u32,
+        dmin: d,
+    }
+}
+
+/// The grid values of §2.3.3.
+pub const GRID_D: [u32; 5] = [10, 20, 30, 50, 100];
+/// See [`GRID_D`].
+pub const GRID_P0E: [f64; 3] = [0.6, 0.8, 0.9];
+/// See [`GRID_D`].
+pub const GRID_PMIN: [f64; 3] = [0.4, 0.5, 0.6];
+/// See [`GRID_D`].
+pub const GRID_PMULT: [f64; 3] = [0.1, 0.2, 0.3];
+/// See [`GRID_D`].
+pub const GRID_PLOW: [f64; 3] = [0.6, 0.7, 0.8];
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Experiments.
+    pub experiments: Vec<Experiment>,
+    /// Planners (compare).
+    pub planners: Vec<PlannerKind>,
+    /// Tasks (compare, unlimited; grids use Transfer 2 and Culprit of these).
+    pub tasks: Vec<String>,
+    /// Box counts (scaling).
+    pub objects: Vec<usize>,
+    /// Runs per cell.
+    pub runs: usize,
+    /// Runs per cell of the grids and the scaling (the thesis: 25).
+    pub grid_runs: usize,
+}
+
+/// Every run of `plan`, in a fixed order.
+pub fn specs(plan: &Plan, root: &Path) -> Vec<RunSpec> {
+    let base = ProtampConfig::default();
+    let mut out = Vec::new();
+    let mut push = |experiment,
+                    task: &str,
+                    file: PathBuf,
+                    planner,
+                    unlimited,
+                    protamp,
+                    params: String,
+                    objects,
+                    runs| {
+        for seed in 1..=runs as u64 {
+            out.push(RunSpec {
+                experiment,
+                task: task.to_string(),
+                file: file.clone(),
+                planner,
+                seed,
+                unlimited,
+                protamp,
+                params: params.clone(),
+                objects,
+            });
+        }
+    };
+    let grid_tasks: Vec<&String> = plan
+        .tasks
+        .iter()
+        .filter(|t| *t == "transfer2" || *t == "culprit")
+        .collect();
+    for &e in &plan.experiments {
+        match e {
+            Experiment::Compare => {
+                for t in &plan.tasks {
+                    for &p in &plan.planners {
+                        push(
+                            e,
+                            t,
+                            task_file(root, t),
+                            p,
+                            false,
+                            base,
+                            String::new(),
+                            0,
+                            plan.runs,
+                        );
+                    }
+                }
+            }
+            Experiment::Unlimited => {
+                for t in &plan.tasks {
+                    let cfg = ProtampConfig {
+                        sample_poses: true,
+                        ..base
+                    };
+                    push(
+                        e,
+                        t,
+                        task_file(root, t),
+                        PlannerKind::Protamp,
+                        true,
+                        cfg,
+                        String::new(),
+                        0,
+                        plan.runs,
+                    );
+                }
+            }
+            Experiment::GridProb => {
+                for t in &grid_tasks {
+                    for d in GRID_D {
+                        for p0e in GRID_P0E {
+                            for pmin in GRID_PMIN {
+                                let cfg = ProtampConfig {
+                                    sample_poses: true,
+                                    prob: grid_prob_params(d, p0e, pmin),
+                                    ..base
+                                };
+                                let label = format!("D={d} P0e={p0e} Pmin={pmin}");
+                                push(
+                                    e,
+                                    t,
+                                    task_file(root, t),
+                                    PlannerKind::Protamp,
+                                    true,
+                                    cfg,
+                                    label,
+                                    0,
+                                    plan.grid_runs,
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+            Experiment::GridTask => {
+                for t in &grid_tasks {
+                    for p_mult in GRID_PMULT {
+                        for p_low in GRID_PLOW {
+                            // Eq. 2.9 with P_0^e = 0.9.
+                            let cfg = ProtampConfig {
+                                sample_poses: true,
+                                p_h: 1.005 * 0.9f64.powi(2),
+                                p_mult,
+                                p_low,
+                                ..base
+                            };
+                            let label = format!("Pmult={p_mult} Plow={p_low}");
+                            push(
+                                e,
+                                t,
+                                task_file(root, t),
+                                PlannerKind::Protamp,
+                                true,
+                                cfg,
+                                label,
+                                0,
+                                plan.grid_runs,
+                            );
+                        }
+                    }
+                }
+            }
+            Experiment::Scaling => {
+                for &n in &plan.objects {
+                    for (strategy, nodes) in [
+                        (Strategy::Hybrid, base.max_task_nodes),
+                        // The thesis' search with ten times the nodes (about 650 MB at 8 boxes).
+                        (Strategy::BestFirst, 10 * base.max_task_nodes),
+                    ] {
+                        let cfg = ProtampConfig {
+                            sample_poses: true,
+                            task_strategy: strategy,
+                            max_task_nodes: nodes,
+                            ..base
+                        };
+                        push(
+                            e,
+                            "transfer2",
+                            scaling_file(root, n),
+                            PlannerKind::Protamp,
+                            true,
+                            cfg,
+                            String::new(),
+                            n,
+                            plan.grid_runs,
+                        );
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Run one spec within `time_limit`.
+pub fn run(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, String> {
+    let problem = TampProblem::load(&spec.file).map_err(|e| e.to_string())?;
+    let mut domain = Domain::new(&problem, DomainOptions::default(), !spec.unlimited)
+        .map_err(|e| format!("{}: {e}", spec.file.display()))?;
+    let r = spec
+        .planner
+        .solve(&mut domain, spec.seed, time_limit, spec.protamp);
+    let verdict = r
+        .solution
+        .as_ref()
+        .map(|s| validate(&domain, s, 0.0).map_err(|e| e.to_string()));
+    let (solved, failure) = match (&verdict, &r.failure) {
+        (Some(Ok(())), _) => (true, String::new()),
+        (Some(Err(e)), _) => (false, format!("invalid solution: {e}")),
+        (None, f) => (false, f.clone().unwrap_or_default()),
+    };
+    let first10 = &r.task_times_s[..r.task_times_s.len().min(10)];
+    Ok(TampRow {
+        experiment: spec.experiment.as_str().to_string(),
+        task: spec.task.clone(),
+        planner: spec.planner.as_str().to_string(),
+        task_planner: if spec.planner == PlannerKind::Protamp {
+            match spec.protamp.task_strategy {
+                Strategy::Hybrid => "hybrid",
+                Strategy::BestFirst => "best-first",
+            }
+        } else {
+            "-"
+        }
+        .to_string(),
+        params: spec.params.clone(),
+        objects: spec.objects,
+        seed: spec.seed,
+        time_limit_s: time_limit.as_secs_f64(),
+        solved,
+        failure,
+        planning_time_s: r.planning_time_s,
+        configurations: r.configurations,
+        symbolic_states: r.symbolic_states,
+        sampled_poses: r.sampled_poses,
+        task_plans: r.task_plans,
+        task_time_first10_s: if first10.is_empty() {
+            0.0
+        } else {
+            first10.iter().sum::<f64>() / first10.len() as f64
+        },
+        task_peak_bytes: r.task_peak_bytes,
+        collision_checks: r.collision_checks,
+        actions: r.solution.map_or(0, |s| s.len()),
+    })
+}
+
+/// One cell of the tables: the runs of one (experiment, task, planner, task planner, params,
+/// objects).
+#[derive(Debug, Clone)]
+pub struct Cell {
+    /// Experiment.
+    pub experiment: String,
+    /// Task.
+    pub task: String,
+    /// Planner.
+    pub planner: String,
+    /// Task planner.
+    pub task_planner: String,
+    /// Settings.
+    pub params: String,
+    /// Boxes.
+    pub objects: usize,
+    /// Its rows.
+    pub rows: Vec<TampRow>,
+}
+
+impl Cell {
+    /// Solved fraction.
+    pub fn success(&self) -> f64 {
+        self.rows.iter().filter(|r| r.solved).count() as f64 / self.rows.len().max(1) as f64
+    }
+
+    /// Mean of `f` over all runs (the thesis' averages include unsolved runs at the limit).
+    pub fn mean(&self, f: impl Fn(&TampRow) -> f64) -> f64 {
+        self.rows.iter().map(f).sum::<f64>() / self.rows.len().max(1) as f64
+    }
+
+    /// Median planning time of the solved runs.
+    pub fn median_solved_time(&self) -> Option<f64> {
+        let mut t: Vec<f64> = self
+            .rows
+            .iter()
+            .filter(|r| r.solved)
+            .map(|r| r.planning_time_s)
+            .collect();
+        if t.is_empty() {
+            return None;
+        }
+        t.sort_by(f64::total_cmp);
+        Some(t[t.len() / 2])
+    }
+
+    /// Planning times of the solved runs (for success-rate curves).
+    pub fn solved_times(&self) -> Vec<f64> {
+        self.rows
+            .iter()
+            .filter(|r| r.solved)
+            .map(|r| r.planning_time_s)
+            .collect()
+    }
+}
+
+/// Group rows into cells, in the order of their first row.
+pub fn cells(rows: &[TampRow]) -> Vec<Cell> {
+    let mut out: Vec<Cell> = Vec::new();
+    for r in rows {
+        let key = |c: &Cell| {
+            c.experiment == r.experiment
+                && c.task == r.task
+                && c.planner == r.planner
+                && c.task_planner == r.task_planner
+                && c.params == r.params
+                && c.objects == r.objects
+        };
+        match out.iter_mut().find(|c| key(c)) {
+            Some(c) => c.rows.push(r.clone()),
+            None => out.push(Cell {
+                experiment: r.experiment.clone(),
+                task: r.task.clone(),
+                planner: r.planner.clone(),
+                task_planner: r.task_planner.clone(),
+                params: r.params.clone(),
+                objects: r.objects,
+                rows: vec![r.clone()],
+            }),
+        }
+    }
+    out
+}
+
+/// The Markdown tables: one per experiment.
+pub fn tables(cells: &[Cell]) -> String {
+    let mut s = String::new();
+    let mut experiments: Vec<&str> = cells.iter().map(|c| c.experiment.as_str()).collect();
+    experiments.dedup();
+    for e in experiments {
+        s += &format!(
+            "## {e}\n\n| task | planner | task planner | settings | boxes | runs | success | mean time (s) | median time, solved (s) | mean configurations | mean symbolic states | mean sampled poses | mean task plans | first 10 task plans, mean (ms) | task planner peak (MB) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        );
+        for c in cells.iter().filter(|c| c.experiment == e) {
+            let peak = c.rows.iter().map(|r| r.task_peak_bytes).max().unwrap_or(0);
+            s += &format!(
+                "| {} | {} | {} | {} | {} | {} | {:.0} % | {:.2} | {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
+                c.task,
+                c.planner,
+                c.task_planner,
+                if c.params.is_empty() { "-" } else { &c.params },
+                if c.objects == 0 {
+                    "-".to_string()
+                } else {
+                    c.objects.to_string()
+                },
+                c.rows.len(),
+                100.0 * c.success(),
+                c.mean(|r| r.planning_time_s),
+                c.median_solved_time()
+                    .map_or("-".to_string(), |t| format!("{t:.2}")),
+                c.mean(|r| r.configurations as f64),
+                c.mean(|r| r.symbolic_states as f64),
+                c.mean(|r| r.sampled_poses as f64),
+                c.mean(|r| r.task_plans as f64),
+                1e3 * c.mean(|r| r.task_time_first10_s),
+                peak as f64 / 1e6,
+            );
+        }
+        s += "\n";
+    }
+    s
+}
+
+/// Write runs.csv, tables.md and the figures of the experiments present to `dir`; returns the
+/// paths written.
+pub fn write_outputs(dir: &Path, rows: &[TampRow], preamble: &str) -> Result<Vec<PathBuf>, String> {
+    let mut written = Vec::new();
+    let csv_path = dir.join("runs.csv");
+    let mut w =
+        csv::Writer::from_path(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    for r in rows {
+        w.serialize(r)
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    }
+    w.flush()
+        .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    written.push(csv_path);
+    let cells = cells(rows);
+    let md = dir.join("tables.md");
+    std::fs::write(&md, format!("{preamble}\n\n{}", tables(&cells)))
+        .map_err(|e| format!("{}: {e}", md.display()))?;
+    written.push(md);
+    written.extend(plots::figures(dir, &cells)?);
+    Ok(written)
+}
+
+/// Read a runs.csv back.
+pub fn read_rows(path: &Path) -> Result<Vec<TampRow>, String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(i, row)| row.map_err(|e| format!("{} row {}: {e}", path.display(), i + 2)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(task: &str, planner: &str, solved: bool, t: f64) -> TampRow {
+        TampRow {
+            experiment: "compare".into(),
+            task: task.into(),
+            planner: planner.into(),
+            task_planner: "-".into(),
+            params: String::new(),
+            objects: 0,
+            seed: 1,
+            time_limit_s: 10.0,
+            solved,
+            failure: String::new(),
+            planning_time_s: t,
+            configurations: 10,
+            symbolic_states: 3,
+            sampled_poses: 0,
+            task_plans: 0,
+            task_time_first10_s: 0.0,
+            task_peak_bytes: 0,
+            collision_checks: 100,
+            actions: 2,
+        }
+    }
+
+    #[test]
+    fn cells_group_runs_and_averages_count_unsolved_runs_at_their_time() {
+        let rows = vec![
+            row("transfer1", "planet", true, 1.0),
+            row("transfer1", "tm-rrt", true, 2.0),
+            row("transfer1", "planet", false, 10.0),
+            row("transfer1", "planet", true, 3.0),
+        ];
+        let c = cells(&rows);
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].rows.len(), 3);
+        assert!((c[0].success() - 2.0 / 3.0).abs() < 1e-12);
+        assert!((c[0].mean(|r| r.planning_time_s) - 14.0 / 3.0).abs() < 1e-12);
+        assert_eq!(c[0].median_solved_time(), Some(3.0));
+        let t = tables(&c);
+        assert!(
+            t.contains("| transfer1 | planet | - | - | - | 3 | 67 % |"),
+            "{t}"
+        );
+    }
+
+    #[test]
+    fn the_grids_and_the_scaling_are_laid_out_as_in_the_thesis() {
+        let plan = Plan {
+            experiments: vec![
+                Experiment::GridProb,
+                Experiment::GridTask,
+                Experiment::Scaling,
+            ],
+            planners: PlannerKind::ALL.to_vec(),
+            tasks: TASKS.iter().map(|s| s.to_string()).collect(),
+            objects: SCALING.to_vec(),
+            runs: 2,
+            grid_runs: 3,
+        };
+        let s = specs(&plan, Path::new("scenarios/tamp"));
+        // 45 + 9 settings on two tasks, 10 box counts x 2 task planners; 3 runs each.
+        assert_eq!(s.len(), (2 * 45 + 2 * 9 + 20) * 3);
+        let p = grid_prob_params(20, 0.6, 0.5);
+        assert_eq!(
+            (p.n0e, p.d0e, p.n0c, p.d0c, p.nmin, p.dmin),
+            (12, 20, 19, 20, 10, 20)
+        );
+        assert!(s.iter().all(|r| r.unlimited && r.protamp.sample_poses));
+        let seeds: Vec<u64> = s.iter().take(3).map(|r| r.seed).collect();
+        assert_eq!(seeds, vec![1, 2, 3]);
+        assert!(
+            s.iter()
+                .any(|r| r.file.ends_with("scaling/transfer2_n12.toml"))
+        );
+    }
+}

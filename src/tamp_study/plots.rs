@@ -1,0 +1,411 @@
+//! The chapter 2 figures as PNGs: averages as grouped bars on a log scale (Figs. 2.10, 2.12,
+//! 2.15) and success rate against the time limit (Figs. 2.11, 2.13, 2.14). A run that solved
+//! the task in t seconds counts as solved for every limit >= t: the planners are seeded and
+//! their choices do not depend on the clock, so one run at the longest limit gives the curve.
+
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::Cell;
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+fn e<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
+    e.to_string()
+}
+
+const COLOURS: [RGBColor; 10] = [
+    RGBColor(25, 75, 150),
+    RGBColor(200, 80, 40),
+    RGBColor(60, 150, 60),
+    RGBColor(140, 60, 160),
+    RGBColor(200, 160, 20),
+    RGBColor(20, 160, 170),
+    RGBColor(120, 120, 120),
+    RGBColor(230, 110, 170),
+    RGBColor(110, 70, 30),
+    RGBColor(0, 0, 0),
+];
+
+/// One series of a bar chart: its name and a value per category.
+struct Series {
+    name: String,
+    values: Vec<f64>,
+}
+
+/// Panels of grouped bars (one per metric), log y.
+fn bars(
+    path: &Path,
+    title: &str,
+    categories: &[String],
+    metrics: &[(&str, Vec<Series>)],
+) -> Result<(), String> {
+    let root = BitMapBackend::new(path, (460 * metrics.len() as u32, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(e)?;
+    let panels = root.split_evenly((1, metrics.len()));
+    for (area, (label, series)) in panels.iter().zip(metrics) {
+        bar_panel(area, label, categories, series)?;
+    }
+    root.present().map_err(e)
+}
+
+fn bar_panel(
+    area: &Area<'_>,
+    label: &str,
+    categories: &[String],
+    series: &[Series],
+) -> Result<(), String> {
+    let values = series
+        .iter()
+        .flat_map(|s| s.values.iter().copied())
+        .filter(|v| *v > 0.0);
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(v), h.max(v)));
+    let (lo, hi) = if hi > 0.0 {
+        (lo / 2.0, hi * 2.0)
+    } else {
+        (0.1, 10.0)
+    };
+    let n = categories.len();
+    let k = series.len().max(1);
+    let mut chart = ChartBuilder::on(area)
+        .caption(label, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(60)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..n as f64, (lo..hi).log_scale())
+        .map_err(e)?;
+    let cats = categories.to_vec();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 1e-6 && i < cats.len() {
+                cats[i].clone()
+            } else {
+                String::new()
+            }
+        })
+        .y_label_formatter(&|y| format!("{y:.3}"))
+        .draw()
+        .map_err(e)?;
+    let w = 0.8 / k as f64;
+    for (j, s) in series.iter().enumerate() {
+        let colour = COLOURS[j % COLOURS.len()];
+        chart
+            .draw_series(
+                s.values
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v > 0.0)
+                    .map(|(i, v)| {
+                        let x0 = i as f64 + 0.1 + j as f64 * w;
+                        Rectangle::new([(x0, lo), (x0 + w * 0.9, *v)], colour.filled())
+                    }),
+            )
+            .map_err(e)?
+            .label(s.name.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
+    }
+    if series.len() > 1 {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// One line of a success curve: name, solved times, runs.
+struct Curve {
+    name: String,
+    solved: Vec<f64>,
+    runs: usize,
+}
+
+/// Panels of success rate (%) against the time limit (log x), one line per curve.
+fn curves(
+    path: &Path,
+    title: &str,
+    panels: &[(String, Vec<Curve>)],
+    t_max: f64,
+) -> Result<(), String> {
+    let cols = panels.len().min(3).max(1);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let root =
+        BitMapBackend::new(path, (420 * cols as u32, 340 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(e)?;
+    let areas = root.split_evenly((rows, cols));
+    let t_min = 0.01f64.min(t_max / 10.0);
+    for (area, (label, lines)) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(label, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d((t_min..t_max).log_scale(), 0f64..105.0)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("time limit (s)")
+            .y_desc("success (%)")
+            .x_label_formatter(&|x| format!("{x}"))
+            .draw()
+            .map_err(e)?;
+        for (j, c) in lines.iter().enumerate() {
+            let colour = COLOURS[j % COLOURS.len()];
+            let mut t = c.solved.clone();
+            t.sort_by(f64::total_cmp);
+            let mut pts = vec![(t_min, 0.0)];
+            for (i, ti) in t.iter().enumerate() {
+                let ti = ti.clamp(t_min, t_max);
+                pts.push((ti, 100.0 * i as f64 / c.runs as f64));
+                pts.push((ti, 100.0 * (i + 1) as f64 / c.runs as f64));
+            }
+            pts.push((t_max, 100.0 * t.len() as f64 / c.runs.max(1) as f64));
+            chart
+                .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(e)?
+                .label(c.name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)
+}
+
+/// The distinct items in their first order.
+fn ordered(items: impl Iterator<Item = String>) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for i in items {
+        if !v.contains(&i) {
+            v.push(i);
+        }
+    }
+    v
+}
+
+fn t_max(cells: &[&Cell]) -> f64 {
+    cells
+        .iter()
+        .flat_map(|c| c.rows.iter().map(|r| r.time_limit_s))
+        .fold(1.0, f64::max)
+}
+
+/// The figures of the experiments present in `cells`.
+pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String> {
+    let mut written = Vec::new();
+    let of = |exp: &str| -> Vec<&Cell> { cells.iter().filter(|c| c.experiment == exp).collect() };
+    let compare = of("compare");
+    if !compare.is_empty() {
+        let tasks = ordered(compare.iter().map(|c| c.task.clone()));
+        let planners = ordered(compare.iter().map(|c| c.planner.clone()));
+        let value = |t: &str, p: &str, f: &dyn Fn(&Cell) -> f64| {
+            compare
+                .iter()
+                .find(|c| c.task == t && c.planner == p)
+                .map_or(0.0, |c| f(c))
+        };
+        let metric = |f: &dyn Fn(&Cell) -> f64| -> Vec<Series> {
+            planners
+                .iter()
+                .map(|p| Series {
+                    name: p.clone(),
+                    values: tasks.iter().map(|t| value(t, p, f)).collect(),
+                })
+                .collect()
+        };
+        let path = dir.join("fig2_10.png");
+        bars(
+            &path,
+            "Fig. 2.10: finite symbolic space, averages over all runs",
+            &tasks,
+            &[
+                (
+                    "mean planning time (s)",
+                    metric(&|c| c.mean(|r| r.planning_time_s)),
+                ),
+                (
+                    "mean robot configurations",
+                    metric(&|c| c.mean(|r| r.configurations as f64)),
+                ),
+                (
+                    "mean symbolic states",
+                    metric(&|c| c.mean(|r| r.symbolic_states as f64)),
+                ),
+            ],
+        )?;
+        written.push(path);
+        let panels: Vec<(String, Vec<Curve>)> = tasks
+            .iter()
+            .map(|t| {
+                let lines = compare
+                    .iter()
+                    .filter(|c| &c.task == t)
+                    .map(|c| Curve {
+                        name: c.planner.clone(),
+                        solved: c.solved_times(),
+                        runs: c.rows.len(),
+                    })
+                    .collect();
+                (t.clone(), lines)
+            })
+            .collect();
+        let path = dir.join("fig2_11.png");
+        curves(
+            &path,
+            "Fig. 2.11: success rate against the time limit, finite space",
+            &panels,
+            t_max(&compare),
+        )?;
+        written.push(path);
+    }
+    let unlimited = of("unlimited");
+    if !unlimited.is_empty() {
+        let tasks = ordered(unlimited.iter().map(|c| c.task.clone()));
+        let one = |f: &dyn Fn(&Cell) -> f64| {
+            vec![Series {
+                name: "protamp".into(),
+                values: tasks
+                    .iter()
+                    .map(|t| {
+                        unlimited
+                            .iter()
+                            .find(|c| &c.task == t)
+                            .map_or(0.0, |c| f(c))
+                    })
+                    .collect(),
+            }]
+        };
+        let path = dir.join("fig2_12.png");
+        bars(
+            &path,
+            "Fig. 2.12: PROTAMP-RRT in the unlimited symbolic space",
+            &tasks,
+            &[
+                (
+                    "mean planning time (s)",
+                    one(&|c| c.mean(|r| r.planning_time_s)),
+                ),
+                (
+                    "mean robot configurations",
+                    one(&|c| c.mean(|r| r.configurations as f64)),
+                ),
+                (
+                    "mean symbolic states",
+                    one(&|c| c.mean(|r| r.symbolic_states as f64)),
+                ),
+                (
+                    "mean sampled poses",
+                    one(&|c| c.mean(|r| r.sampled_poses as f64)),
+                ),
+            ],
+        )?;
+        written.push(path);
+        let lines = unlimited
+            .iter()
+            .map(|c| Curve {
+                name: c.task.clone(),
+                solved: c.solved_times(),
+                runs: c.rows.len(),
+            })
+            .collect();
+        let path = dir.join("fig2_13.png");
+        curves(
+            &path,
+            "Fig. 2.13: PROTAMP-RRT success rate, unlimited space",
+            &[("all tasks".into(), lines)],
+            t_max(&unlimited),
+        )?;
+        written.push(path);
+    }
+    let scaling = of("scaling");
+    if !scaling.is_empty() {
+        let planners = ordered(scaling.iter().map(|c| c.task_planner.clone()));
+        let panels: Vec<(String, Vec<Curve>)> = planners
+            .iter()
+            .map(|tp| {
+                let lines = scaling
+                    .iter()
+                    .filter(|c| &c.task_planner == tp)
+                    .map(|c| Curve {
+                        name: format!("{} boxes", c.objects),
+                        solved: c.solved_times(),
+                        runs: c.rows.len(),
+                    })
+                    .collect();
+                (format!("{tp} task planner"), lines)
+            })
+            .collect();
+        let path = dir.join("fig2_14.png");
+        curves(
+            &path,
+            "Fig. 2.14: Transfer 2 with n boxes, unlimited space",
+            &panels,
+            t_max(&scaling),
+        )?;
+        written.push(path);
+        let counts: Vec<String> = ordered(scaling.iter().map(|c| c.objects.to_string()));
+        let series = planners
+            .iter()
+            .map(|tp| Series {
+                name: tp.clone(),
+                values: counts
+                    .iter()
+                    .map(|n| {
+                        scaling
+                            .iter()
+                            .find(|c| &c.task_planner == tp && c.objects.to_string() == *n)
+                            .map_or(0.0, |c| 1e3 * c.mean(|r| r.task_time_first10_s))
+                    })
+                    .collect(),
+            })
+            .collect();
+        let peak = planners
+            .iter()
+            .map(|tp| Series {
+                name: tp.clone(),
+                values: counts
+                    .iter()
+                    .map(|n| {
+                        scaling
+                            .iter()
+                            .find(|c| &c.task_planner == tp && c.objects.to_string() == *n)
+                            .map_or(0.0, |c| {
+                                c.rows.iter().map(|r| r.task_peak_bytes).max().unwrap_or(0) as f64
+                                    / 1e6
+                            })
+                    })
+                    .collect(),
+            })
+            .collect();
+        let path = dir.join("fig2_15.png");
+        bars(
+            &path,
+            "Fig. 2.15: the task planner against the number of boxes",
+            &counts,
+            &[
+                ("mean time of the first 10 task plans (ms)", series),
+                ("largest task planner call (MB)", peak),
+            ],
+        )?;
+        written.push(path);
+    }
+    Ok(written)
+}
