@@ -787,3 +787,59 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
     assert!(stderr(&o).contains("--time-limit"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
+    let dir = std::env::temp_dir().join(format!("palletwin-study-tamp-{}", std::process::id()));
+    let o = palletwin(&[
+        "study",
+        "tamp",
+        "--experiments",
+        "compare,scaling",
+        "--tasks",
+        "transfer1",
+        "--planners",
+        "protamp,planet",
+        "--objects",
+        "2",
+        "--runs",
+        "2",
+        "--grid-runs",
+        "1",
+        "--time-limit",
+        "60",
+        "--threads",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+    // 2 planners x 2 runs, and 2 task planners x 1 run of the 2-box Transfer 2.
+    assert_eq!(rows.lines().count(), 1 + 4 + 2, "{rows}");
+    assert!(rows.lines().skip(1).all(|l| l.contains(",true,")), "{rows}");
+    let tables = std::fs::read_to_string(dir.join("tables.md")).unwrap();
+    assert!(
+        tables.contains("| transfer1 | planet | - | - | - | 2 | 100 % |"),
+        "{tables}"
+    );
+    assert!(
+        tables.contains("| transfer2 | protamp | best-first | - | 2 | 1 | 100 % |"),
+        "{tables}"
+    );
+    for f in ["fig2_10.png", "fig2_11.png", "fig2_14.png", "fig2_15.png"] {
+        let png = std::fs::read(dir.join(f)).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    let o = palletwin(&["study", "tamp", "--tasks", "tranfser1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--tasks: `tranfser1`"),
+        "{}",
+        stderr(&o)
+    );
+    let o = palletwin(&["study", "tamp", "--objects", "9"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--objects"), "{}", stderr(&o));
+}

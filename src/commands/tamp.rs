@@ -241,6 +241,10 @@ pub struct StudyArgs {
     /// Output directory.
     #[arg(long, default_value = "results/tamp")]
     pub out: PathBuf,
+    /// Run nothing: read these runs.csv files (comma separated; e.g. from several machines or
+    /// experiments) and write their tables and figures to --out.
+    #[arg(long, value_delimiter = ',', value_name = "CSV")]
+    pub from: Vec<PathBuf>,
     /// Where the task files are [default: this checkout's scenarios/tamp].
     #[arg(long, value_name = "DIR")]
     pub scenarios: Option<PathBuf>,
@@ -254,6 +258,29 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
             "--time-limit: {} is not a positive number of seconds",
             args.time_limit
         )));
+    }
+    if !args.from.is_empty() {
+        let mut rows = Vec::new();
+        for f in &args.from {
+            rows.extend(ts::read_rows(f).map_err(|e| Failure::Input(format!("--from: {e}")))?);
+        }
+        std::fs::create_dir_all(&args.out)
+            .map_err(|e| Failure::Input(format!("--out {}: {e}", args.out.display())))?;
+        let preamble = format!(
+            "# palletwin study tamp\n\n{} runs read from {}. Means are over all runs (an unsolved run counts at its time); success = solved and validated.",
+            rows.len(),
+            args.from
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let written = ts::write_outputs(&args.out, &rows, &preamble).map_err(Failure::Job)?;
+        let mut out = String::new();
+        for p in written {
+            out += &format!("wrote {}\n", p.display());
+        }
+        return Ok(out + &ts::tables(&ts::cells(&rows)));
     }
     if args.runs == 0 || args.grid_runs == 0 {
         return Err(Failure::Input("--runs, --grid-runs: at least 1".into()));

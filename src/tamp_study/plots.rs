@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::Cell;
 
@@ -90,7 +91,13 @@ fn bar_panel(
                 String::new()
             }
         })
-        .y_label_formatter(&|y| format!("{y:.3}"))
+        .y_label_formatter(&|y| {
+            if *y >= 1.0 {
+                format!("{y:.0}")
+            } else {
+                format!("{y:.3}")
+            }
+        })
         .draw()
         .map_err(e)?;
     let w = 0.8 / k as f64;
@@ -188,6 +195,154 @@ fn curves(
             .map_err(e)?;
     }
     root.present().map_err(e)
+}
+
+/// One heat grid of the hyperparameter figures: rows x columns of values (None: no run).
+struct Grid {
+    title: String,
+    rows: Vec<String>,
+    cols: Vec<String>,
+    values: Vec<Vec<Option<f64>>>,
+    /// Formats a value for its cell.
+    percent: bool,
+}
+
+/// Figs. 2.7-2.9: grids with the value written in each cell, shaded from white (lowest) to
+/// blue (highest); success in %, times in s.
+fn grids(path: &Path, title: &str, panels: &[Grid]) -> Result<(), String> {
+    let cols = 2usize;
+    let nrows = panels.len().div_ceil(cols).max(1);
+    let width = panels.iter().map(|g| g.cols.len()).max().unwrap_or(3) as u32 * 95 + 150;
+    let root = BitMapBackend::new(path, (width * cols as u32, 90 + 52 * 6 * nrows as u32))
+        .into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(e)?;
+    let areas = root.split_evenly((nrows, cols));
+    for (area, g) in areas.iter().zip(panels) {
+        let (nr, nc) = (g.rows.len() as i32, g.cols.len() as i32);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&g.title, ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                (0..2 * nc).with_key_points((0..nc).map(|j| 2 * j + 1).collect::<Vec<_>>()),
+                (0..2 * nr).with_key_points((0..nr).map(|i| 2 * i + 1).collect::<Vec<_>>()),
+            )
+            .map_err(e)?;
+        let tick = |labels: &[String], x: i32| {
+            let i = (x - 1).div_euclid(2);
+            if (x - 1).rem_euclid(2) == 0 && i >= 0 && (i as usize) < labels.len() {
+                labels[i as usize].clone()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_label_formatter(&|x| tick(&g.cols, *x))
+            .y_label_formatter(&|y| tick(&g.rows, *y))
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(e)?;
+        let present = g.values.iter().flatten().flatten().copied();
+        let (lo, hi) = present.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        });
+        let shade = |v: f64| {
+            let t = if hi > lo { (v - lo) / (hi - lo) } else { 1.0 };
+            let mix = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+            RGBColor(mix(245.0, 40.0), mix(248.0, 90.0), mix(255.0, 170.0))
+        };
+        for (i, row) in g.values.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                let (x, y) = (2 * j as i32, 2 * i as i32);
+                let fill = v.map_or(RGBColor(225, 225, 225), shade);
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x, y), (x + 2, y + 2)],
+                        fill.filled(),
+                    )))
+                    .map_err(e)?;
+                if let Some(v) = v {
+                    let text = if g.percent {
+                        format!("{v:.0} %")
+                    } else {
+                        format!("{v:.2}")
+                    };
+                    let dark = hi > lo && (v - lo) / (hi - lo) > 0.55;
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            text,
+                            (x + 1, y + 1),
+                            ("sans-serif", 12)
+                                .into_font()
+                                .color(if dark { &WHITE } else { &BLACK })
+                                .pos(Pos::new(HPos::Center, VPos::Center)),
+                        )))
+                        .map_err(e)?;
+                }
+            }
+        }
+    }
+    root.present().map_err(e)
+}
+
+/// The grid panels of one grid experiment: per task, success and mean time over
+/// (row setting) x (column setting), the settings read from the cells' `params`.
+fn grid_panels(cells: &[&Cell], row_key: &str, col_keys: &[&str]) -> Vec<Grid> {
+    let value = |params: &str, key: &str| -> String {
+        params
+            .split(' ')
+            .find_map(|kv| kv.strip_prefix(key).and_then(|v| v.strip_prefix('=')))
+            .unwrap_or("")
+            .to_string()
+    };
+    let col_label = |params: &str| {
+        col_keys
+            .iter()
+            .map(|k| format!("{k} {}", value(params, k)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let tasks = ordered(cells.iter().map(|c| c.task.clone()));
+    let mut out = Vec::new();
+    for t in tasks {
+        let mine: Vec<&&Cell> = cells.iter().filter(|c| c.task == t).collect();
+        let rows = ordered(mine.iter().map(|c| value(&c.params, row_key)));
+        let cols = ordered(mine.iter().map(|c| col_label(&c.params)));
+        for (what, percent) in [("success", true), ("mean planning time (s)", false)] {
+            let values = rows
+                .iter()
+                .map(|r| {
+                    cols.iter()
+                        .map(|c| {
+                            mine.iter()
+                                .find(|x| {
+                                    &value(&x.params, row_key) == r && &col_label(&x.params) == c
+                                })
+                                .map(|x| {
+                                    if percent {
+                                        100.0 * x.success()
+                                    } else {
+                                        x.mean(|r| r.planning_time_s)
+                                    }
+                                })
+                        })
+                        .collect()
+                })
+                .collect();
+            out.push(Grid {
+                title: format!("{t}: {what}, rows {row_key}"),
+                rows: rows.clone(),
+                cols: cols.clone(),
+                values,
+                percent,
+            });
+        }
+    }
+    out
 }
 
 /// The distinct items in their first order.
@@ -332,6 +487,26 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
             "Fig. 2.13: PROTAMP-RRT success rate, unlimited space",
             &[("all tasks".into(), lines)],
             t_max(&unlimited),
+        )?;
+        written.push(path);
+    }
+    let grid_prob = of("grid-prob");
+    if !grid_prob.is_empty() {
+        let path = dir.join("fig2_7_8.png");
+        grids(
+            &path,
+            "Figs. 2.7-2.8: D x P_0^e x P_min (unlimited space)",
+            &grid_panels(&grid_prob, "D", &["P0e", "Pmin"]),
+        )?;
+        written.push(path);
+    }
+    let grid_task = of("grid-task");
+    if !grid_task.is_empty() {
+        let path = dir.join("fig2_9.png");
+        grids(
+            &path,
+            "Fig. 2.9: P_mult x P_low (unlimited space)",
+            &grid_panels(&grid_task, "Pmult", &["Plow"]),
         )?;
         written.push(path);
     }
