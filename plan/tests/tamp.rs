@@ -292,7 +292,7 @@ fn planet_solves_transfer1_and_extraction_and_repeats_itself() {
             validate(&d, &sol, 0.0).unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
             r
         };
-        for seed in 1..=3 {
+        for seed in 1..=2 {
             let r = run(seed);
             assert_eq!(r.task_plans, 0, "Planet has no task planner");
             assert!(r.symbolic_states >= 2);

@@ -706,17 +706,29 @@ impl TaskDomain for Domain {
         }
     }
 
-    /// Every goal object needs a location of its own that meets its goal: a matching of goal
-    /// objects to such locations must exist (Kuhn's augmenting paths). Without one no plan
+    /// Every goal object needs a location of its own that meets its goal and that a place
+    /// action of the object reaches: a matching of goal objects to such locations must exist
+    /// (Kuhn's augmenting paths). Without one no plan
     /// exists, however long: the unlimited space must sample more poses first.
     fn may_reach_goal(&self, _s: &SymState) -> bool {
+        // A location can take the object if some place action puts it there (or it starts
+        // there).
+        let mut placeable = vec![vec![false; self.locations.len()]; self.problem.objects.len()];
+        for a in &self.actions {
+            if matches!(a.kind, ActionKind::Place { .. }) {
+                placeable[a.object][a.to] = true;
+            }
+        }
         let candidates: Vec<Vec<usize>> = self
             .problem
             .goals
             .iter()
             .map(|g| {
                 (0..self.locations.len())
-                    .filter(|&l| self.meets(g.object, l, g.target(self.finite)))
+                    .filter(|&l| {
+                        (placeable[g.object][l] || self.locations[l] == Location::Start(g.object))
+                            && self.meets(g.object, l, g.target(self.finite))
+                    })
                     .collect()
             })
             .collect();

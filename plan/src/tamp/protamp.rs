@@ -176,6 +176,9 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
             let found = match outcome {
                 TaskOutcome::Plan(p) => Some(p),
                 TaskOutcome::NoPlan => None,
+                // No plan within the memory bound: with pose sampling, more poses make one
+                // likelier (and easier to find); without, that is the end.
+                TaskOutcome::NodeLimit if cfg.sample_poses => None,
                 TaskOutcome::NodeLimit => return Err("task planner node limit".into()),
             };
             if let Some(p) = &found {

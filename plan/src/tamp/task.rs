@@ -28,9 +28,9 @@ pub trait TaskDomain {
 pub enum Strategy {
     /// The thesis' A*-like best-first search: the first goal state it expands.
     BestFirst,
-    /// Best-first with depth-first dives (beyond the thesis, issue item 7): every node taken
-    /// from the open list is followed down its most promising child to a goal or a dead end,
-    /// the siblings queued; a plan found so far prunes every partial plan no more probable
+    /// Best-first with depth-first dives (beyond the thesis, issue item 7): from every node
+    /// taken from the open list a depth-first search, most promising child first, runs to a
+    /// goal (or 2000 expansions), backtracking out of dead ends; what it leaves is queued; a plan found so far prunes every partial plan no more probable
     /// than it. It stops on the A* criterion (no open node's F above the best plan's
     /// probability), returning what A* would, or, at the node limit, with the best plan
     /// found: bounded memory, and a plan from the first dive on.
@@ -163,6 +163,9 @@ fn held_bytes(nodes: &[Node], open: usize, table: usize) -> usize {
         + table * (entry + std::mem::size_of::<f64>() + 8)
 }
 
+/// Expansions of one dive before its leftovers go back to the open list.
+const DIVE_EXPANSIONS: usize = 2_000;
+
 /// [`Strategy::Hybrid`].
 fn hybrid(
     domain: &impl TaskDomain,
@@ -203,15 +206,32 @@ fn hybrid(
         {
             continue;
         }
-        let mut cur = node;
-        loop {
+        // The dive: depth-first from `node`, the most promising child first, backtracking
+        // out of dead ends, until a goal or DIVE_EXPANSIONS; what it leaves goes to the open
+        // list.
+        let mut stack = vec![Open {
+            f,
+            order: node,
+            node,
+        }];
+        let mut budget = DIVE_EXPANSIONS;
+        while let Some(top) = stack.pop() {
+            let cur = top.node;
             let (p, state) = (nodes[cur].p, nodes[cur].state.clone());
+            if best.get(&state).is_some_and(|&b| p < b) || incumbent.is_some_and(|(_, q)| p <= q) {
+                continue;
+            }
             if domain.unsatisfied(&state) == 0 {
                 if incumbent.is_none_or(|(_, q)| p > q) {
                     incumbent = Some((cur, p));
                 }
                 break;
             }
+            if budget == 0 {
+                stack.push(top);
+                break;
+            }
+            budget -= 1;
             stats.expanded += 1;
             succ.clear();
             domain.successors(&state, &mut succ);
@@ -244,14 +264,11 @@ fn hybrid(
                     node: nodes.len() - 1,
                 });
             }
-            // Dive into the best child; queue the others.
-            let Some(k) = (0..children.len()).max_by(|&i, &j| children[i].cmp(&children[j])) else {
-                break;
-            };
-            let dive = children.swap_remove(k);
-            open.extend(children.drain(..));
-            cur = dive.node;
+            // The best child on top of the stack.
+            children.sort();
+            stack.append(&mut children);
         }
+        open.extend(stack.drain(..));
     }
     stats.bytes = held_bytes(&nodes, open.len(), best.len());
     match incumbent {
