@@ -302,8 +302,8 @@ pub fn specs(plan: &Plan, root: &Path) -> Vec<RunSpec> {
                 for &n in &plan.objects {
                     for (strategy, nodes) in [
                         (Strategy::Hybrid, base.max_task_nodes),
-                        // The thesis' search with ten times the nodes (about 650 MB at 8 boxes).
-                        (Strategy::BestFirst, 10 * base.max_task_nodes),
+                        // The thesis' search with 40 times the nodes (about 430 MB at 8 boxes).
+                        (Strategy::BestFirst, 2_000_000),
                     ] {
                         let cfg = ProtampConfig {
                             sample_poses: true,

@@ -336,9 +336,9 @@ fn twelve_boxes_are_planned_in_bounded_memory_and_poses_do_not_overlap() {
     validate(&d, sol, 0.0).unwrap_or_else(|e| panic!("12 boxes: {e}"));
     assert_eq!(sol.len(), 24, "a pick and a place per box");
     assert!(r.sampled_poses >= 12);
-    // The node bound holds: 200k nodes of a 12-box state are well under 100 MB.
+    // The node bound holds: 50k nodes of a 12-box state are well under 30 MB.
     assert!(
-        r.task_peak_bytes > 0 && r.task_peak_bytes < 100 << 20,
+        r.task_peak_bytes > 0 && r.task_peak_bytes < 30 << 20,
         "{} bytes",
         r.task_peak_bytes
     );

@@ -79,7 +79,7 @@ pub struct SolveArgs {
     /// memory) or `best-first` (the thesis' A*-like search).
     #[arg(long, value_enum, default_value_t = TaskPlanner::Hybrid)]
     pub task_planner: TaskPlanner,
-    /// Search nodes each task planner call may hold (its memory bound; about 330 bytes each
+    /// Search nodes each task planner call may hold (its memory bound; about 190 bytes each
     /// at 8 boxes).
     #[arg(long, default_value_t = ProtampConfig::default().max_task_nodes)]
     pub task_nodes: usize,

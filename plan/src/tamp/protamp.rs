@@ -78,7 +78,7 @@ impl Default for ProtampConfig {
             time_limit: Duration::from_secs(60),
             max_iterations: 2_000_000,
             step: 0.3,
-            max_task_nodes: 200_000,
+            max_task_nodes: 50_000,
             task_strategy: Strategy::Hybrid,
         }
     }
