@@ -383,6 +383,42 @@ pub fn run(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, String> {
     })
 }
 
+/// [`run`], a panic in it caught and written down as the run's failure (the other runs'
+/// results are kept); an error (a problem file that does not load) stays an error.
+pub fn run_caught(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, String> {
+    match std::panic::catch_unwind(|| run(spec, time_limit)) {
+        Ok(row) => row,
+        Err(e) => {
+            let why = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Ok(TampRow {
+                experiment: spec.experiment.as_str().to_string(),
+                task: spec.task.clone(),
+                planner: spec.planner.as_str().to_string(),
+                task_planner: "-".to_string(),
+                params: spec.params.clone(),
+                objects: spec.objects,
+                seed: spec.seed,
+                time_limit_s: time_limit.as_secs_f64(),
+                solved: false,
+                failure: format!("panicked: {}", why.lines().next().unwrap_or("")),
+                planning_time_s: 0.0,
+                configurations: 0,
+                symbolic_states: 0,
+                sampled_poses: 0,
+                task_plans: 0,
+                task_time_first10_s: 0.0,
+                task_peak_bytes: 0,
+                collision_checks: 0,
+                actions: 0,
+            })
+        }
+    }
+}
+
 /// One cell of the tables: the runs of one (experiment, task, planner, task planner, params,
 /// objects).
 #[derive(Debug, Clone)]

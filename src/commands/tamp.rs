@@ -369,7 +369,7 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
         specs
             .par_iter()
             .map(|s| {
-                let row = ts::run(s, limit);
+                let row = ts::run_caught(s, limit);
                 bar.inc(1);
                 row
             })

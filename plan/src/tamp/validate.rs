@@ -73,12 +73,25 @@ pub fn validate(
             .zip(&planned.locations)
             .all(|(a, b)| a == b)
     );
-    debug_assert_eq!(fresh.actions.len(), planned.actions.len());
+    // The fresh world's actions are found by what they do, not by index: at margin 0 more
+    // sub-goals are free of the environment, so the two lists differ.
+    let same = |a: &crate::tamp::Action, b: &crate::tamp::Action| {
+        std::mem::discriminant(&a.kind) == std::mem::discriminant(&b.kind)
+            && a.object == b.object
+            && a.from == b.from
+            && a.to == b.to
+            && a.grasp == b.grasp
+            && a.q_end == b.q_end
+    };
     let mut state = fresh.initial_state();
     let mut q = fresh.problem.home;
     for (index, step) in solution.iter().enumerate() {
         let name = step.name.clone();
-        let Some(next) = fresh.apply(step.action, &state) else {
+        let planned_action = &planned.actions[step.action];
+        let Some((action, next)) = (0..fresh.actions.len())
+            .filter(|&j| same(&fresh.actions[j], planned_action))
+            .find_map(|j| fresh.apply(j, &state).map(|n| (j, n)))
+        else {
             return Err(InvalidSolution::NotApplicable { index, name });
         };
         let (first, last) = (step.path.first(), step.path.last());
@@ -89,7 +102,7 @@ pub fn validate(
                 which: "start at the previous sub-goal",
             });
         }
-        let q_end = fresh.actions[step.action].q_end;
+        let q_end = fresh.actions[action].q_end;
         if !last.is_some_and(|p| close(p, &q_end)) {
             return Err(InvalidSolution::Discontinuous {
                 index,
