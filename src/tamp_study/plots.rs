@@ -144,7 +144,7 @@ fn curves(
     panels: &[(String, Vec<Curve>)],
     t_max: f64,
 ) -> Result<(), String> {
-    let cols = panels.len().min(3).max(1);
+    let cols = panels.len().clamp(1, 3);
     let rows = panels.len().div_ceil(cols).max(1);
     let root =
         BitMapBackend::new(path, (420 * cols as u32, 340 * rows as u32 + 40)).into_drawing_area();
