@@ -58,6 +58,11 @@ fn main() {
         r.collision_checks,
         r.not_started
     );
+    let t = &r.search_times;
+    println!(
+        "  searches: pick ok {:.2} s, pick failed {:.2} s, transport ok {:.2} s, transport failed {:.2} s",
+        t.pick_ok_s, t.pick_failed_s, t.transport_ok_s, t.transport_failed_s
+    );
     for (stage, n) in plan::depal::FailureStage::ALL.iter().zip(r.failures) {
         println!("  failed at {:>20}: {n}", stage.as_str());
     }

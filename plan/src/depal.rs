@@ -273,6 +273,22 @@ pub struct DepalResult {
     pub not_started: Option<String>,
     /// Failed grasp sides and candidates by stage, in `FailureStage::ALL` order.
     pub failures: [usize; 7],
+    /// Wall time inside the pick and transport searches, by outcome: where a run's time goes.
+    pub search_times: SearchTimes,
+}
+
+/// Wall time (s) spent in the RRT-Connect searches of a run, by search and outcome. The rest
+/// of a run's time is IK, straight moves, the deposit configurations and time parameterization.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SearchTimes {
+    /// Pick searches (home road tree to the pre-grasp) that found a path.
+    pub pick_ok_s: f64,
+    /// Pick searches that ran out of budget.
+    pub pick_failed_s: f64,
+    /// Constrained transport searches that found a path.
+    pub transport_ok_s: f64,
+    /// Transport searches that ran out of budget.
+    pub transport_failed_s: f64,
 }
 
 impl DepalResult {
@@ -607,6 +623,7 @@ impl DepalCell {
             collision_checks: 0,
             not_started: None,
             failures: [0; 7],
+            search_times: SearchTimes::default(),
         };
         let Some(home) = self.home else {
             result.not_started = Some("no collision-free initial configuration".into());
@@ -631,8 +648,14 @@ impl DepalCell {
             // Seeded by the box, not the attempt: a retry of the same box replays its searches.
             let seed = self.target_seed(target);
             let t = Instant::now();
-            let (outcome, checks, failures) =
-                self.extract(target, &removed, &home, seed, &mut memo);
+            let (outcome, checks, failures) = self.extract(
+                target,
+                &removed,
+                &home,
+                seed,
+                &mut memo,
+                &mut result.search_times,
+            );
             result.collision_checks += checks;
             for f in failures {
                 result.failures[f as usize] += 1;
@@ -699,6 +722,7 @@ impl DepalCell {
         home: &Joints,
         seed: u64,
         memo: &mut Memo,
+        times: &mut SearchTimes,
     ) -> (Option<Extraction>, usize, Vec<FailureStage>) {
         let mut failures = Vec::new();
         let target_box = &self.scene.boxes[target];
@@ -763,6 +787,7 @@ impl DepalCell {
                     attempt_seed,
                     &mut checks,
                     memo,
+                    times,
                 );
                 let mut blockers = model.take_hits();
                 // The retreat's direction and length depend on the boxes around the target:
@@ -807,6 +832,7 @@ impl DepalCell {
         seed: u64,
         checks: &mut usize,
         memo: &mut Memo,
+        times: &mut SearchTimes,
     ) -> Result<Extraction, FailureStage> {
         let limits = self.robot.chain.limits();
         let line = LineConfig {
@@ -913,6 +939,7 @@ impl DepalCell {
                 .cloned()
                 .unwrap_or_else(|| RoadTree::new(&[*home]));
             model.set_enabled(&target_box.name, true);
+            let started = Instant::now();
             let out = {
                 let checker = RrtConnect::new(model, limits);
                 let cfg = RrtConfig {
@@ -926,6 +953,12 @@ impl DepalCell {
                 *checks += checker.collision_checks();
                 out
             };
+            let spent = started.elapsed().as_secs_f64();
+            if out.is_ok() {
+                times.pick_ok_s += spent;
+            } else {
+                times.pick_failed_s += spent;
+            }
             model.set_enabled(&target_box.name, false);
             if pick_road.len() <= ROAD_CAP {
                 memo.roads.insert(pick_key, pick_road);
@@ -951,8 +984,15 @@ impl DepalCell {
                 .get(&transport_key)
                 .cloned()
                 .unwrap_or_else(|| RoadTree::new(&valid_deposits));
+            let started = Instant::now();
             let out = checker.plan_to_tree(&lifted, &mut transport_road, &cfg);
             *checks += checker.collision_checks();
+            let spent = started.elapsed().as_secs_f64();
+            if out.is_ok() {
+                times.transport_ok_s += spent;
+            } else {
+                times.transport_failed_s += spent;
+            }
             if let Ok((transport, _)) = out {
                 // Its nodes were checked with every box present but the target, which leaves
                 // now. A failed transport's growth is dropped: the target stays, and its nodes

@@ -532,8 +532,15 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     let (extraction, checks, failures, reason) = match cell.home() {
         Some(home) => {
             let removed = vec![false; boxes.len()];
-            let (e, checks, failures) =
-                cell.extract(target, &removed, &home, seed, &mut Memo::default());
+            let mut times = plan::depal::SearchTimes::default();
+            let (e, checks, failures) = cell.extract(
+                target,
+                &removed,
+                &home,
+                seed,
+                &mut Memo::default(),
+                &mut times,
+            );
             (e, checks, failures, None)
         }
         None => (
