@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Fit enclosing capsules to a link's collision mesh, for the URDFs in robots/urdf.
 
-    python3 scripts/fit_capsules.py MESH.stl [--scale 0.001] [--pieces 2]
+    python3 scripts/fit_capsules.py MESH.stl|MESH.dae [MESH ...] [--scale 0.001] [--pieces 1|2|3] [--each]
 
-Reads a binary or ASCII STL (vertices in the link frame, as the vendors' URDFs place their
-collision meshes with an identity origin) and prints URDF <collision> elements whose capsules
-together contain every vertex: one capsule, or the mesh cut in two by a plane normal to a link
-axis, a capsule per piece, the cut chosen to minimise the summed capsule volume. kinematics.md
-§7 gives one enclosing capsule per link; a long link with an offset housing (the HC20DT
-forearm and wrist) is far tighter as two.
+Reads binary or ASCII STL or Collada (.dae: each geometry's triangles, moved by the matrix of
+the scene node that instances it), in the link frame, as the vendors' URDFs place their
+collision meshes with an identity origin. Several files are one link's meshes, fitted together,
+or with --each one capsule per file (the H2515's links come as 2-3 separate housings). Prints
+URDF <collision> elements whose capsules together hold the whole mesh surface: one capsule, or
+the mesh cut into 2-3 slabs by planes normal to one link axis, a capsule per slab (each holds
+its slab's corners and the points where faces cross the planes), the cuts chosen to minimise
+the summed capsule volume. kinematics.md §7 gives one enclosing capsule per link.
 
 Minimum volume is not minimum reach: a capsule's round ends stand out past a flat face of the
 mesh by up to its radius, and a tilted capsule can stand out where the single one did not.
@@ -26,20 +28,107 @@ import sys
 
 
 def read_stl(path, scale):
+    """Triangles of a binary or ASCII STL, each a tuple of three points."""
     data = open(path, "rb").read()
-    points = set()
+    triangles = []
     if data[:5] == b"solid" and b"facet" in data[:512]:
+        corners = []
         for line in data.decode("ascii", "replace").splitlines():
             parts = line.split()
             if parts and parts[0] == "vertex":
-                points.add(tuple(float(v) * scale for v in parts[1:4]))
+                corners.append(tuple(float(v) * scale for v in parts[1:4]))
+                if len(corners) == 3:
+                    triangles.append(tuple(corners))
+                    corners = []
     else:
         (n,) = struct.unpack_from("<I", data, 80)
         for k in range(n):
             off = 84 + 50 * k + 12
-            for v in range(3):
-                x, y, z = struct.unpack_from("<fff", data, off + 12 * v)
-                points.add((x * scale, y * scale, z * scale))
+            triangles.append(
+                tuple(tuple(c * scale for c in struct.unpack_from("<fff", data, off + 12 * v)) for v in range(3))
+            )
+    return triangles
+
+
+def read_dae(path, scale):
+    """Triangles of a Collada file: each geometry's, moved by the matrix of the node instancing it."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    ns = root.tag.split("}")[0] + "}" if root.tag.startswith("{") else ""
+    matrices = {}
+    for node in root.iter(ns + "node"):
+        inst = node.find(ns + "instance_geometry")
+        if inst is None:
+            continue
+        m = node.find(ns + "matrix")
+        values = [float(v) for v in m.text.split()] if m is not None else []
+        if len(values) != 16:
+            values = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
+        matrices[inst.get("url").lstrip("#")] = values
+    triangles = []
+    for geometry in root.iter(ns + "geometry"):
+        m = matrices.get(geometry.get("id"))
+        if m is None:
+            continue  # not in the scene
+        mesh = geometry.find(ns + "mesh")
+        vertices = mesh.find(ns + "vertices")
+        source_id = next(
+            i.get("source").lstrip("#") for i in vertices.findall(ns + "input") if i.get("semantic") == "POSITION"
+        )
+        source = next(s for s in mesh.findall(ns + "source") if s.get("id") == source_id)
+        values = [float(v) for v in source.find(ns + "float_array").text.split()]
+        points = []
+        for k in range(0, len(values) - 2, 3):
+            x, y, z = values[k : k + 3]
+            p = [m[4 * r] * x + m[4 * r + 1] * y + m[4 * r + 2] * z + m[4 * r + 3] for r in range(3)]
+            points.append(tuple(c * scale for c in p))
+        for prim in mesh.findall(ns + "triangles"):
+            inputs = prim.findall(ns + "input")
+            stride = 1 + max(int(i.get("offset")) for i in inputs)
+            vertex_offset = next(int(i.get("offset")) for i in inputs if i.get("semantic") == "VERTEX")
+            index = [int(v) for v in prim.find(ns + "p").text.split()]
+            corners = [points[index[k + vertex_offset]] for k in range(0, len(index), stride)]
+            triangles.extend(tuple(corners[k : k + 3]) for k in range(0, len(corners) - 2, 3))
+        if mesh.find(ns + "polylist") is not None or mesh.find(ns + "polygons") is not None:
+            sys.exit(f"{path}: polylist/polygons primitives are not read; triangulate the mesh")
+    return triangles
+
+
+def read_mesh(path, scale):
+    return read_dae(path, scale) if path.lower().endswith(".dae") else read_stl(path, scale)
+
+
+def vertices(triangles):
+    return sorted(set(p for t in triangles for p in t))
+
+
+def slab(triangles, k, lo, hi):
+    """The points of each triangle's part between the planes p[k] = lo and p[k] = hi (None: no
+    bound): the corners inside and where its edges cross a plane. A capsule holding them holds
+    the part (their convex hull), so pieces cut at the planes hold every face that crosses one.
+    (Cutting the vertex set alone does not: a long face crossing a cut lies in neither piece's
+    hull, and the first two-capsule HC20DT forearm left mesh 7 cm outside.)"""
+    points = set()
+    for t in triangles:
+        poly = list(t)
+        for cut, below in ((lo, False), (hi, True)):
+            if cut is None:
+                continue
+            out = []
+            for j in range(len(poly)):
+                p, q = poly[j], poly[(j + 1) % len(poly)]
+                p_in = p[k] <= cut if below else p[k] >= cut
+                q_in = q[k] <= cut if below else q[k] >= cut
+                if p_in:
+                    out.append(p)
+                if p_in != q_in:
+                    f = (cut - p[k]) / (q[k] - p[k])
+                    out.append(tuple(p[m] + f * (q[m] - p[m]) for m in range(3)))
+            poly = out
+            if not poly:
+                break
+        points.update(poly)
     return sorted(points)
 
 
@@ -163,20 +252,25 @@ def best_capsule(points):
     return min((fit(points, ax) for ax in axes), key=volume)
 
 
-def best_split(points):
+def best_split(triangles, pieces):
+    """Cut the mesh into `pieces` slabs along one link axis, the planes on a 24-step grid over
+    the mesh's extent, a capsule per slab: the cut with the least summed volume."""
+    import itertools
+
+    points = vertices(triangles)
     best = None
     for k in range(3):
-        values = sorted(p[k] for p in points)
-        for frac in [i / 20 for i in range(2, 19)]:
-            cut = values[int(frac * (len(values) - 1))]
-            lo = [p for p in points if p[k] <= cut]
-            hi = [p for p in points if p[k] >= cut]
-            if len(lo) < 4 or len(hi) < 4:
+        lo, hi = min(p[k] for p in points), max(p[k] for p in points)
+        grid = [lo + (hi - lo) * i / 24 for i in range(1, 24)]
+        for cuts in itertools.combinations(grid, pieces - 1):
+            bounds = [None, *cuts, None]
+            slabs = [slab(triangles, k, bounds[i], bounds[i + 1]) for i in range(pieces)]
+            if any(len(s) < 2 for s in slabs):
                 continue
-            pieces = [best_capsule(lo), best_capsule(hi)]
-            total = sum(volume(c) for c in pieces)
+            capsules = [best_capsule(s) for s in slabs]
+            total = sum(volume(c) for c in capsules)
             if best is None or total < best[0]:
-                best = (total, pieces, "xyz"[k], cut)
+                best = (total, capsules, "xyz"[k], list(cuts))
     return best
 
 
@@ -206,22 +300,38 @@ def urdf(c, name=None):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("mesh")
+    ap.add_argument("mesh", nargs="+")
     ap.add_argument("--scale", type=float, default=1.0, help="mesh units to m (0.001 for mm)")
-    ap.add_argument("--pieces", type=int, choices=[1, 2], default=2)
+    ap.add_argument("--pieces", type=int, choices=[1, 2, 3], default=2)
+    ap.add_argument("--each", action="store_true", help="one capsule per mesh file")
     args = ap.parse_args()
-    points = read_stl(args.mesh, args.scale)
-    if len(points) < 4:
-        sys.exit(f"{args.mesh}: fewer than 4 vertices; is it an STL file?")
+    meshes = {}
+    for path in args.mesh:
+        meshes[path] = read_mesh(path, args.scale)
+        if len(vertices(meshes[path])) < 4:
+            sys.exit(f"{path}: fewer than 4 vertices; is it an STL or Collada mesh?")
+    if args.each:
+        total = 0.0
+        for path, triangles in meshes.items():
+            points = vertices(triangles)
+            c = best_capsule(points)
+            total += volume(c)
+            print(f"<!-- {path}: {len(points)} vertices; {volume(c) * 1e3:.2f} L, r {c[2]:.3f} -->")
+            print(urdf(c))
+        print(f"<!-- {len(meshes)} capsules: {total * 1e3:.2f} L -->")
+        return
+    triangles = [t for ts in meshes.values() for t in ts]
+    points = vertices(triangles)
     one = best_capsule(points)
-    print(f"<!-- {args.mesh}: {len(points)} vertices; one capsule {volume(one) * 1e3:.2f} L -->")
+    print(f"<!-- {' '.join(args.mesh)}: {len(points)} vertices; one capsule {volume(one) * 1e3:.2f} L -->")
     if args.pieces == 1:
         print(urdf(one))
         return
-    total, pieces, axis, cut = best_split(points)
-    print(f"<!-- two capsules, cut at {axis} = {cut:.3f} m: {total * 1e3:.2f} L -->")
+    total, pieces, axis, cuts = best_split(triangles, args.pieces)
+    at = ", ".join(f"{c:.3f}" for c in cuts)
+    print(f"<!-- {args.pieces} capsules, cut at {axis} = {at} m: {total * 1e3:.2f} L -->")
     if total >= volume(one):
-        print("<!-- two are no tighter than one: -->")
+        print(f"<!-- {args.pieces} are no tighter than one: -->")
         print(urdf(one))
         return
     for c in pieces:

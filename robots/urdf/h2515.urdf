@@ -10,7 +10,10 @@
   Limits: hardware range of the controller file (MoveIt's joint_limits.yaml is tighter, a planning choice).
   Inertials: Doosan's URDF (dsr_description2).
   Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative;
-  checked against the environment and the held box. Link against link, link_2 to link_5 use Doosan's official
+  checked against the environment and the held box. link_2 and link_4 have one capsule per vendor mesh (Doosan
+  splits them into housings and tubes), fitted by scripts/fit_capsules.py: the single §7 capsules (r 0.161 / 0.108 m)
+  stood 3-8 cm out from the upper arm and forearm tubes, and kept the forearm off two corner boxes of the medium
+  pallet (docs/results/chapter1.md). Link against link, link_2 to link_5 use Doosan's official
   controller capsules instead (DRCF BV/MF_H2515.xml, kinematics.md §7, <collision name="self_collision">): the
   controller stops the real arm on those, and the mesh-bound ones (r 0.161 / 0.108 m on link_2 / link_4) overlap
   once the elbow folds past ~135 deg, which put every ready pose near the base in self-collision.
@@ -51,10 +54,24 @@
       <mass value="28.111"/>
       <inertia ixx="0.15204" ixy="-0.00010891" ixz="0.107" iyy="2.5113" iyz="-5.2156e-05" izz="2.4697"/>
     </inertial>
+    <!-- one capsule per vendor collision mesh (H2515_2_0 shoulder housing, 2_1 upper arm, 2_2 elbow
+         housing; scripts/fit_capsules.py, one per file): 40 L instead of the single 75 L capsule of §7 -->
     <collision>
-      <origin xyz="0.349 0 0.231" rpy="0 1.531 3.1416"/>
+      <origin xyz="0.0300 0.0000 0.2226" rpy="0 0.0000 0.0000"/>
       <geometry>
-        <capsule radius="0.161" length="0.7046"/>
+        <capsule radius="0.136" length="0.1417"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.3818 0.0000 0.2252" rpy="0 1.5708 0.0000"/>
+      <geometry>
+        <capsule radius="0.083" length="0.4866"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.7564 0.0000 0.2286" rpy="0 1.5708 1.5708"/>
+      <geometry>
+        <capsule radius="0.127" length="0.0012"/>
       </geometry>
     </collision>
     <!-- self-collision model: Doosan controller capsule(s), kinematics.md §7, in this link frame -->
@@ -99,10 +116,18 @@
       <mass value="7.295"/>
       <inertia ixx="0.41598" ixy="-6.9414e-05" ixz="-0.00010777" iyy="0.36426" iyz="-0.12499" izz="0.075756"/>
     </inertial>
+    <!-- one capsule per vendor collision mesh (H2515_4_0 forearm, 4_1 wrist housing): 16 L instead of
+         the single 25 L capsule (r 0.108) of §7 -->
     <collision>
-      <origin xyz="0 0.0885 -0.2375" rpy="0 0.4447 1.5708"/>
+      <origin xyz="0.0000 0.0990 -0.3115" rpy="0 0.5009 1.5710"/>
       <geometry>
-        <capsule radius="0.108" length="0.5417"/>
+        <capsule radius="0.079" length="0.4249"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.0000 0.1871 -0.0228" rpy="0 1.5924 1.5676"/>
+      <geometry>
+        <capsule radius="0.092" length="0.0862"/>
       </geometry>
     </collision>
     <!-- self-collision model: Doosan controller capsule(s), kinematics.md §7, in this link frame -->

@@ -8,9 +8,10 @@
   Limits: HC20DT instructions HW1486129 as in the ROS-I package (S axis +-180 deg; the newer HC20DTP has +-210 deg).
   No inertials: total mass 140 kg is known, per-link masses/inertias are not published.
   Collision capsules: ESTIMATED bounding capsules of the vendor collision meshes (kinematics.md §7), conservative:
-  each link's capsules hold every vertex of its vendor collision mesh. link_4_r has two capsules, fitted by
-  scripts/fit_capsules.py (mesh cut across x, one capsule per piece): 26 L instead of the 51 L of the single §7
-  capsule, which ran diagonally from the elbow to the offset wrist housing with r 0.133 m.
+  each link's capsules hold its whole vendor collision mesh. link_4_r has three capsules, fitted by
+  scripts/fit_capsules.py (mesh cut across x, one capsule per slab): 38 L instead of the 51 L of the single §7
+  capsule, which ran diagonally from the elbow to the offset wrist housing with r 0.133 m. (An earlier two-capsule
+  fit, 26 L, cut only the vertex set and left parts of the long faces up to 7 cm outside.)
 -->
 <robot name="hc20dt">
 
@@ -52,18 +53,25 @@
   </link>
 
   <link name="link_4_r">
-    <!-- elbow end of the forearm (x <= -0.508 m) -->
+    <!-- three capsules (scripts/fit_capsules.py, three slabs cut across x at -0.664 and -0.124 m):
+         the elbow end, the forearm tube to the offset wrist housing, the housing; 38 L instead of
+         the 51 L of the single §7 capsule -->
     <collision>
-      <origin xyz="-0.6513 0.0280 -0.0034" rpy="0 1.6133 0.3616"/>
+      <origin xyz="-0.6979 -0.0064 -0.0005" rpy="0 1.4931 1.7230"/>
       <geometry>
-        <capsule radius="0.097" length="0.1609"/>
+        <capsule radius="0.102" length="0.0168"/>
       </geometry>
     </collision>
-    <!-- forearm tube to the offset wrist housing (x >= -0.508 m) -->
     <collision>
-      <origin xyz="-0.2336 -0.0763 0.0002" rpy="0 1.5717 -0.3246"/>
+      <origin xyz="-0.4067 -0.0604 0.0005" rpy="0 1.5673 -0.2601"/>
       <geometry>
-        <capsule radius="0.096" length="0.4944"/>
+        <capsule radius="0.113" length="0.4727"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.0630 -0.1245 0.0000" rpy="0 1.5708 0.0000"/>
+      <geometry>
+        <capsule radius="0.100" length="0.1211"/>
       </geometry>
     </collision>
   </link>
