@@ -33,7 +33,9 @@ else
         || { echo "commit the planner's changes first: $out/revision must name them" >&2; exit 2; }
     echo "$head" > "$out/revision"
 fi
-cargo build --locked --bin palletwin
+# The binary the tests build: a plain `cargo build` resolves other dependency features and
+# would compile the Rerun SDK a second time.
+cargo test --workspace --locked --no-run
 bin="$CARGO_TARGET_DIR/debug/palletwin"
 echo "start $(date -u +%FT%TZ) $(git rev-parse --short HEAD) threads $threads" >> "$out/times.log"
 ( while sleep 60; do echo "alive $(date -u +%FT%TZ) rows $(cat "$out"/shard*/runs*.csv 2>/dev/null | grep -vc '^robot,')" >> "$out/times.log"; done ) &
