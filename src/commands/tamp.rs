@@ -87,7 +87,8 @@ pub struct SolveArgs {
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
     /// Print JSON: solved, planning_time_s, configurations, symbolic_states, actions (with
-    /// their joint paths, rad), and the validator's verdict.
+    /// their joint paths, rad), and the validator's verdict. A problem left unsolved within the
+    /// time limit is a result (`"solved": false`, exit 0), as for `palletwin plan`.
     #[arg(long)]
     pub json: bool,
 }
