@@ -68,7 +68,9 @@ fi
 "$venv/bin/python" -c 'import sys, importlib.metadata as m; print("ur_rtde", m.version("ur_rtde"), "on Python", sys.version.split()[0])'
 
 echo "== building palletwin"
-cargo build --bin palletwin
+# The binary the tests build: a plain `cargo build` resolves other dependency features than
+# `cargo test --workspace` and, on a cold target dir, compiles the Rerun SDK a second time.
+cargo test --workspace --locked --no-run --quiet
 palletwin="$CARGO_TARGET_DIR/debug/palletwin"
 [[ -x "$palletwin" ]] || { echo "ur_rtde_check: no binary at $palletwin" >&2; exit 1; }
 

@@ -1,33 +1,70 @@
 //! Run one depalletization of the chapter 1 study and print what came off.
 //!
 //! `cargo run --release -p palletwin-plan --example depal_one -- ur10 HC cp-centered medium 0.5 0.3 [max_boxes]`
+//!
+//! Environment: `PICK_ITERS`, `TRANSPORT_ITERS` override the search budgets.
+
+use std::process::ExitCode;
+use std::str::FromStr;
 
 use plan::depal::{DepalOptions, DepalSpec, GraspSide, run};
 
-fn main() {
+const USAGE: &str = "usage: depal_one ROBOT MOUNT POLICY PALLET H D [MAX_BOXES]\n  e.g. depal_one ur10 HC cp-centered medium 0.5 0.3";
+
+fn main() -> ExitCode {
+    match depal_one() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("depal_one: {e}\n{USAGE}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Argument `i` (`name` in messages) parsed, or `default` when absent.
+fn arg<T: FromStr>(a: &[String], i: usize, name: &str, default: &str) -> Result<T, String>
+where
+    T::Err: std::fmt::Display,
+{
+    let text = a.get(i).map_or(default, String::as_str);
+    text.parse()
+        .map_err(|e| format!("argument {} ({name}) = {text:?}: {e}", i + 1))
+}
+
+/// An environment variable parsed, or `default` when unset.
+fn env_or(name: &str, default: usize) -> Result<usize, String> {
+    match std::env::var(name) {
+        Ok(v) => v
+            .parse()
+            .map_err(|e| format!("{name}={v:?}: {e} (a whole number of iterations)")),
+        Err(_) => Ok(default),
+    }
+}
+
+fn depal_one() -> Result<(), String> {
     let a: Vec<String> = std::env::args().skip(1).collect();
-    let get = |i: usize, d: &str| a.get(i).cloned().unwrap_or_else(|| d.to_string());
+    if a.len() > 7 {
+        return Err(format!("{} arguments, at most 7", a.len()));
+    }
     let spec = DepalSpec {
-        robot: get(0, "ur10").parse().expect("robot id"),
-        mount: serde_plain(&get(1, "HC")),
-        policy: serde_plain(&get(2, "cp-centered")),
-        pallet: serde_plain(&get(3, "medium")),
-        h: get(4, "0.5").parse().expect("h"),
-        d: get(5, "0.3").parse().expect("d"),
+        robot: arg(&a, 0, "robot", "ur10")?,
+        mount: arg(&a, 1, "mount", "HC")?,
+        policy: arg(&a, 2, "policy", "cp-centered")?,
+        pallet: arg(&a, 3, "pallet", "medium")?,
+        h: arg(&a, 4, "h (m)", "0.5")?,
+        d: arg(&a, 5, "d (m)", "0.3")?,
     };
+    let defaults = DepalOptions::default();
     let opts = DepalOptions {
-        max_boxes: a.get(6).and_then(|s| s.parse().ok()),
-        transport_iterations: std::env::var("TRANSPORT_ITERS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(DepalOptions::default().transport_iterations),
-        pick_iterations: std::env::var("PICK_ITERS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(DepalOptions::default().pick_iterations),
-        ..DepalOptions::default()
+        max_boxes: match a.get(6) {
+            Some(_) => Some(arg(&a, 6, "max_boxes", "")?),
+            None => None,
+        },
+        transport_iterations: env_or("TRANSPORT_ITERS", defaults.transport_iterations)?,
+        pick_iterations: env_or("PICK_ITERS", defaults.pick_iterations)?,
+        ..defaults
     };
-    let r = run(&spec, &opts).expect("spec");
+    let r = run(&spec, &opts).map_err(|e| e.to_string())?;
     for b in &r.extracted {
         println!(
             "{:>10} layer {} {:>5} {:>7.1} ms {:>7} checks, motion {:.2} s",
@@ -66,11 +103,5 @@ fn main() {
     for (stage, n) in plan::depal::FailureStage::ALL.iter().zip(r.failures) {
         println!("  failed at {:>20}: {n}", stage.as_str());
     }
-}
-
-fn serde_plain<T: std::str::FromStr>(s: &str) -> T
-where
-    T::Err: std::fmt::Debug,
-{
-    s.parse().expect("value")
+    Ok(())
 }

@@ -291,6 +291,28 @@ pub struct SearchTimes {
     pub transport_failed_s: f64,
 }
 
+/// The two RRT-Connect searches of an extraction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Search {
+    /// Home road tree to the pre-grasp.
+    Pick,
+    /// Constrained, from the lifted box to the deposit.
+    Transport,
+}
+
+impl SearchTimes {
+    /// Count `seconds` of a `search` that found a path (`ok`) or ran out of budget.
+    pub fn add(&mut self, search: Search, ok: bool, seconds: f64) {
+        let slot = match (search, ok) {
+            (Search::Pick, true) => &mut self.pick_ok_s,
+            (Search::Pick, false) => &mut self.pick_failed_s,
+            (Search::Transport, true) => &mut self.transport_ok_s,
+            (Search::Transport, false) => &mut self.transport_failed_s,
+        };
+        *slot += seconds;
+    }
+}
+
 impl DepalResult {
     /// Extracted boxes grasped on `side`.
     pub fn count(&self, side: GraspSide) -> usize {
@@ -953,12 +975,7 @@ impl DepalCell {
                 *checks += checker.collision_checks();
                 out
             };
-            let spent = started.elapsed().as_secs_f64();
-            if out.is_ok() {
-                times.pick_ok_s += spent;
-            } else {
-                times.pick_failed_s += spent;
-            }
+            times.add(Search::Pick, out.is_ok(), started.elapsed().as_secs_f64());
             model.set_enabled(&target_box.name, false);
             if pick_road.len() <= ROAD_CAP {
                 memo.roads.insert(pick_key, pick_road);
@@ -987,12 +1004,11 @@ impl DepalCell {
             let started = Instant::now();
             let out = checker.plan_to_tree(&lifted, &mut transport_road, &cfg);
             *checks += checker.collision_checks();
-            let spent = started.elapsed().as_secs_f64();
-            if out.is_ok() {
-                times.transport_ok_s += spent;
-            } else {
-                times.transport_failed_s += spent;
-            }
+            times.add(
+                Search::Transport,
+                out.is_ok(),
+                started.elapsed().as_secs_f64(),
+            );
             if let Ok((transport, _)) = out {
                 // Its nodes were checked with every box present but the target, which leaves
                 // now. A failed transport's growth is dropped: the target stays, and its nodes

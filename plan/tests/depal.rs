@@ -195,6 +195,15 @@ fn extracted_boxes_are_feasible_level_and_within_limits() {
     validate(&cell, &result);
     // Under the shelf the first boxes of the top layer come out from the front.
     assert!(result.count(GraspSide::Front) > 0);
+    // Each extraction ran a pick and a transport search that found a path, inside the run.
+    let t = result.search_times;
+    assert!(t.pick_ok_s > 0.0 && t.transport_ok_s > 0.0, "{t:?}");
+    let searched = t.pick_ok_s + t.pick_failed_s + t.transport_ok_s + t.transport_failed_s;
+    assert!(
+        searched <= result.wall_time_s,
+        "{searched} s of searches in a {} s run",
+        result.wall_time_s
+    );
 }
 
 #[test]
