@@ -2,6 +2,7 @@
 """Check that a URDF link's capsules hold its vendor collision mesh.
 
     python3 scripts/check_capsules.py robots/urdf/ROBOT.urdf LINK MESH [MESH ...] [--scale 0.001]
+        [--origin "x y z roll pitch yaw"]
 
 Samples every triangle of the meshes (STL or Collada, read as scripts/fit_capsules.py reads them)
 on a barycentric grid and prints how far the worst sample lies outside the union of the link's
@@ -11,22 +12,12 @@ safety margin (2 mm). Pure Python, deterministic.
 """
 
 import argparse
-import math
 import os
 import re
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import fit_capsules as fit  # noqa: E402
-
-
-def rpy_matrix(r, p, y):
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
 
 
 def capsules(urdf, link):
@@ -41,7 +32,7 @@ def capsules(urdf, link):
     )
     for m in re.finditer(pattern, block.group(1)):
         c = [float(v) for v in m.group(1).split()]
-        rot = rpy_matrix(*[float(v) for v in m.group(2).split()])
+        rot = fit.rpy_matrix(*[float(v) for v in m.group(2).split()])
         r, length = float(m.group(3)), float(m.group(4))
         half = [rot[i][2] * length / 2 for i in range(3)]
         out.append((tuple(c[i] - half[i] for i in range(3)), tuple(c[i] + half[i] for i in range(3)), r))
@@ -70,12 +61,14 @@ def main():
     ap.add_argument("mesh", nargs="+")
     ap.add_argument("--scale", type=float, default=None, help="mesh units to m [.dae: 0.001, else 1]")
     ap.add_argument("--steps", type=int, default=6, help="grid steps per triangle edge")
+    ap.add_argument("--origin", type=fit.origin_arg, default=None,
+                    help='the vendor <collision> origin "x y z roll pitch yaw" placing the mesh in the link frame')
     args = ap.parse_args()
     caps = capsules(args.urdf, args.link)
     triangles = []
     for m in args.mesh:
         scale = args.scale if args.scale is not None else (0.001 if m.lower().endswith(".dae") else 1.0)
-        triangles.extend(fit.read_mesh(m, scale))
+        triangles.extend(fit.place(fit.read_mesh(m, scale), args.origin))
     worst, where = worst_outside(triangles, caps, args.steps)
     at = "" if where is None else f" at {tuple(round(x, 4) for x in where)}"
     print(f"{args.link}: {len(caps)} capsules, {len(triangles)} triangles; worst sample {worst * 1000:.1f} mm outside{at}")

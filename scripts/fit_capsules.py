@@ -2,10 +2,12 @@
 """Fit enclosing capsules to a link's collision mesh, for the URDFs in robots/urdf.
 
     python3 scripts/fit_capsules.py MESH.stl|MESH.dae [MESH ...] [--scale 0.001] [--pieces 1|2|3] [--each]
+        [--origin "x y z roll pitch yaw"]
 
 Reads binary or ASCII STL or Collada (.dae: each geometry's triangles, moved by the matrix of
-the scene node that instances it), in the link frame, as the vendors' URDFs place their
-collision meshes with an identity origin. Several files are one link's meshes, fitted together,
+the scene node that instances it), in the link frame: as the HC20DT's and H2515's URDFs place their
+collision meshes (identity origin), or moved there by --origin, the vendor URDF's
+<collision><origin> (UR's). Several files are one link's meshes, fitted together,
 or with --each one capsule per file (the H2515's links come as 2-3 separate housings). Prints
 URDF <collision> elements whose capsules together hold the whole mesh surface: one capsule, or
 the mesh cut into 2-3 slabs by planes normal to one link axis, a capsule per slab (each holds
@@ -97,6 +99,39 @@ def read_dae(path, scale):
 
 def read_mesh(path, scale):
     return read_dae(path, scale) if path.lower().endswith(".dae") else read_stl(path, scale)
+
+
+def rpy_matrix(r, p, y):
+    """URDF roll-pitch-yaw (fixed axes x, y, z) as a rotation matrix."""
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+
+
+def place(triangles, origin):
+    """Triangles moved into the link frame by a vendor <collision> origin "x y z roll pitch yaw"
+    (UR's URDFs place their meshes with one; None: the mesh is in the link frame already)."""
+    if origin is None:
+        return triangles
+    x, y, z, r, p, w = origin
+    m = rpy_matrix(r, p, w)
+    t = (x, y, z)
+
+    def move(q):
+        return tuple(sum(m[i][k] * q[k] for k in range(3)) + t[i] for i in range(3))
+
+    return [tuple(move(q) for q in tri) for tri in triangles]
+
+
+def origin_arg(text):
+    """--origin "x y z roll pitch yaw" (m, rad), as in a URDF <collision><origin>."""
+    values = [float(v) for v in text.replace(",", " ").split()]
+    if len(values) != 6:
+        raise argparse.ArgumentTypeError(f"--origin {text!r}: six numbers x y z roll pitch yaw")
+    return values
 
 
 def vertices(triangles):
@@ -304,10 +339,12 @@ def main():
     ap.add_argument("--scale", type=float, default=1.0, help="mesh units to m (0.001 for mm)")
     ap.add_argument("--pieces", type=int, choices=[1, 2, 3], default=2)
     ap.add_argument("--each", action="store_true", help="one capsule per mesh file")
+    ap.add_argument("--origin", type=origin_arg, default=None,
+                    help='the vendor <collision> origin "x y z roll pitch yaw" placing the mesh in the link frame')
     args = ap.parse_args()
     meshes = {}
     for path in args.mesh:
-        meshes[path] = read_mesh(path, args.scale)
+        meshes[path] = place(read_mesh(path, args.scale), args.origin)
         if len(vertices(meshes[path])) < 4:
             sys.exit(f"{path}: fewer than 4 vertices; is it an STL or Collada mesh?")
     if args.each:

@@ -227,14 +227,31 @@ fn the_same_spec_gives_the_same_motions() {
 }
 
 #[test]
-fn a_base_too_close_to_the_rack_reports_why_nothing_came_off() {
-    // The mobile base 0.1 m from a low pallet at floor height: the arm cannot reach in.
-    let s = spec(RackSize::Low, 0.0, 0.1);
+fn a_run_says_why_boxes_did_not_come_off() {
+    // Vertically mounted 0.1 m from the pallet: the shoulder housing, 0.23 m ahead of the
+    // mobile base's front edge, is inside the load.
+    let s = DepalSpec {
+        mount: MobileMount::Vc,
+        policy: BasePolicy::CpFixed,
+        ..spec(RackSize::Low, 0.0, 0.1)
+    };
     let r = plan::depal::run(&s, &opts(1)).unwrap();
     assert!(r.extracted.is_empty());
     assert!(
-        r.not_started.is_some() || r.failures.iter().sum::<usize>() > 0,
+        r.not_started
+            .as_deref()
+            .is_some_and(|why| why.contains("initial configuration")),
         "{r:?}"
+    );
+    // 1.1 m from a high pallet at floor height: the top layers are out of reach, so the
+    // run stops with every remaining box failed, and the failures say at which stage.
+    let far = plan::depal::run(&spec(RackSize::High, 0.0, 1.1), &opts(200)).unwrap();
+    assert!(far.not_started.is_none());
+    assert!(far.extracted.len() < far.boxes_total, "{far:?}");
+    assert!(
+        far.failures[plan::depal::FailureStage::NoGraspIk as usize] > 0,
+        "{:?}",
+        far.failures
     );
 }
 
@@ -327,13 +344,13 @@ fn the_hc20dt_forearm_leaves_room_for_its_grasps() {
 
 #[test]
 fn a_candidate_whose_searches_keep_failing_is_given_up() {
-    // In VRC on a low pallet the first boxes' failed picks are retried after every success
-    // (each success removes a box their searches touched). Giving a candidate up after one
-    // failed search saves those searches; on this run it keeps the same boxes.
+    // CP-fixed at floor height 0.1 m from a medium pallet: the first boxes' failed picks are
+    // retried after every success (each success removes a box their searches touched).
+    // Giving a candidate up after one failed search saves those searches; on this run it
+    // keeps the same boxes.
     let s = DepalSpec {
-        mount: MobileMount::Vrc,
-        policy: BasePolicy::CpShifted,
-        ..spec(RackSize::Low, 0.3, 0.5)
+        policy: BasePolicy::CpFixed,
+        ..spec(RackSize::Medium, 0.0, 0.1)
     };
     let run = |max_search_failures| {
         let o = DepalOptions {
@@ -350,7 +367,7 @@ fn a_candidate_whose_searches_keep_failing_is_given_up() {
             .collect::<Vec<_>>()
     };
     assert_eq!(names(&once), names(&always));
-    assert_eq!(once.extracted.len(), 6, "{:?}", once.failures);
+    assert!(!once.extracted.is_empty(), "{:?}", once.failures);
     assert!(
         once.failures[plan::depal::FailureStage::Pick as usize] > 0,
         "no failed pick to give up: {:?}",

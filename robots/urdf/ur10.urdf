@@ -48,10 +48,26 @@
       <mass value="12.7"/>
       <inertia ixx="0.02814" ixy="5e-05" ixz="-0.01561" iyy="0.77068" iyz="2e-05" izz="0.76943"/>
     </inertial>
+    <!-- Three capsules over slabs of the vendor mesh cut at x = -0.518 and -0.113 m
+         (scripts/fit_capsules.py, 3 pieces, mesh placed by the vendor origin; 14.3 L): the shoulder housing, the tube
+         (r 0.055 m) and the elbow housing. The one bounding capsule (r 0.111 m over the whole
+         length, 28.4 L) was twice the tube's width. -->
     <collision>
-      <origin xyz="-0.28 -0.001 0.169" rpy="0 1.5708 0"/>
+      <origin xyz="-0.5983 -0.0007 0.1741" rpy="0 1.5708 0"/>
       <geometry>
-        <capsule radius="0.111" length="0.586"/>
+        <capsule radius="0.082" length="0.0403"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.3156 0 0.1759" rpy="0 1.5708 0"/>
+      <geometry>
+        <capsule radius="0.055" length="0.4057"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.0084 -0.0003 0.1685" rpy="0 1.4424 0.0191"/>
+      <geometry>
+        <capsule radius="0.112" length="0.0238"/>
       </geometry>
     </collision>
   </link>
@@ -62,20 +78,26 @@
       <mass value="4.27"/>
       <inertia ixx="0.01014" ixy="8e-05" ixz="0.00916" iyy="0.30928" iyz="0" izz="0.30646"/>
     </inertial>
-    <!-- Two capsules instead of one bounding capsule (r 0.085 over the whole length): the elbow
-         housing keeps the bound's radius, the tube takes the mesh's half width (0.060 m, AABB
-         y) plus 2 mm. The single bound blocked the wrist folding back during straight
-         retreats from a rack (kinematics.md section 7 suggests exactly this split). -->
+    <!-- Three capsules over slabs of the vendor mesh cut at x = -0.506 and -0.083 m
+         (scripts/fit_capsules.py, 3 pieces, mesh placed by the vendor origin; 7.6 L): the elbow housing, the tube
+         (r 0.044 m) and the wrist-1 end. The earlier hand-made pair (elbow r 0.085, tube r 0.062)
+         left the wrist end of the mesh 22 mm outside (scripts/check_capsules.py). -->
     <collision>
-      <origin xyz="-0.0305 0 0.054" rpy="0 1.5708 0"/>
+      <origin xyz="-0.5685 -0.0002 0.0541" rpy="0 1.5708 0"/>
       <geometry>
-        <capsule radius="0.085" length="0.079"/>
+        <capsule radius="0.072" length="0.0210"/>
       </geometry>
     </collision>
     <collision>
-      <origin xyz="-0.3125 0 0.054" rpy="0 1.5708 0"/>
+      <origin xyz="-0.2980 0 0.0482" rpy="0 1.5708 0"/>
       <geometry>
-        <capsule radius="0.062" length="0.485"/>
+        <capsule radius="0.044" length="0.4169"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.0088 -0.0004 0.0544" rpy="0 1.3826 -0.0163"/>
+      <geometry>
+        <capsule radius="0.084" length="0.0195"/>
       </geometry>
     </collision>
   </link>
