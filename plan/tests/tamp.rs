@@ -69,6 +69,14 @@ fn transfer1_moves_three_boxes_the_same_way_twice() {
 }
 
 #[test]
+fn a_plan_validates_when_a_sub_goal_nearer_home_is_free_only_at_margin_0() {
+    // Transfer 1, seed 3: the validator's world (margin 0) frees an IK solution nearer home for
+    // pick(O3, L2, top/0). Under the planner's two-per-grasp cap it pushed the planned one out
+    // of the fresh world's actions, and this valid plan was reported "not applicable".
+    solve_and_validate("transfer1", 3);
+}
+
+#[test]
 fn the_walled_transfers_are_solved() {
     for name in ["transfer2", "transfer3"] {
         let (_, r) = solve_and_validate(name, 2);

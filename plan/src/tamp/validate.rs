@@ -57,8 +57,12 @@ pub fn validate(
     solution: &[SolvedAction],
     margin: f64,
 ) -> Result<(), InvalidSolution> {
+    // Every free sub-goal, not the first `ik_per_grasp` nearest home: at a smaller margin a
+    // solution nearer home can be free that was not when planning, and under the cap it
+    // would push the planned one out of the fresh world's actions.
     let opts = DomainOptions {
         margin,
+        ik_per_grasp: usize::MAX,
         ..planned.options()
     };
     let mut fresh = Domain::new(&planned.problem, opts, planned.finite())
