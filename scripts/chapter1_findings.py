@@ -10,29 +10,21 @@ placements each count is out of (99 for a whole environment). Pure Python, no th
 modules.
 """
 
-import csv
+import os
 import sys
 from collections import defaultdict
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import study_rows  # noqa: E402
+
 SMALL = ("ur10", "crx10ia", "crx10ia_l")
 PALLETS = ("low", "medium", "high")
-KEY = ("robot", "mount", "policy", "pallet", "h", "d")
 
 
 def load(paths):
-    seen = {}
-    for path in paths:
-        try:
-            with open(path, newline="") as f:
-                for r in csv.DictReader(f):
-                    if "boxes_extracted" not in r:
-                        sys.exit(f"{path}: no column boxes_extracted; is it a `study depal` runs.csv?")
-                    seen.setdefault(tuple(r[k] for k in KEY), r)
-        except OSError as e:
-            sys.exit(f"{path}: {e}")
-    # (robot, mount, policy, pallet) -> [runs, >= 75 %, 100 %]
+    """(robot, mount, policy, pallet) -> [placements run, >= 75 %, 100 %]."""
     cells = defaultdict(lambda: [0, 0, 0])
-    for key, r in seen.items():
+    for key, r in study_rows.read(paths).items():
         total, got = int(r["boxes_total"]), int(r["boxes_extracted"])
         c = cells[key[:4]]
         c[0] += 1

@@ -10,27 +10,12 @@ summed run wall time, old -> new. Pure Python, no third-party modules.
 """
 
 import argparse
-import csv
+import os
 import sys
 from collections import defaultdict
 
-KEY = ("robot", "mount", "policy", "pallet", "h", "d")
-
-
-def rows(paths):
-    out = {}
-    for path in paths:
-        try:
-            with open(path, newline="") as f:
-                for r in csv.DictReader(f):
-                    missing = [k for k in KEY + ("boxes_total", "boxes_extracted", "wall_time_s") if k not in r]
-                    if missing:
-                        sys.exit(f"{path}: no column {missing[0]}; is it a `study depal` runs.csv?")
-                    out.setdefault(tuple(r[k] for k in KEY), r)
-        except OSError as e:
-            sys.exit(f"{path}: {e}")
-    return out
-
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import study_rows  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -38,7 +23,7 @@ def main():
     ap.add_argument("--new", nargs="+", required=True, help="the second study's CSVs")
     ap.add_argument("--robot", help="only this cobot (e.g. ur10)")
     args = ap.parse_args()
-    old, new = rows(args.old), rows(args.new)
+    old, new = study_rows.read(args.old), study_rows.read(args.new)
     groups = defaultdict(lambda: [0, 0, 0, 0, 0, 0, 0, 0.0, 0.0])
     for key in sorted(old.keys() & new.keys()):
         if args.robot and key[0] != args.robot:
