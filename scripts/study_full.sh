@@ -39,7 +39,8 @@ bin="$CARGO_TARGET_DIR/study/palletwin-${rev:0:12}"
 if [[ ! -x $bin ]]; then
     src=.
     worktree=""
-    if ! git diff --quiet "$rev" HEAD -- "${planner[@]}" || ! git diff --quiet HEAD -- "${planner[@]}"; then
+    # Against the working tree: committed and uncommitted differences alike.
+    if ! git diff --quiet "$rev" -- "${planner[@]}"; then
         worktree=$(mktemp -d "${TMPDIR:-/tmp}/palletwin-study.XXXXXX")
         echo "the planner here differs from $rev: building the study binary from a worktree of it in $worktree" >&2
         git worktree add --quiet --detach "$worktree" "$rev"
