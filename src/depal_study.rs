@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use plan::depal::{DepalOptions, DepalResult, DepalSpec, FailureStage, GraspSide};
+use robots::Joints;
 use serde::{Deserialize, Serialize};
 use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
 
@@ -599,15 +600,24 @@ pub struct Journal {
 }
 
 impl Journal {
-    /// The journal's file name in an output folder: one per `--max-boxes` and
-    /// `--max-search-failures` value, so a resumed study never mixes runs planned differently.
-    pub fn file_name(max_boxes: Option<usize>, max_search_failures: usize) -> String {
+    /// The journal's file name in an output folder: one per `--max-boxes`,
+    /// `--max-search-failures` and `--ready-near` value, so a resumed study never mixes runs
+    /// planned differently.
+    pub fn file_name(
+        max_boxes: Option<usize>,
+        max_search_failures: usize,
+        ready_near: Option<&Joints>,
+    ) -> String {
         let mut name = String::from("runs.partial");
         if let Some(n) = max_boxes {
             name += &format!("-max{n}");
         }
         if max_search_failures != DepalOptions::default().max_search_failures {
             name += &format!("-retry{max_search_failures}");
+        }
+        if let Some(q) = ready_near {
+            let deg: Vec<String> = q.iter().map(|v| format!("{:.1}", v.to_degrees())).collect();
+            name += &format!("-ready{}", deg.join("_"));
         }
         name + ".csv"
     }
@@ -1232,6 +1242,25 @@ pub fn heat_panels(rows: &[StudyRow], pallet: RackSize) -> Vec<HeatPanel> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_planner_option_gets_its_own_journal() {
+        let retries = DepalOptions::default().max_search_failures;
+        assert_eq!(Journal::file_name(None, retries, None), "runs.partial.csv");
+        assert_eq!(
+            Journal::file_name(Some(2), retries, None),
+            "runs.partial-max2.csv"
+        );
+        assert_eq!(
+            Journal::file_name(None, 10, None),
+            "runs.partial-retry10.csv"
+        );
+        let q = [165.0f64, -105.0, -82.0, -173.0, 75.0, 0.0].map(f64::to_radians);
+        assert_eq!(
+            Journal::file_name(None, retries, Some(&q)),
+            "runs.partial-ready165.0_-105.0_-82.0_-173.0_75.0_0.0.csv"
+        );
+    }
 
     fn row(env: Environment, h: f64, d: f64) -> StudyRow {
         StudyRow {

@@ -302,6 +302,39 @@ fn bad_flags_exit_2_naming_the_flag() {
             "--json",
         ),
         (
+            vec![
+                "study",
+                "depal",
+                "--robots",
+                "ur10",
+                "--ready-near",
+                "0,-90,90",
+            ],
+            "--ready-near: expected 6 comma-separated numbers",
+        ),
+        (
+            vec![
+                "study",
+                "depal",
+                "--robots",
+                "ur10",
+                "--ready-near",
+                "0,-90,x,0,0,0",
+            ],
+            "--ready-near: value 3 `x` is not a finite number",
+        ),
+        (
+            vec![
+                "study",
+                "depal",
+                "--robots",
+                "ur10,crx10ia",
+                "--ready-near",
+                "0,-90,90,0,0,0",
+            ],
+            "--ready-near: a joint configuration is one robot's",
+        ),
+        (
             vec!["study", "merge", "/nonexistent/runs.csv"],
             "/nonexistent/runs.csv",
         ),

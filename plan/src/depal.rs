@@ -139,6 +139,11 @@ pub struct DepalOptions {
     pub max_search_failures: usize,
     /// Stop after this many extracted boxes (None: the whole pallet).
     pub max_boxes: Option<usize>,
+    /// The configuration the ready pose's IK solution is chosen nearest to (rad); None: the
+    /// model's home. The grasp candidates follow the ready pose's IK branch, and the nearest
+    /// to the home is not always the branch a mount works best in (docs/results/chapter1.md,
+    /// "The ready pose"): this names one, as a MoveIt setup names its ready state.
+    pub ready_near: Option<Joints>,
 }
 
 impl Default for DepalOptions {
@@ -154,6 +159,7 @@ impl Default for DepalOptions {
             shortcut_attempts: 25,
             max_search_failures: 3,
             max_boxes: None,
+            ready_near: None,
         }
     }
 }
@@ -510,7 +516,7 @@ impl DepalCell {
 
     /// The ready pose: the tool pointing down, the TCP at the first of a few offsets from the
     /// robot base (ahead towards the rack and up) that has a collision-free IK solution; of
-    /// those, the one nearest the model's home.
+    /// those, the one nearest `DepalOptions::ready_near` (by default the model's home).
     fn find_home(&self) -> Option<Joints> {
         let model = self.collision_model(&self.scene, &[]);
         let world_from_base = self.scene.world_from_robot_base;
@@ -531,10 +537,9 @@ impl DepalCell {
             );
             let base_from_flange =
                 world_from_base.inverse() * world_from_tcp * self.gripper.flange_from_tcp.inverse();
+            let near = self.opts.ready_near.unwrap_or(default);
             let mut solutions = self.ik_all(&base_from_flange);
-            solutions.sort_by(|a, b| {
-                joint_distance(a, &default).total_cmp(&joint_distance(b, &default))
-            });
+            solutions.sort_by(|a, b| joint_distance(a, &near).total_cmp(&joint_distance(b, &near)));
             if let Some(q) = solutions.into_iter().find(|q| !model.in_collision(q)) {
                 return Some(q);
             }

@@ -327,6 +327,35 @@ fn every_cobot_starts_from_a_collision_free_ready_pose() {
 }
 
 #[test]
+fn ready_near_picks_the_ready_pose_branch() {
+    // UR10 on the VRC plate at d 0.1: both elbow branches have a free solution at the first
+    // ready TCP position. By default the one nearest the home (elbow up, q3 > 0) is taken;
+    // `ready_near` in the other branch takes that one, at the same TCP.
+    let s = DepalSpec {
+        mount: MobileMount::Vrc,
+        policy: BasePolicy::CpShifted,
+        ..spec(RackSize::Medium, 0.2, 0.1)
+    };
+    let by_home = DepalCell::new(&s, &opts(1)).unwrap().home().unwrap();
+    let near: robots::Joints = [165.0f64, -105.0, -82.0, -173.0, 75.0, 0.0].map(f64::to_radians);
+    let o = DepalOptions {
+        ready_near: Some(near),
+        ..opts(1)
+    };
+    let cell = DepalCell::new(&s, &o).unwrap();
+    let by_near = cell.home().unwrap();
+    assert!(by_home[2] > 0.0, "default ready pose {by_home:?}");
+    assert!(
+        by_near[2] < 0.0,
+        "ready pose near the other branch {by_near:?}"
+    );
+    let model = robots::RobotModel::load(RobotModelId::Ur10).unwrap();
+    let (a, b) = (model.flange_pose(&by_home), model.flange_pose(&by_near));
+    assert!((a.translation.vector - b.translation.vector).norm() < 1e-6);
+    assert!(robots::joint_distance(&by_near, &near) < robots::joint_distance(&by_home, &near));
+}
+
+#[test]
 fn the_hc20dt_forearm_leaves_room_for_its_grasps() {
     // A single capsule over the HC20DT forearm and its offset wrist housing (r 0.133 m, kinematics.md
     // §7) put the forearm into the boxes beside the target: 11 boxes of this pallet came off.

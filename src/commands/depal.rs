@@ -109,6 +109,11 @@ pub struct DepalArgs {
     /// 3]. The thesis' pipeline retries without a limit: a large number does that.
     #[arg(long, value_name = "N")]
     pub max_search_failures: Option<usize>,
+    /// Choose each run's ready pose as the collision-free IK solution nearest this
+    /// configuration: six joint angles in degrees, e.g. `165,-105,-82,-173,75,0` [default: the
+    /// model's home]. A configuration is one robot's, so the selection must hold one robot.
+    #[arg(long, value_name = "DEG,...", allow_hyphen_values = true)]
+    pub ready_near: Option<String>,
     /// Output folder for runs.csv, tables.md and the figures [default: results/depal; with
     /// --json, nothing is written unless --out is given].
     #[arg(long, value_name = "DIR")]
@@ -257,7 +262,9 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
             "--max-search-failures: at least 1 (every candidate gets one search)".into(),
         ));
     }
+    let ready_near = ready_near(args, &specs)?;
     let opts = DepalOptions {
+        ready_near,
         max_boxes: args.max_boxes,
         max_search_failures: args
             .max_search_failures
@@ -284,6 +291,7 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     let journal_path = dir.join(study::Journal::file_name(
         args.max_boxes,
         opts.max_search_failures,
+        opts.ready_near.as_ref(),
     ));
     let (journal, done_before) =
         study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
@@ -367,6 +375,26 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     ))
 }
 
+/// `--ready-near` in radians, checked: six finite angles, and one robot in the selection.
+fn ready_near(args: &DepalArgs, specs: &[DepalSpec]) -> Result<Option<robots::Joints>, Failure> {
+    let Some(s) = &args.ready_near else {
+        return Ok(None);
+    };
+    let q = super::numbers::<6>("--ready-near", s, "joint angles, deg")?;
+    let mut robots: Vec<&str> = specs.iter().map(|s| s.robot.as_str()).collect();
+    robots.sort_unstable();
+    robots.dedup();
+    if robots.len() > 1 {
+        return Err(Failure::Input(format!(
+            "--ready-near: a joint configuration is one robot's, and the selection has {} ({}): \
+             select one with --robots",
+            robots.len(),
+            robots.join(", ")
+        )));
+    }
+    Ok(Some(q.map(f64::to_radians)))
+}
+
 /// What was run, for the top of tables.md.
 fn preamble(args: &DepalArgs, runs: usize) -> String {
     let f = &args.selection;
@@ -389,6 +417,9 @@ fn preamble(args: &DepalArgs, runs: usize) -> String {
     }
     if let Some(n) = args.max_search_failures {
         parts.push(format!("--max-search-failures {n}"));
+    }
+    if let Some(q) = &args.ready_near {
+        parts.push(format!("--ready-near {q}"));
     }
     let o = DepalOptions::default();
     let retries = args.max_search_failures.unwrap_or(o.max_search_failures);
