@@ -814,6 +814,12 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
         dir.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // No terminal here, so the progress bar is hidden and progress comes as lines.
+    assert!(
+        stderr(&o).contains("study tamp: 6/6 runs"),
+        "{}",
+        stderr(&o)
+    );
     let rows = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     // 2 planners x 2 runs, and 2 task planners x 1 run of the 2-box Transfer 2.
     assert_eq!(rows.lines().count(), 1 + 4 + 2, "{rows}");

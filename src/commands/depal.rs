@@ -311,8 +311,6 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         // The resumed runs took no time now: the rate must come from this session's runs.
         bar.reset_eta();
     }
-    // Without a terminal the bar is hidden: print a line every 5 % instead.
-    let every = (specs.len() / 20).max(1) as u64;
     let journal_error = std::sync::Mutex::new(None::<String>);
     let t0 = Instant::now();
     let new_rows = study::run_rows(&todo, &opts, threads, &|row| {
@@ -323,14 +321,7 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
                 .get_or_insert(e);
         }
         bar.inc(1);
-        if bar.is_hidden() && bar.position().is_multiple_of(every) {
-            let (k, n) = (bar.position(), specs.len() as u64);
-            let elapsed = t0.elapsed().as_secs_f64();
-            eprintln!(
-                "study depal: {k}/{n} runs, {elapsed:.0} s, ETA {:.0} s",
-                eta_s(elapsed, k - already as u64, n - k)
-            );
-        }
+        super::report_progress(&bar, "study depal", already as u64, t0);
     })
     .map_err(Failure::Job)?;
     bar.finish_and_clear();
@@ -642,25 +633,4 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
         s += &format!("  failed candidates: {}\n", failures.join(", "));
     }
     Ok(s)
-}
-
-/// Seconds left for `left` runs at the rate of the `done` runs that took `elapsed` s (runs
-/// resumed from a journal are not in `done`: they took no time now).
-fn eta_s(elapsed: f64, done: u64, left: u64) -> f64 {
-    if done == 0 {
-        return f64::NAN;
-    }
-    elapsed / done as f64 * left as f64
-}
-
-#[cfg(test)]
-mod tests {
-    use super::eta_s;
-
-    #[test]
-    fn the_eta_of_a_resumed_study_counts_only_the_runs_planned_now() {
-        // 520 runs resumed, 5 planned in 6 s, 181 left: 181 x 1.2 s, not 181 x 6 / 525 s.
-        assert!((eta_s(6.0, 5, 181) - 217.2).abs() < 1e-9);
-        assert!(eta_s(6.0, 0, 181).is_nan());
-    }
 }

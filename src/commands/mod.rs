@@ -51,3 +51,44 @@ pub fn numbers<const N: usize>(flag: &str, s: &str, what: &str) -> Result<[f64; 
     }
     Ok(out)
 }
+
+/// Without a terminal a progress bar is hidden: print a line every 5 % of its length instead,
+/// with an ETA from the runs done in this process (`already` were resumed from a journal and
+/// took no time now). Call after each `bar.inc`.
+pub fn report_progress(
+    bar: &indicatif::ProgressBar,
+    what: &str,
+    already: u64,
+    t0: std::time::Instant,
+) {
+    let (k, n) = (bar.position(), bar.length().unwrap_or(0));
+    if !bar.is_hidden() || !k.is_multiple_of((n / 20).max(1)) {
+        return;
+    }
+    let elapsed = t0.elapsed().as_secs_f64();
+    eprintln!(
+        "{what}: {k}/{n} runs, {elapsed:.0} s, ETA {:.0} s",
+        eta_s(elapsed, k.saturating_sub(already), n.saturating_sub(k))
+    );
+}
+
+/// Seconds left for `left` runs at the rate of the `done` runs that took `elapsed` s (runs
+/// resumed from a journal are not in `done`: they took no time now).
+fn eta_s(elapsed: f64, done: u64, left: u64) -> f64 {
+    if done == 0 {
+        return f64::NAN;
+    }
+    elapsed / done as f64 * left as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::eta_s;
+
+    #[test]
+    fn the_eta_of_a_resumed_study_counts_only_the_runs_planned_now() {
+        // 520 runs resumed, 5 planned in 6 s, 181 left: 181 x 1.2 s, not 181 x 6 / 525 s.
+        assert!((eta_s(6.0, 5, 181) - 217.2).abs() < 1e-9);
+        assert!(eta_s(6.0, 0, 181).is_nan());
+    }
+}

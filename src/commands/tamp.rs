@@ -372,6 +372,7 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
             .map(|s| {
                 let row = ts::run_caught(s, limit);
                 bar.inc(1);
+                super::report_progress(&bar, "study tamp", 0, t0);
                 row
             })
             .collect()
