@@ -528,6 +528,7 @@ impl DepalCell {
             world_from_base * self.robot.flange_pose(&default) * self.gripper.flange_from_tcp;
         let lateral =
             world_from_default_tcp.translation.vector.y - world_from_base.translation.vector.y;
+        let near = self.opts.ready_near.unwrap_or(default);
         for offset in READY_OFFSETS {
             let p =
                 world_from_base.translation.vector + Vector3::new(offset[0], lateral, offset[2]);
@@ -537,7 +538,6 @@ impl DepalCell {
             );
             let base_from_flange =
                 world_from_base.inverse() * world_from_tcp * self.gripper.flange_from_tcp.inverse();
-            let near = self.opts.ready_near.unwrap_or(default);
             let mut solutions = self.ik_all(&base_from_flange);
             solutions.sort_by(|a, b| joint_distance(a, &near).total_cmp(&joint_distance(b, &near)));
             if let Some(q) = solutions.into_iter().find(|q| !model.in_collision(q)) {
