@@ -6,10 +6,12 @@ use std::time::Instant;
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
+use nalgebra::Isometry3;
 
+pub use control::PlannedTcp;
 use control::{
-    PickAndPlace, PickAndProbe, PickTask, ProbeConfig, ProbeFace, ProbeResult, Routine, Step,
+    AttemptOutcome, DepalSpeeds, Depalletize, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult,
+    Routine, Step,
 };
 use robots::{Command, EndEffector, Observation, Robot, RobotModel};
 use sim::{Event, Twin};
@@ -107,11 +109,39 @@ pub trait EpisodeRobot: Robot {
     fn twin(&self) -> Option<&Twin> {
         None
     }
+
+    /// The twin, mutably (the runner takes delivered boxes off the mobile base).
+    fn twin_mut(&mut self) -> Option<&mut Twin> {
+        None
+    }
+
+    /// Start driving the mobile base to `world_from_mobile_base`; it moves while the arm is
+    /// stepped. An error where no mobile base is reachable from here.
+    fn drive_base_to(&mut self, _world_from_mobile_base: Isometry3<f64>) -> Result<(), String> {
+        Err("this robot has no mobile base the episode can drive".into())
+    }
+
+    /// Whether the mobile base is still on its way.
+    fn base_moving(&self) -> bool {
+        false
+    }
 }
 
 impl EpisodeRobot for Twin {
     fn twin(&self) -> Option<&Twin> {
         Some(self)
+    }
+
+    fn twin_mut(&mut self) -> Option<&mut Twin> {
+        Some(self)
+    }
+
+    fn drive_base_to(&mut self, world_from_mobile_base: Isometry3<f64>) -> Result<(), String> {
+        Twin::drive_base_to(self, world_from_mobile_base).map_err(|e| e.to_string())
+    }
+
+    fn base_moving(&self) -> bool {
+        Twin::base_moving(self)
     }
 }
 
@@ -166,12 +196,24 @@ pub struct EpisodeReport {
     pub probe: Option<ProbeResult>,
     /// The in-hand estimate, for episodes that ran a contact plan.
     pub estimation: Option<crate::estimation::EstimationReport>,
-    /// Boxes put down (rack episodes).
-    pub placed: Vec<String>,
+    /// Rack depalletization: boxes on the pallet at the start (None for other episodes).
+    pub boxes_total: Option<usize>,
+    /// Rack depalletization: boxes that came to rest on the mobile base's deposit spot
+    /// (ground truth; None over RTDE, where there is none).
+    pub boxes_delivered: Option<usize>,
+    /// Rack depalletization: boxes the gripper lost, or that ended off the pallet and off the
+    /// deposit spot after an attempt at them (ground truth).
+    pub boxes_dropped: Option<usize>,
+    /// Rack depalletization: boxes never attempted that moved more than 1 cm or 2 deg from
+    /// where they stood (ground truth).
+    pub boxes_knocked: Option<usize>,
+    /// Rack depalletization: contacts of the arm or gripper with anything but the box being
+    /// handled, counted as contacts that start (ground truth).
+    pub unplanned_contacts: Option<usize>,
+    /// Rack depalletization: what became of each box.
+    pub boxes: Vec<BoxOutcome>,
     /// Palletization cycle: where each box ended against its target.
     pub placements: Vec<Placement>,
-    /// Boxes given up, with the reason (rack episodes).
-    pub skipped: Vec<(String, String)>,
     /// Controller phases with their start times (s).
     pub phases: Vec<(f64, String)>,
     /// Palletization cycle: each box's time split as in thesis Fig. 4.11.
@@ -233,6 +275,24 @@ pub fn cycle_timing(phases: &[(f64, String)]) -> Vec<BoxTiming> {
     out
 }
 
+/// What became of one box of a rack depalletization.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct BoxOutcome {
+    /// The box.
+    pub name: String,
+    /// `delivered`, `dropped`, `seal_not_formed` (attempted, never held; still in place),
+    /// `knocked` (never attempted, moved), `not_extracted` (the planner found no extraction;
+    /// in place), or, over RTDE without ground truth, the controller's view (`released`,
+    /// `lost_in_transport`, `aborted`).
+    pub outcome: String,
+    /// Grasped face, for attempted boxes.
+    pub side: Option<String>,
+    /// Wall time its planning took (s), for attempted boxes.
+    pub planning_time_s: Option<f64>,
+    /// Simulated time from the start of its pick to the arm back at the ready pose (s).
+    pub sim_time_s: Option<f64>,
+}
+
 /// Where a box ended, against where the cycle meant to put it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Placement {
@@ -284,18 +344,20 @@ pub trait Observer {
     fn tick(&mut self, twin: &Twin, obs: &Observation, tick: u64) -> Result<(), String>;
     /// After every tick of an episode on a remote arm (no twin to look at).
     fn tick_remote(&mut self, _obs: &Observation, _tick: u64) {}
+    /// A path the controller has just planned (its TCP, world frame).
+    fn plan(&mut self, _path: &PlannedTcp) {}
     /// After the last tick.
     fn finish(&mut self, twin: &Twin, report: &EpisodeReport) -> Result<(), String>;
 }
 
 /// The controller an episode runs.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 #[allow(clippy::large_enum_variant)] // one per episode: its size does not matter
 pub enum Controller {
     /// Cart cell with a peg: pick one box, probe the peg with it, hold it.
     Probe(PickAndProbe),
-    /// Rack cell: pull exposed boxes out from the front and stack them on the deposit spot.
-    Place(PickAndPlace),
+    /// Rack cell: depalletize the rack with planned motions (thesis §1.3.2).
+    Depal(Box<Depalletize>),
     /// Palletization cycle (thesis §4.3.3): for each source box, pick, estimate at the peg,
     /// place on the destination pallet corrected by the estimate. A box that fails is given
     /// up (vacuum off) and the cycle goes on with the next.
@@ -306,7 +368,7 @@ impl Routine for Controller {
     fn update(&mut self, obs: &Observation) -> Step {
         match self {
             Controller::Probe(r) => r.update(obs),
-            Controller::Place(r) => r.update(obs),
+            Controller::Depal(r) => r.update(obs),
             Controller::Cycle(routines, k, failures) => loop {
                 let Some(r) = routines.get_mut(*k) else {
                     return if failures.len() == routines.len() {
@@ -330,7 +392,7 @@ impl Routine for Controller {
     fn name(&self) -> &'static str {
         match self {
             Controller::Probe(r) => Routine::name(r),
-            Controller::Place(r) => Routine::name(r),
+            Controller::Depal(r) => Routine::name(r.as_ref()),
             Controller::Cycle(..) => "palletization-cycle",
         }
     }
@@ -340,7 +402,7 @@ impl Controller {
     fn log(&self) -> Vec<(f64, String)> {
         match self {
             Controller::Probe(r) => r.log().to_vec(),
-            Controller::Place(r) => r.log().to_vec(),
+            Controller::Depal(r) => r.log(),
             Controller::Cycle(routines, _, _) => routines
                 .iter()
                 .enumerate()
@@ -354,110 +416,51 @@ impl Controller {
     }
 }
 
-/// Most boxes a rack episode handles (the top layer's front row has 7).
-pub const RACK_EPISODE_BOXES: usize = 7;
-
-/// The controller of a scenario: the peg probe where there is a peg, else pick and place from
-/// the rack. Returns the controller and the first box it goes for.
+/// The controller of a scenario: the peg probe where there is a peg, else the depalletization
+/// of the rack. Returns the controller and the first box it goes for.
 pub fn controller_for(cell: &Cell) -> Result<(Controller, String), String> {
     if cell.scenario().pegs.is_empty() {
-        return rack_controller(cell);
+        return depal_controller(cell, &physical_depal_options());
     }
     let (p, name) = probe_controller(cell, ProbeFace::LongSide)?;
     Ok((Controller::Probe(p), name))
 }
 
-/// Front-grasp TCP on the face of `b` that looks along `normal` (world): TCP z into the box,
-/// TCP x up.
-fn face_tcp(
-    world_from_box: &Isometry3<f64>,
-    size: &Vector3<f64>,
-    normal: &Vector3<f64>,
-) -> Isometry3<f64> {
-    let r = world_from_box.rotation;
-    let half = (0..3)
-        .map(|i| {
-            let axis = r * Vector3::ith(i, 1.0);
-            (axis.dot(normal).abs(), size[i] / 2.0)
-        })
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, h)| h)
-        .unwrap_or(0.0);
-    let p = world_from_box.translation.vector + normal * half;
-    let z = -normal;
-    let x = Vector3::z();
-    let y = z.cross(&x);
-    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(p.into(), UnitQuaternion::from_rotation_matrix(&rot))
+/// The planner settings a depalletization in physics runs with: the study's, but a box that
+/// carries another is not picked before the boxes on it (`DepalOptions::respect_support`):
+/// pulled out from under them, it drags them along.
+pub fn physical_depal_options() -> plan::depal::DepalOptions {
+    plan::depal::DepalOptions {
+        respect_support: true,
+        ..Default::default()
+    }
 }
 
-fn rack_controller(cell: &Cell) -> Result<(Controller, String), String> {
-    let scene = cell.scene();
-    let world_from_deposit = scene
-        .world_from_deposit
-        .ok_or("the scenario has no peg and no deposit spot: nothing for an episode to do")?;
-    let base_from_world = cell.world_from_base().inverse();
-    // Exposed boxes: the top layer's row nearest the robot (the rack opening is at x = 0, the
-    // robot stands at -x), centre first.
-    let top = scene
-        .boxes
-        .iter()
-        .map(|b| b.world_from_box.translation.z)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let layer: Vec<_> = scene
-        .boxes
-        .iter()
-        .filter(|b| b.world_from_box.translation.z > top - 0.01)
-        .collect();
-    let front = layer
-        .iter()
-        .map(|b| b.world_from_box.translation.x)
-        .fold(f64::INFINITY, f64::min);
-    let mut row: Vec<_> = layer
-        .into_iter()
-        .filter(|b| b.world_from_box.translation.x < front + 0.01)
-        .collect();
-    row.sort_by(|a, b| {
-        a.world_from_box
-            .translation
-            .y
-            .abs()
-            .total_cmp(&b.world_from_box.translation.y.abs())
-    });
-    let normal = -Vector3::x();
-    let half_turn = Isometry3::rotation(Vector3::new(0.0, 0.0, std::f64::consts::PI));
-    let tasks: Vec<PickTask> = row
-        .iter()
-        .take(RACK_EPISODE_BOXES)
-        .enumerate()
-        .map(|(k, b)| {
-            let world_from_tcp = face_tcp(&b.world_from_box, &b.size, &normal);
-            let _ = (k, &world_from_deposit, &half_turn);
-            // Without a motion planner (issue 3) the carry to the deposit spot behind the robot
-            // sweeps the arm through the rack: pull the box 0.1 m out of its slot (its centre of mass
-            // still over the box below), push it back
-            // and let go, box after box.
-            PickTask {
-                name: b.name.clone(),
-                base_from_grasp_tcp: base_from_world * world_from_tcp,
-                base_from_place_tcp: base_from_world * world_from_tcp,
-                retreat: base_from_world.rotation * (normal * 0.1),
-                straight_back: true,
-            }
-        })
-        .collect();
-    let first = tasks
-        .first()
-        .map(|t| t.name.clone())
+/// The rack depalletization of a rack scenario with planner settings `opts` (e.g. a box limit):
+/// the base parked [`world::cell::PARKING_BACKOFF`] behind its placement, the plans of
+/// `plan::depal` executed by `control::Depalletize`. Returns the controller and the first box
+/// the pipeline goes for.
+pub fn depal_controller(
+    cell: &Cell,
+    opts: &plan::depal::DepalOptions,
+) -> Result<(Controller, String), String> {
+    let world::CellConfig::Rack(rack) = &cell.scenario().cell else {
+        return Err("the scenario has no peg and no rack: nothing for an episode to do".into());
+    };
+    let depal =
+        plan::depal::DepalCell::for_scenario(cell.scenario(), opts).map_err(|e| e.to_string())?;
+    let first = depal
+        .first_target()
+        .map(|i| depal.scene.boxes[i].name.clone())
         .ok_or("the rack has no boxes")?;
-    Ok((
-        Controller::Place(PickAndPlace::new(
-            cell.model().clone(),
-            cell.gripper().flange_from_tcp,
-            tasks,
-        )),
-        first,
-    ))
+    let period = robots::robot_spec(cell.model()).period;
+    let controller = Depalletize::new(
+        depal,
+        rack.world_from_parking(),
+        period,
+        DepalSpeeds::default(),
+    )?;
+    Ok((Controller::Depal(Box::new(controller)), first))
 }
 
 /// The peg probe on the first box of the first loaded pallet, pushing `face` onto the peg;
@@ -607,6 +610,117 @@ pub fn palletize_controller(
 /// Which way round the contact-plan probe pushes (+1 or -1, see `estimation_controller`).
 const APPROACH_SIDE: f64 = 1.0;
 
+/// Ground truth of a rack depalletization on the twin, gathered tick by tick: boxes taken off
+/// the deposit spot, and contacts of the arm that the plan did not ask for.
+#[derive(Debug, Default)]
+struct DepalTruth {
+    /// Box poses at the start, by scene index.
+    initial: Vec<(String, Isometry3<f64>)>,
+    delivered: Vec<String>,
+    /// Arm-part / object pairs in contact at the last tick.
+    touching: std::collections::HashSet<(String, String)>,
+    unplanned_contacts: usize,
+    /// The first few unplanned contacts, for the report's failure line.
+    first_contacts: Vec<String>,
+}
+
+impl DepalTruth {
+    fn new(twin: &Twin) -> DepalTruth {
+        DepalTruth {
+            initial: twin
+                .boxes()
+                .into_iter()
+                .map(|b| (b.name, b.world_from_box))
+                .collect(),
+            ..DepalTruth::default()
+        }
+    }
+
+    fn tick(&mut self, twin: &mut Twin, current: Option<&str>, time: f64) {
+        self.delivered.extend(twin.take_delivered());
+        let now: std::collections::HashSet<(String, String)> = twin
+            .arm_contacts()
+            .into_iter()
+            // The gripper on the box it is handling is the plan's own contact.
+            .filter(|(part, other)| {
+                !(part.starts_with("gripper/") && Some(other.as_str()) == current)
+            })
+            .collect();
+        for pair in now.difference(&self.touching) {
+            self.unplanned_contacts += 1;
+            if self.first_contacts.len() < 5 {
+                self.first_contacts
+                    .push(format!("{:.2} s: {} touched {}", time, pair.0, pair.1));
+            }
+        }
+        self.touching = now;
+    }
+}
+
+/// The report's box outcomes of a depalletization: the controller's attempts, judged against
+/// the twin's ground truth when there is one.
+fn depal_outcomes(
+    controller: &Depalletize,
+    truth: Option<(&DepalTruth, &Twin)>,
+) -> (Vec<BoxOutcome>, [Option<usize>; 3]) {
+    let attempts = controller.attempts();
+    let scene = &controller.cell().scene;
+    let mut out = Vec::new();
+    let (mut delivered, mut dropped, mut knocked) = (0, 0, 0);
+    for b in &scene.boxes {
+        let attempt = attempts.iter().rev().find(|a| a.name == b.name);
+        let outcome = match (truth, attempt) {
+            (Some((t, _)), _) if t.delivered.contains(&b.name) => {
+                delivered += 1;
+                "delivered".to_string()
+            }
+            (Some((t, twin)), attempt) => {
+                let moved = match (
+                    twin.box_pose(&b.name),
+                    t.initial.iter().find(|(n, _)| *n == b.name),
+                ) {
+                    (Some(now), Some((_, then))) => {
+                        let d = then.inverse() * now;
+                        d.translation.vector.norm() > 0.01 || d.rotation.angle() > 2f64.to_radians()
+                    }
+                    _ => false,
+                };
+                match attempt {
+                    Some(a) if a.outcome == AttemptOutcome::SealNotFormed && !moved => {
+                        "seal_not_formed".to_string()
+                    }
+                    Some(_) => {
+                        dropped += 1;
+                        "dropped".to_string()
+                    }
+                    None if moved => {
+                        knocked += 1;
+                        "knocked".to_string()
+                    }
+                    None => "not_extracted".to_string(),
+                }
+            }
+            (None, Some(a)) => serde_json::to_value(a.outcome)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
+            (None, None) => "not_extracted".to_string(),
+        };
+        out.push(BoxOutcome {
+            name: b.name.clone(),
+            outcome,
+            side: attempt.map(|a| a.side.clone()),
+            planning_time_s: attempt.map(|a| a.planning_time_s),
+            sim_time_s: attempt.and_then(|a| a.finished_s.map(|f| f - a.started_s)),
+        });
+    }
+    let counts = match truth {
+        Some(_) => [Some(delivered), Some(dropped), Some(knocked)],
+        None => [None, None, None],
+    };
+    (out, counts)
+}
+
 /// Run `routine` on `robot` in `cell` for at most `max_time` simulated seconds.
 pub fn run<R: EpisodeRobot>(
     robot: &mut R,
@@ -623,6 +737,11 @@ pub fn run<R: EpisodeRobot>(
     let mut obs = robot.observe();
     let mut ticks = 0u64;
     let mut grasp_offset_true = None;
+    let mut truth = match (&*routine, robot.twin()) {
+        (Controller::Depal(_), Some(twin)) => Some(DepalTruth::new(twin)),
+        _ => None,
+    };
+    let mut driving = false;
     let (outcome, failure) = loop {
         if obs.time() >= max_time {
             break (
@@ -630,20 +749,43 @@ pub fn run<R: EpisodeRobot>(
                 Some(format!("not done after {max_time} s of simulated time")),
             );
         }
-        let command = match routine.update(&obs) {
-            Step::Command(c) => c,
-            Step::ZeroFtSensor => {
-                robot.zero_ft_sensor().map_err(|e| e.to_string())?;
-                continue;
+        let command = if driving && robot.base_moving() {
+            // The arm holds still while the base drives.
+            Command::stop(obs.digital_outputs)
+        } else {
+            driving = false;
+            match routine.update(&obs) {
+                Step::Command(c) => c,
+                Step::ZeroFtSensor => {
+                    robot.zero_ft_sensor().map_err(|e| e.to_string())?;
+                    continue;
+                }
+                Step::DriveBase(goal) => {
+                    if let Err(why) = robot.drive_base_to(goal) {
+                        break (Outcome::Failed, Some(why));
+                    }
+                    driving = true;
+                    continue;
+                }
+                Step::Done => break (Outcome::Completed, None),
+                Step::Failed(why) => break (Outcome::Failed, Some(why)),
             }
-            Step::Done => break (Outcome::Completed, None),
-            Step::Failed(why) => break (Outcome::Failed, Some(why)),
         };
         obs = match robot.step(&command) {
             Ok(o) => o,
             Err(e) => break (Outcome::Failed, Some(e.to_string())),
         };
         ticks += 1;
+        if let Controller::Depal(d) = routine {
+            if let (Some(t), Some(twin)) = (truth.as_mut(), robot.twin_mut()) {
+                t.tick(twin, d.current_box(), obs.time());
+            }
+            if let Some(o) = observer.as_deref_mut() {
+                for p in d.take_plans() {
+                    o.plan(&p);
+                }
+            }
+        }
         if obs.safety_mode == robots::SafetyMode::ProtectiveStop {
             // Hold still for the record, then stop: the controller cannot clear it.
             let _ = robot.step(&Command::stop(obs.digital_outputs));
@@ -692,18 +834,33 @@ pub fn run<R: EpisodeRobot>(
             _ => None,
         },
         estimation: None,
+        boxes_total: None,
+        boxes_delivered: None,
+        boxes_dropped: None,
+        boxes_knocked: None,
+        unplanned_contacts: truth.as_ref().map(|t| t.unplanned_contacts),
+        boxes: Vec::new(),
         placements: Vec::new(),
-        placed: match routine {
-            Controller::Place(r) => r.placed().to_vec(),
-            _ => Vec::new(),
-        },
-        skipped: match routine {
-            Controller::Place(r) => r.skipped().to_vec(),
-            _ => Vec::new(),
-        },
         phases: routine.log(),
         cycle_timing: Vec::new(),
     };
+    let mut report = report;
+    if let Controller::Depal(d) = routine {
+        let (boxes, [delivered, dropped, knocked]) = depal_outcomes(d, truth.as_ref().zip(twin));
+        report.boxes_total = Some(boxes.len());
+        report.boxes_delivered = delivered;
+        report.boxes_dropped = dropped;
+        report.boxes_knocked = knocked;
+        report.boxes = boxes;
+        if let (Some(t), Some(f)) = (&truth, report.failure.as_mut())
+            && !t.first_contacts.is_empty()
+        {
+            f.push_str(&format!(
+                " (first unplanned contacts: {})",
+                t.first_contacts.join("; ")
+            ));
+        }
+    }
     if let (Some(o), Some(twin)) = (observer, twin) {
         o.finish(twin, &report)?;
     }

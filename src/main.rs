@@ -69,6 +69,10 @@ enum Command {
         /// rtde://HOST[:PORT] (default: the scenario's `backend`).
         #[arg(long, value_name = "URL")]
         robot: Option<String>,
+        /// Rack cells: stop after the planner has extracted this many boxes (default: the
+        /// whole pallet).
+        #[arg(long, value_name = "N")]
+        max_boxes: Option<usize>,
     },
     /// Serve the twin as a virtual UR controller (RTDE 30004, dashboard 29999, script
     /// 30002/30003) paced to wall-clock time, until Ctrl-C or the dashboard's `shutdown`.
@@ -308,6 +312,7 @@ fn main() -> ExitCode {
             contacts,
             palletize,
             robot,
+            max_boxes,
         }) => commands::run::run(&commands::run::RunArgs {
             scenario,
             seed,
@@ -319,6 +324,7 @@ fn main() -> ExitCode {
             contacts,
             palletize,
             robot,
+            max_boxes,
         }),
         Some(Command::Serve {
             scenario,

@@ -9,8 +9,9 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
 use rerun::{
-    Boxes3D, Capsules3D, Color, Points3D, Quaternion, RecordingStream, RecordingStreamBuilder,
-    Scalars, SeriesLines, TextDocument, TextLog, TextLogLevel, Transform3D, ViewCoordinates,
+    Boxes3D, Capsules3D, Color, LineStrips3D, Points3D, Quaternion, RecordingStream,
+    RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog, TextLogLevel, Transform3D,
+    ViewCoordinates,
 };
 
 use robots::{CollisionShape, Observation};
@@ -27,6 +28,8 @@ pub struct Recorder {
     /// viewer shows the latest value), which keeps a 168-box recording affordable.
     last_boxes: Vec<([f32; 3], [f32; 4], bool)>,
     last_q: Option<robots::Joints>,
+    /// `world_from_mobile_base` as last logged (rack cells).
+    last_base: Option<Isometry3<f64>>,
     /// The arm's capsules: chain frame, `frame_from_capsule` (base of the +z capsule), length,
     /// radius.
     capsules: Vec<(usize, Isometry3<f64>, f64, f64)>,
@@ -117,6 +120,7 @@ impl Recorder {
             events_logged: 0,
             last_boxes: Vec::new(),
             last_q: None,
+            last_base: None,
             capsules: Vec::new(),
         }
     }
@@ -142,6 +146,10 @@ impl Recorder {
             Role::Cart,
             Role::DepositFixture,
         ] {
+            // A mobile base that drives is logged in its own frame (below).
+            if role == Role::MobileBase && twin.world_from_mobile_base().is_some() {
+                continue;
+            }
             let parts: Vec<_> = twin
                 .scene()
                 .objects
@@ -184,6 +192,19 @@ impl Recorder {
                     .with_colors([role_color(Role::Peg)]),
                 )?;
             }
+        }
+        let base_parts = twin.mobile_base_parts();
+        if !base_parts.is_empty() {
+            rec.log_static(
+                "world/mobile_base/parts",
+                &Boxes3D::from_centers_and_half_sizes(
+                    base_parts.iter().map(|(p, _)| v3(&p.translation.vector)),
+                    base_parts.iter().map(|(_, h)| v3(h)),
+                )
+                .with_quaternions(base_parts.iter().map(|(p, _)| quat(p)))
+                .with_colors([role_color(Role::MobileBase)])
+                .with_fill_mode(rerun::FillMode::Solid),
+            )?;
         }
         // Robot links: every capsule in one entity, sizes static, poses per tick (world frame).
         rec.log_static(
@@ -266,6 +287,18 @@ impl Recorder {
         let rec = &self.rec;
         rec.set_time_sequence("tick", tick as i64);
         rec.set_duration_secs("sim_time", twin.sim_time());
+        let base = twin.world_from_mobile_base();
+        if let Some(b) = base
+            && self.last_base != base
+        {
+            self.last_base = base;
+            rec.log(
+                "world/mobile_base",
+                &Transform3D::from_translation_rotation(v3(&b.translation.vector), quat(&b)),
+            )?;
+            // The arm rides on the base: its links move even with still joints.
+            self.last_q = None;
+        }
         if self.last_q != Some(obs.q) {
             self.last_q = Some(obs.q);
             let frames = twin.link_frames();
@@ -277,8 +310,8 @@ impl Recorder {
                 )?;
             }
         }
-        let now: Vec<([f32; 3], [f32; 4], bool)> = twin
-            .boxes()
+        let boxes = twin.boxes();
+        let now: Vec<([f32; 3], [f32; 4], bool)> = boxes
             .iter()
             .map(|b| {
                 let q = b.world_from_box.rotation.quaternion();
@@ -289,6 +322,7 @@ impl Recorder {
                 )
             })
             .collect();
+        let taken = boxes.iter().filter(|b| b.taken).count();
         let moved = now.len() != self.last_boxes.len()
             || now.iter().zip(&self.last_boxes).any(|(a, b)| {
                 a.2 != b.2
@@ -303,10 +337,23 @@ impl Recorder {
             });
         if moved {
             // Sizes and fill mode are static (logged once); here only what moves or changes.
+            // A delivered box has left the world: drawn with no size.
+            let sizes = boxes.iter().map(|b| {
+                if b.taken {
+                    [0.0; 3]
+                } else {
+                    v3(&(b.size / 2.0))
+                }
+            });
+            let boxes3d = Boxes3D::update_fields().with_centers(now.iter().map(|b| b.0));
+            let boxes3d = if taken > 0 {
+                boxes3d.with_half_sizes(sizes)
+            } else {
+                boxes3d
+            };
             rec.log(
                 "world/boxes",
-                &Boxes3D::update_fields()
-                    .with_centers(now.iter().map(|b| b.0))
+                &boxes3d
                     .with_quaternions(now.iter().map(|b| Quaternion::from_xyzw(b.1)))
                     .with_colors(now.iter().map(|b| {
                         if b.2 {
@@ -398,6 +445,18 @@ fn describe(e: &Event) -> (TextLogLevel, String) {
 }
 
 impl Observer for Recorder {
+    fn plan(&mut self, path: &crate::episode::PlannedTcp) {
+        // One entity per kind of segment (`rack/27 transport` -> world/plan/transport): the
+        // viewer shows the latest plan of each beside the executed arm.
+        let kind = path.label.rsplit(' ').next().unwrap_or("path");
+        let _ = self.rec.log(
+            format!("world/plan/{kind}"),
+            &LineStrips3D::new([path.points.iter().map(v3).collect::<Vec<_>>()])
+                .with_colors([Color::from_rgb(40, 200, 220)])
+                .with_labels([path.label.clone()]),
+        );
+    }
+
     fn start(&mut self, twin: &Twin) -> Result<(), String> {
         self.capsules = arm_capsules(&twin.model().chain);
         self.log_static_scene(twin).map_err(err)?;
@@ -582,6 +641,12 @@ fn reproducible(report: &EpisodeReport) -> serde_json::Value {
     if let Some(o) = v.as_object_mut() {
         o.remove("wall_time_s");
         o.remove("real_time_factor");
+        // Planning times are wall-clock too.
+        if let Some(boxes) = o.get_mut("boxes").and_then(|b| b.as_array_mut()) {
+            for b in boxes.iter_mut().filter_map(|b| b.as_object_mut()) {
+                b.remove("planning_time_s");
+            }
+        }
     }
     v
 }

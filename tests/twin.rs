@@ -316,49 +316,6 @@ fn the_twin_passes_the_robot_conformance_suite() {
 }
 
 #[test]
-fn the_rack_episode_pulls_boxes_out_and_puts_them_back() {
-    let scenario = Scenario::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/bench-high-pallet.toml"
-    )))
-    .unwrap();
-    let mut twin = Twin::build(&scenario).unwrap();
-    let before: Vec<_> = twin.boxes();
-    let (mut controller, target) = episode::controller_for(&episode::Cell::of(&twin)).unwrap();
-    let cell = episode::Cell::of(&twin);
-    let report = episode::run(&mut twin, &cell, &mut controller, &target, 120.0, None).unwrap();
-    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
-    assert!(
-        report.placed.len() >= 3,
-        "{:?} {:?}",
-        report.placed,
-        report.skipped
-    );
-    let grasps = report
-        .events
-        .iter()
-        .filter(|e| matches!(e, Event::Grasp { .. }))
-        .count();
-    assert_eq!(grasps, report.placed.len());
-    // Every box it moved is back in its slot within a few millimetres.
-    for name in &report.placed {
-        let a = before
-            .iter()
-            .find(|b| &b.name == name)
-            .unwrap()
-            .world_from_box;
-        let b = twin.box_pose(name).unwrap();
-        let d = (a.translation.vector - b.translation.vector).norm();
-        assert!(d < 0.01, "{name} is {d} m from its slot");
-    }
-    assert!(
-        report.max_penetration_m < 0.005,
-        "{}",
-        report.max_penetration_m
-    );
-}
-
-#[test]
 fn the_contact_calibration_finds_the_tilt_overshoot_growing_with_the_load() {
     let cal = palletwin::calibrate::calibrate(&default_with(""), &[0.25, 1.6]).unwrap();
     assert_eq!(cal.pushes.len(), 4);

@@ -5,11 +5,14 @@
 //! A routine is `update(&Observation) -> Step`: no clock (time comes from observations), no I/O.
 
 pub mod contacts;
+pub mod depal;
 pub mod estimate;
+pub mod follow;
 pub mod motion;
-pub mod pick;
 pub mod probe;
+pub mod skill;
 
+pub use depal::{AttemptOutcome, BoxAttempt, DepalSpeeds, Depalletize, PlannedTcp};
+pub use follow::FollowTrajectory;
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
-pub use pick::{PickAndPlace, PickTask};
 pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};

@@ -13,6 +13,9 @@ pub enum Step {
     Command(Command),
     /// Zero the force-torque sensor now, then ask again.
     ZeroFtSensor,
+    /// Drive the mobile base to `world_from_mobile_base` with the arm held still, then ask
+    /// again (a separate device from the arm: the episode runner drives it).
+    DriveBase(Isometry3<f64>),
     /// Finished.
     Done,
     /// Cannot go on.

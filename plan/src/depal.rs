@@ -144,6 +144,12 @@ pub struct DepalOptions {
     /// to the home is not always the branch a mount works best in (docs/results/chapter1.md,
     /// "The ready pose"): this names one, as a MoveIt setup names its ready state.
     pub ready_near: Option<Joints>,
+    /// A box that carries another (a remaining box rests on its top face) is not available
+    /// until the boxes on it are gone. The thesis' pipeline (§1.3.2) has no such rule: its
+    /// boxes are static obstacles, so a box can be pulled out from under the one above it,
+    /// which in physics drags that box along (docs/results/chapter1-physics.md). Off by
+    /// default: the study follows the thesis.
+    pub respect_support: bool,
 }
 
 impl Default for DepalOptions {
@@ -160,6 +166,7 @@ impl Default for DepalOptions {
             max_search_failures: 3,
             max_boxes: None,
             ready_near: None,
+            respect_support: false,
         }
     }
 }
@@ -331,6 +338,51 @@ impl DepalResult {
     }
 }
 
+/// Where one depalletization stands, between the extractions [`DepalCell::next_extraction`]
+/// plans: which boxes are gone, which are set aside until the next success, what the searches
+/// can reuse, and the record so far.
+#[derive(Debug)]
+pub struct DepalState {
+    removed: Vec<bool>,
+    unavailable: Vec<bool>,
+    memo: Memo,
+    started: Instant,
+    /// The record so far (wall time set by [`DepalState::finish`]).
+    pub result: DepalResult,
+}
+
+impl DepalState {
+    /// Whether box `index` (into the scene's boxes) has been planned out.
+    pub fn removed(&self, index: usize) -> bool {
+        self.removed.get(index).copied().unwrap_or(false)
+    }
+
+    /// Put box `index` back where it was: its extraction was planned but the box never left
+    /// (the gripper did not seal on it). It becomes unavailable until the next success, like
+    /// a box whose planning failed. The road trees are dropped: their nodes were checked with
+    /// its slot empty.
+    pub fn restore(&mut self, index: usize) {
+        if let Some(r) = self.removed.get_mut(index) {
+            *r = false;
+            self.unavailable[index] = true;
+            self.memo.roads.clear();
+        }
+    }
+
+    /// Mark box `index` gone without an extraction plan (it fell or was knocked off).
+    pub fn remove(&mut self, index: usize) {
+        if let Some(r) = self.removed.get_mut(index) {
+            *r = true;
+        }
+    }
+
+    /// The record, its wall time counted from [`DepalCell::start`].
+    pub fn finish(mut self) -> DepalResult {
+        self.result.wall_time_s = self.started.elapsed().as_secs_f64();
+        self.result
+    }
+}
+
 /// Why a run could not be set up.
 #[derive(Debug, thiserror::Error)]
 pub enum DepalError {
@@ -340,6 +392,9 @@ pub enum DepalError {
     /// The robot model failed to load.
     #[error("{0}")]
     Robot(#[from] robots::RobotsError),
+    /// The scenario is not a rack cell (`[cell.rack]`), which the pipeline needs.
+    #[error("scenario `{0}` has no [cell.rack]: the depalletization pipeline plans rack cells")]
+    NotRack(String),
 }
 
 /// A grasp candidate: a configuration with the gripper against a face.
@@ -467,16 +522,60 @@ pub struct DepalCell {
     home: Option<Joints>,
     /// `world_from_tcp` at home with the base at its initial placement.
     home_tcp_in_mobile_base: Vector3<f64>,
+    /// For each box, the boxes resting on it (scene indices).
+    carried: Vec<Vec<usize>>,
+}
+
+impl std::fmt::Debug for DepalCell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DepalCell")
+            .field("spec", &self.spec)
+            .field("opts", &self.opts)
+            .field("home", &self.home)
+            .finish_non_exhaustive()
+    }
 }
 
 impl DepalCell {
     /// Build the cell of `spec`.
     pub fn new(spec: &DepalSpec, opts: &DepalOptions) -> Result<DepalCell, DepalError> {
         let scenario = spec.scenario()?;
+        Self::build(spec, scenario, opts)
+    }
+
+    /// The cell of a rack scenario as written (its robot, gripper, load and masses), for an
+    /// episode that executes the plans: the spec (and so the planner seed) is the scenario's
+    /// cell, so the same cell plans the same extractions as the study's run of that spec.
+    pub fn for_scenario(scenario: &Scenario, opts: &DepalOptions) -> Result<DepalCell, DepalError> {
+        let CellConfig::Rack(rack) = &scenario.cell else {
+            return Err(DepalError::NotRack(scenario.name.clone()));
+        };
+        let spec = DepalSpec {
+            robot: scenario.robot.model,
+            mount: rack.mount,
+            policy: rack.policy,
+            pallet: rack.pallet,
+            h: rack.h,
+            d: rack.d,
+        };
+        Self::build(&spec, scenario.clone(), opts)
+    }
+
+    fn build(
+        spec: &DepalSpec,
+        scenario: Scenario,
+        opts: &DepalOptions,
+    ) -> Result<DepalCell, DepalError> {
         let robot = RobotModel::load(spec.robot)?;
-        let gripper = EndEffector::new(GripperId::VacuumBlock, None);
+        let gripper = EndEffector::new(scenario.gripper.model, scenario.gripper.cup());
         let scene = Scene::build(&scenario);
-        let pairs = self_pairs(spec.robot, &robot, &gripper, opts.margin);
+        let pairs = self_pairs(
+            spec.robot,
+            (scenario.gripper.model, scenario.gripper.cup()),
+            &robot,
+            &gripper,
+            opts.margin,
+        );
         let mut cell = DepalCell {
             spec: *spec,
             robot,
@@ -487,7 +586,9 @@ impl DepalCell {
             opts: opts.clone(),
             home: None,
             home_tcp_in_mobile_base: Vector3::zeros(),
+            carried: Vec::new(),
         };
+        cell.carried = carried_boxes(&cell.scene.boxes);
         cell.home = cell.find_home();
         if let Some(q) = cell.home {
             let rack = cell.rack();
@@ -507,6 +608,11 @@ impl DepalCell {
             CellConfig::Rack(r) => r,
             CellConfig::Cart(_) => unreachable!("DepalSpec::scenario builds a rack cell"),
         }
+    }
+
+    /// The planner settings.
+    pub fn options(&self) -> &DepalOptions {
+        &self.opts
     }
 
     /// The initial configuration, if the robot has a collision-free one in this cell.
@@ -639,59 +745,79 @@ impl DepalCell {
 
     /// Run the whole depalletization.
     pub fn run(&self) -> DepalResult {
-        let t0 = Instant::now();
+        let mut state = self.start();
+        while self.next_extraction(&mut state).is_some() {}
+        state.finish()
+    }
+
+    /// A depalletization about to start: every box in place, nothing planned yet. Without a
+    /// collision-free initial configuration the record says so (`not_started`) and
+    /// [`DepalCell::next_extraction`] plans nothing.
+    pub fn start(&self) -> DepalState {
+        let boxes = self.scene.boxes.len();
+        DepalState {
+            removed: vec![false; boxes],
+            unavailable: vec![false; boxes],
+            memo: Memo::default(),
+            started: Instant::now(),
+            result: DepalResult {
+                spec: self.spec,
+                boxes_total: boxes,
+                extracted: Vec::new(),
+                failed_attempts: 0,
+                wall_time_s: 0.0,
+                collision_checks: 0,
+                not_started: self
+                    .home
+                    .is_none()
+                    .then(|| "no collision-free initial configuration".into()),
+                failures: [0; 7],
+                search_times: SearchTimes::default(),
+            },
+        }
+    }
+
+    /// Steps 1-4 of the pipeline until one box is extracted: the closest available box is
+    /// planned, and a box that fails leaves the available set until the next success. Returns
+    /// the new record (the last of `state.result.extracted`), or `None` when no box is left
+    /// to try or the run is at `DepalOptions::max_boxes`.
+    pub fn next_extraction<'s>(&self, state: &'s mut DepalState) -> Option<&'s BoxRecord> {
+        let home = self.home?;
         let boxes = &self.scene.boxes;
-        let mut result = DepalResult {
-            spec: self.spec,
-            boxes_total: boxes.len(),
-            extracted: Vec::new(),
-            failed_attempts: 0,
-            wall_time_s: 0.0,
-            collision_checks: 0,
-            not_started: None,
-            failures: [0; 7],
-            search_times: SearchTimes::default(),
-        };
-        let Some(home) = self.home else {
-            result.not_started = Some("no collision-free initial configuration".into());
-            result.wall_time_s = t0.elapsed().as_secs_f64();
-            return result;
-        };
-        let mut removed = vec![false; boxes.len()];
-        let mut unavailable = vec![false; boxes.len()];
-        let mut memo = Memo::default();
         loop {
             if self
                 .opts
                 .max_boxes
-                .is_some_and(|m| result.extracted.len() >= m)
+                .is_some_and(|m| state.result.extracted.len() >= m)
             {
-                break;
+                return None;
             }
             // Step 1: the closest available box (stable on ties: scene order).
-            let Some(target) = self.closest(|i| !removed[i] && !unavailable[i]) else {
-                break;
+            let carries_one = |i: usize| {
+                self.opts.respect_support && self.carried[i].iter().any(|&j| !state.removed[j])
             };
+            let target =
+                self.closest(|i| !(state.removed[i] || state.unavailable[i] || carries_one(i)))?;
             // Seeded by the box, not the attempt: a retry of the same box replays its searches.
             let seed = self.target_seed(target);
             let t = Instant::now();
             let (outcome, checks, failures) = self.extract(
                 target,
-                &removed,
+                &state.removed,
                 &home,
                 seed,
-                &mut memo,
-                &mut result.search_times,
+                &mut state.memo,
+                &mut state.result.search_times,
             );
-            result.collision_checks += checks;
+            state.result.collision_checks += checks;
             for f in failures {
-                result.failures[f as usize] += 1;
+                state.result.failures[f as usize] += 1;
             }
             match outcome {
                 Some(extraction) => {
                     let planning_time_s = t.elapsed().as_secs_f64();
                     let b = &boxes[target];
-                    result.extracted.push(BoxRecord {
+                    state.result.extracted.push(BoxRecord {
                         name: b.name.clone(),
                         layer: self.layer_of(b),
                         side: extraction.side,
@@ -700,17 +826,85 @@ impl DepalCell {
                         motion_time_s: self.motion_time(&extraction),
                         extraction,
                     });
-                    removed[target] = true;
-                    unavailable.iter_mut().for_each(|u| *u = false);
+                    state.removed[target] = true;
+                    state.unavailable.iter_mut().for_each(|u| *u = false);
+                    return state.result.extracted.last();
                 }
                 None => {
-                    result.failed_attempts += 1;
-                    unavailable[target] = true;
+                    state.result.failed_attempts += 1;
+                    state.unavailable[target] = true;
                 }
             }
         }
-        result.wall_time_s = t0.elapsed().as_secs_f64();
-        result
+    }
+
+    /// `world_from_mobile_base` (centre of its top face) when the robot base is at
+    /// `world_from_robot_base`, e.g. where an [`Extraction`] was planned.
+    pub fn world_from_mobile_base(&self, world_from_robot_base: &Isometry3<f64>) -> Isometry3<f64> {
+        world_from_robot_base
+            * self
+                .rack()
+                .mobile_base_from_robot(self.spec.robot)
+                .inverse()
+    }
+
+    /// `world_from_robot_base` with the mobile base at `world_from_mobile_base`.
+    pub fn world_from_robot_base(&self, world_from_mobile_base: &Isometry3<f64>) -> Isometry3<f64> {
+        world_from_mobile_base * self.rack().mobile_base_from_robot(self.spec.robot)
+    }
+
+    /// The scene with the mobile base at `world_from_mobile_base` (parallel to the rack, as
+    /// every placement is): its lateral offset and distance to the pallet follow from the pose.
+    fn scene_with_base(&self, world_from_mobile_base: &Isometry3<f64>) -> Scene {
+        let mut scenario = self.scenario.clone();
+        if let CellConfig::Rack(r) = &mut scenario.cell {
+            let p = world_from_mobile_base.translation.vector;
+            r.y = Some(p.y);
+            r.d = -p.x - world::cell::MOBILE_BASE_SIZE[0] / 2.0;
+        }
+        Scene::build(&scenario)
+    }
+
+    /// A collision-free path, nothing held, from `from` to `to` with the mobile base at
+    /// `world_from_mobile_base` and the boxes `state` has removed gone: first a straight move
+    /// of the TCP by `leave` along its own -z (the gripper backing off the face it let go of;
+    /// 0 for none), then RRT-Connect to `to`. The move to the ready pose before the first box,
+    /// and back to it after each delivery.
+    pub fn free_path(
+        &self,
+        state: &DepalState,
+        world_from_mobile_base: &Isometry3<f64>,
+        from: &Joints,
+        to: &Joints,
+        leave: f64,
+        seed: u64,
+    ) -> Result<JointPath, PlanError> {
+        let scene = self.scene_with_base(world_from_mobile_base);
+        let model = self.collision_model(&scene, &state.removed);
+        let checker = RrtConnect::new(&model, self.robot.chain.limits());
+        let mut waypoints = vec![*from];
+        if leave > 0.0 {
+            let base_from_tcp = self.robot.flange_pose(from) * self.gripper.flange_from_tcp;
+            let back = base_from_tcp.rotation * Vector3::new(0.0, 0.0, -leave);
+            let line = LineConfig {
+                edge_resolution: self.opts.edge_resolution,
+                ..LineConfig::default()
+            };
+            let states = line_states(&self.robot, from, &back, &line)?;
+            check_line(&checker, &states, line.edge_resolution)?;
+            waypoints = states;
+        }
+        let start = *waypoints.last().expect("starts with `from`");
+        let cfg = RrtConfig {
+            seed,
+            max_iterations: self.opts.transport_iterations,
+            edge_resolution: self.opts.edge_resolution,
+            shortcut_attempts: self.opts.shortcut_attempts,
+            ..RrtConfig::default()
+        };
+        let (path, _) = checker.plan(&start, to, &cfg)?;
+        waypoints.extend(path.waypoints.into_iter().skip(1));
+        Ok(JointPath { waypoints })
     }
 
     /// Duration of the extraction's four segments, each time-parameterized from rest to rest.
@@ -1114,17 +1308,19 @@ impl DepalCell {
 /// short run.
 fn self_pairs(
     id: RobotModelId,
+    tool: (GripperId, Option<world::CupId>),
     robot: &RobotModel,
     gripper: &EndEffector,
     margin: f64,
 ) -> SelfCollisionPairs {
-    type Cache = Mutex<HashMap<(RobotModelId, u64), SelfCollisionPairs>>;
+    type Key = (RobotModelId, (GripperId, Option<world::CupId>), u64);
+    type Cache = Mutex<HashMap<Key, SelfCollisionPairs>>;
     static CACHE: OnceLock<Cache> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     // A poisoned lock only means another thread panicked while sampling: sample again.
     let mut cache = cache.lock().unwrap_or_else(|e| e.into_inner());
     cache
-        .entry((id, margin.to_bits()))
+        .entry((id, tool, margin.to_bits()))
         .or_insert_with(|| {
             SelfCollisionPairs::compute(
                 robot,
@@ -1135,6 +1331,27 @@ fn self_pairs(
             )
         })
         .clone()
+}
+
+/// For each box, the boxes resting on it: a box whose bottom face lies within 1 cm above the
+/// other's top face, their footprints overlapping by more than 1 cm each way (world
+/// axis-aligned bounds: boxes stand upright in their layers).
+fn carried_boxes(boxes: &[SceneBox]) -> Vec<Vec<usize>> {
+    let bounds: Vec<_> = boxes.iter().map(bounds).collect();
+    (0..boxes.len())
+        .map(|i| {
+            let (lo, hi) = bounds[i];
+            (0..boxes.len())
+                .filter(|&j| {
+                    let (lo_j, hi_j) = bounds[j];
+                    j != i
+                        && (lo_j.z - hi.z).abs() < 0.01
+                        && hi_j.x.min(hi.x) - lo_j.x.max(lo.x) > 0.01
+                        && hi_j.y.min(hi.y) - lo_j.y.max(lo.y) > 0.01
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Half width of the neighbourhood `retreat_moves` looks at around the target (m).

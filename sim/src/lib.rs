@@ -20,4 +20,7 @@ pub enum SimError {
     /// The robot description could not be loaded.
     #[error(transparent)]
     Robot(#[from] robots::RobotsError),
+    /// The twin cannot do what was asked in this cell.
+    #[error("{0}")]
+    Cell(String),
 }

@@ -62,6 +62,17 @@ const REST_SPEED: f32 = 0.02;
 const MOVING_SPEED: f32 = 0.1;
 /// A joint speed or box speed beyond this means the simulation blew up.
 const RUNAWAY_SPEED: f32 = 50.0;
+/// Top speed of the mobile base (m/s): the E80 *Ant* AGV, the mobile robot the thesis names
+/// for the prototype (§3.1: "a speed of 0.8 m/s").
+pub const BASE_SPEED: f64 = 0.8;
+/// Acceleration of the mobile base (m/s^2). The thesis gives none; 0.5 m/s^2 is a typical
+/// AGV value with a load on board, kept low enough that a box on the deposit spot does not
+/// slide (cardboard on steel, mu 0.3, would slide above ~2.9 m/s^2).
+pub const BASE_ACCELERATION: f64 = 0.5;
+/// A box resting on the mobile base's deposit spot this close (m, centre in the horizontal
+/// plane) and this near the base top (m, its bottom face) counts as delivered.
+const DELIVERY_XY: f64 = 0.05;
+const DELIVERY_Z: f64 = 0.005;
 
 /// Something that happened in the twin, for reports and recordings.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -121,6 +132,8 @@ pub struct BoxState {
     pub sleeping: bool,
     /// In the gripper.
     pub held: bool,
+    /// Delivered and taken off the mobile base (out of the world, pose as when taken).
+    pub taken: bool,
 }
 
 /// A contact point, for recordings.
@@ -142,6 +155,9 @@ struct BoxBody {
     collider: ColliderHandle,
     /// The displacement a grasp at the detected pose produces (x, y, theta in the TCP frame).
     grasp_offset: (f64, f64, f64),
+    /// Delivered and taken off the mobile base: out of the world (its body is fixed and its
+    /// collider disabled at the pose where it was taken).
+    taken: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -171,6 +187,8 @@ pub struct Twin {
     spec: RobotSpec,
     world: PhysicsWorld,
     world_from_base: Isometry3<f64>,
+    /// Rack cells: the mobile base, a kinematic body that drives (see [`Twin::drive_base_to`]).
+    mobile_base: Option<MobileBaseBody>,
     /// One kinematic body per chain frame (0 = base .. 6 = last joint).
     frame_bodies: Vec<RigidBodyHandle>,
     flange_body: RigidBodyHandle,
@@ -199,6 +217,18 @@ pub struct Twin {
     deepest_contact: Option<(String, String)>,
     /// The joints the arm bodies were last posed at.
     posed_q: Option<Joints>,
+}
+
+/// The mobile base of a rack cell: a kinematic body carrying the robot and the deposit spot.
+#[derive(Debug, Clone)]
+struct MobileBaseBody {
+    body: RigidBodyHandle,
+    world_from_mobile_base: Isometry3<f64>,
+    mobile_base_from_robot: Isometry3<f64>,
+    /// Where a delivered box stands, `mobile_base_from_box`.
+    mobile_base_from_deposit: Isometry3<f64>,
+    goal: Option<Isometry3<f64>>,
+    speed: f64,
 }
 
 fn groups(member: Group, filter: Group) -> InteractionGroups {
@@ -252,6 +282,27 @@ impl Twin {
         );
         let mut fixed_colliders = vec![(floor_collider, "floor".to_string(), Role::Cart)];
         let fixed_body = world.insert_body(RigidBodyBuilder::fixed());
+        // The mobile base starts parked behind its placement (`world::cell`), and drives.
+        let rack = match &scenario.cell {
+            world::CellConfig::Rack(r) => Some(r),
+            world::CellConfig::Cart(_) => None,
+        };
+        let mobile_base = rack.map(|r| {
+            let at_placement = r.world_from_mobile_base();
+            let parked = r.world_from_parking();
+            let body = world.insert_body(
+                RigidBodyBuilder::kinematic_position_based().pose(to_pose(&at_placement)),
+            );
+            let box_height = world::load::first_box_height(&scenario.pallets);
+            MobileBaseBody {
+                body,
+                world_from_mobile_base: parked,
+                mobile_base_from_robot: r.mobile_base_from_robot(scenario.robot.model),
+                mobile_base_from_deposit: r.deposit(box_height).isometry(),
+                goal: None,
+                speed: 0.0,
+            }
+        });
         for object in &scene.objects {
             let friction = match object.role {
                 Role::Peg => STEEL_FRICTION,
@@ -269,12 +320,31 @@ impl Twin {
                 } => ColliderBuilder::cylinder(half_height as f32, radius as f32)
                     .position(to_pose(&(object.world_from_object * y_to_z()))),
             };
-            let handle = world.insert_collider(
-                builder
-                    .friction(friction)
-                    .collision_groups(groups(FIXED, ARM | BOXES)),
-                Some(fixed_body),
-            );
+            let handle = match (&mobile_base, object.role) {
+                (Some(base), Role::MobileBase) => {
+                    // Carried by the base body: posed relative to it, and tested against the
+                    // arm's kinematic bodies too.
+                    let world_from_body = to_iso(world.bodies[base.body].position());
+                    let local = world_from_body.inverse() * to_iso(&builder.position);
+                    world.insert_collider(
+                        builder
+                            .position(to_pose(&local))
+                            .friction(friction)
+                            .collision_groups(groups(FIXED, ARM | BOXES))
+                            .active_collision_types(
+                                ActiveCollisionTypes::default()
+                                    | ActiveCollisionTypes::KINEMATIC_KINEMATIC,
+                            ),
+                        Some(base.body),
+                    )
+                }
+                _ => world.insert_collider(
+                    builder
+                        .friction(friction)
+                        .collision_groups(groups(FIXED, ARM | BOXES)),
+                    Some(fixed_body),
+                ),
+            };
             fixed_colliders.push((handle, object.name.clone(), object.role));
         }
 
@@ -315,11 +385,18 @@ impl Twin {
                 body,
                 collider,
                 grasp_offset,
+                taken: false,
             });
         }
 
+        if let Some(base) = &mobile_base {
+            world.bodies[base.body].set_position(to_pose(&base.world_from_mobile_base), true);
+        }
         // The arm: one kinematic body per chain frame, colliders from the URDF capsules.
-        let world_from_base = scene.world_from_robot_base;
+        let world_from_base = match &mobile_base {
+            Some(base) => base.world_from_mobile_base * base.mobile_base_from_robot,
+            None => scene.world_from_robot_base,
+        };
         let q = scenario.robot.home();
         let frames = model.chain.frames(&q);
         let mut frame_bodies = Vec::new();
@@ -332,7 +409,9 @@ impl Twin {
             );
         }
         let arm_groups = groups(ARM, BOXES | FIXED);
-        let arm_types = ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED;
+        let arm_types = ActiveCollisionTypes::default()
+            | ActiveCollisionTypes::KINEMATIC_FIXED
+            | ActiveCollisionTypes::KINEMATIC_KINEMATIC;
         let mut arm_colliders = Vec::new();
         for link in &model.chain.links {
             for (i, c) in link.collisions.iter().enumerate() {
@@ -446,6 +525,7 @@ impl Twin {
             spec,
             world,
             world_from_base,
+            mobile_base,
             frame_bodies,
             flange_body,
             arm_colliders,
@@ -569,6 +649,7 @@ impl Twin {
                     world_from_box: to_iso(body.position()),
                     sleeping: body.is_sleeping() || body.is_fixed(),
                     held: held == Some(i),
+                    taken: b.taken,
                 }
             })
             .collect()
@@ -659,6 +740,163 @@ impl Twin {
                             force: -n * (p.data.impulse as f64 / dt) * on_box,
                         });
                     }
+                }
+            }
+        }
+        out
+    }
+
+    /// `world_from_mobile_base` now (rack cells; `None` on the cart).
+    pub fn world_from_mobile_base(&self) -> Option<Isometry3<f64>> {
+        self.mobile_base.as_ref().map(|b| b.world_from_mobile_base)
+    }
+
+    /// Drive the mobile base to `world_from_mobile_base` (rack cells): from the next step on it
+    /// moves there in a straight line at up to [`BASE_SPEED`], accelerating and braking at
+    /// [`BASE_ACCELERATION`], carrying the arm; the goal keeps the base's orientation (every
+    /// placement is parallel to the rack). Errors on a cell without a mobile base.
+    pub fn drive_base_to(
+        &mut self,
+        world_from_mobile_base: Isometry3<f64>,
+    ) -> Result<(), SimError> {
+        let base = self.mobile_base.as_mut().ok_or_else(|| {
+            SimError::Cell("this cell has no mobile base to drive (a cart cell)".into())
+        })?;
+        let p = world_from_mobile_base.translation.vector;
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err(SimError::Cell(format!(
+                "mobile base goal {p:?} is not finite"
+            )));
+        }
+        base.goal = Some(Isometry3::from_parts(
+            world_from_mobile_base.translation,
+            base.world_from_mobile_base.rotation,
+        ));
+        Ok(())
+    }
+
+    /// The mobile base's solids in its own frame: `mobile_base_from_part` and half extents
+    /// (rack cells; empty on the cart).
+    pub fn mobile_base_parts(&self) -> Vec<(Isometry3<f64>, Vector3<f64>)> {
+        let world::CellConfig::Rack(rack) = &self.scenario.cell else {
+            return Vec::new();
+        };
+        let placement_from_world = rack.world_from_mobile_base().inverse();
+        self.scene
+            .objects
+            .iter()
+            .filter(|o| o.role == Role::MobileBase)
+            .filter_map(|o| match o.shape {
+                Shape::Cuboid { half_extents } => {
+                    Some((placement_from_world * o.world_from_object, half_extents))
+                }
+                Shape::Cylinder { .. } => None,
+            })
+            .collect()
+    }
+
+    /// Whether the mobile base is on its way to a goal.
+    pub fn base_moving(&self) -> bool {
+        self.mobile_base.as_ref().is_some_and(|b| b.goal.is_some())
+    }
+
+    /// One period of the mobile base's drive: a trapezoidal speed profile along the straight
+    /// line to the goal; the arm's bodies follow.
+    fn drive_base(&mut self, dt: f64) {
+        let Some(base) = self.mobile_base.as_mut() else {
+            return;
+        };
+        let Some(goal) = base.goal else {
+            return;
+        };
+        let from = base.world_from_mobile_base.translation.vector;
+        let to_go = goal.translation.vector - from;
+        let left = to_go.norm();
+        // Largest speed from which the base still stops at the goal, within the limits.
+        let speed = BASE_SPEED
+            .min((2.0 * BASE_ACCELERATION * left).sqrt())
+            .min(base.speed + BASE_ACCELERATION * dt);
+        let step = speed * dt;
+        if left <= step.max(1e-6) {
+            base.world_from_mobile_base = goal;
+            base.goal = None;
+            base.speed = 0.0;
+        } else {
+            base.world_from_mobile_base.translation.vector = from + to_go * (step / left);
+            base.speed = speed;
+        }
+        let pose = base.world_from_mobile_base;
+        let body = base.body;
+        self.world_from_base = pose * base.mobile_base_from_robot;
+        self.world.bodies[body].set_next_kinematic_position(to_pose(&pose));
+        // The arm's bodies move with the base even when its joints do not.
+        self.posed_q = None;
+    }
+
+    /// Take off the mobile base every box that rests on its deposit spot, not held: such a
+    /// box is delivered and leaves the world (the thesis removes an unloaded box from the
+    /// simulation, §1.3.2 step 5; on the real platform an operator or a conveyor clears the
+    /// spot). Returns the names of the boxes taken this call.
+    pub fn take_delivered(&mut self) -> Vec<String> {
+        let Some(base) = &self.mobile_base else {
+            return Vec::new();
+        };
+        if base.goal.is_some() {
+            return Vec::new();
+        }
+        let world_from_deposit = base.world_from_mobile_base * base.mobile_base_from_deposit;
+        let base_top = base.world_from_mobile_base.translation.z;
+        let held = self.grasp.as_ref().map(|g| g.box_index);
+        let mut taken = Vec::new();
+        for (i, b) in self.boxes.iter_mut().enumerate() {
+            if b.taken || held == Some(i) {
+                continue;
+            }
+            let body = &mut self.world.bodies[b.body];
+            let p = to_iso(body.position());
+            let at_rest =
+                body.linvel().length() < REST_SPEED && body.angvel().length() < REST_SPEED;
+            let offset = p.translation.vector - world_from_deposit.translation.vector;
+            // The lowest point of the box above the base top (any orientation).
+            let r = p.rotation.to_rotation_matrix();
+            let half_height: f64 = (0..3)
+                .map(|k| r.matrix()[(2, k)].abs() * b.size[k] / 2.0)
+                .sum();
+            let bottom = p.translation.z - half_height - base_top;
+            if at_rest && offset.xy().norm() < DELIVERY_XY && bottom.abs() < DELIVERY_Z {
+                b.taken = true;
+                body.set_body_type(RigidBodyType::Fixed, false);
+                if let Some(c) = self.world.colliders.get_mut(b.collider) {
+                    c.set_enabled(false);
+                }
+                taken.push(b.name.clone());
+            }
+        }
+        taken
+    }
+
+    /// Arm and gripper parts touching (penetrating) something now: (part, object) pairs, the
+    /// object a box name or a fixed solid's name. The base and shoulder on their mount are
+    /// left out; the held box is not a contact (the grasp joint disables it).
+    pub fn arm_contacts(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        for (arm, arm_name, frame) in &self.arm_colliders {
+            for pair in self.world.narrow_phase.contact_pairs_with(*arm) {
+                let other = if pair.collider1 == *arm {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                if *frame <= 1 && self.mount_colliders.contains(&other) {
+                    continue;
+                }
+                let touching = pair
+                    .manifolds()
+                    .iter()
+                    .flat_map(|m| m.points.iter())
+                    .any(|p| p.dist < 0.0);
+                if touching {
+                    out.push((arm_name.clone(), self.collider_name(other)));
                 }
             }
         }
@@ -1016,6 +1254,9 @@ impl Twin {
             }
         }
         for (i, b) in self.boxes.iter().enumerate() {
+            if b.taken {
+                continue;
+            }
             let body = &mut self.world.bodies[b.body];
             let p = to_vector3(body.position().translation);
             let d = active
@@ -1227,6 +1468,7 @@ impl Robot for Twin {
             }
         }
 
+        self.drive_base(self.spec.period);
         let steps = (self.spec.period / PHYSICS_DT).round().max(1.0) as usize;
         let q_prev = self.q;
         for k in 1..=steps {

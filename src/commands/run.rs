@@ -16,7 +16,8 @@ pub struct RunArgs {
     pub scenario: Option<PathBuf>,
     /// Seed override.
     pub seed: Option<u64>,
-    /// Simulated time limit (s); `None`: 60, or 400 for a contact plan.
+    /// Simulated time limit (s); `None`: 60, 400 for a contact plan, 1200 for the cycle,
+    /// 60 + 30 per box for a rack depalletization.
     pub max_time: Option<f64>,
     /// JSON report path.
     pub report: Option<PathBuf>,
@@ -33,11 +34,14 @@ pub struct RunArgs {
     /// Drive this arm over RTDE (`rtde://HOST[:PORT]`) instead of the twin in-process; the
     /// scenario's `backend` when left out.
     pub robot: Option<String>,
+    /// Rack cells: stop after the planner has extracted this many boxes.
+    pub max_boxes: Option<usize>,
 }
 
 /// Progress over simulated time on stderr (hidden when stderr is not a terminal).
 struct Progress {
     bar: indicatif::ProgressBar,
+    name: String,
     inner: Vec<Box<dyn Observer>>,
 }
 
@@ -49,6 +53,15 @@ impl Observer for Progress {
     fn tick(&mut self, twin: &Twin, obs: &Observation, tick: u64) -> Result<(), String> {
         if tick.is_multiple_of(250) {
             self.bar.set_position((obs.time() * 10.0) as u64);
+            if twin.world_from_mobile_base().is_some() {
+                let boxes = twin.boxes();
+                let delivered = boxes.iter().filter(|b| b.taken).count();
+                self.bar.set_message(format!(
+                    "{}: {delivered} / {} boxes delivered",
+                    self.name,
+                    boxes.len()
+                ));
+            }
         }
         self.inner
             .iter_mut()
@@ -96,6 +109,17 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         (None, _) => None,
     };
     let cell = episode::Cell::new(&scenario).map_err(Failure::Job)?;
+    if args.max_boxes.is_some() && !matches!(scenario.cell, world::CellConfig::Rack(_)) {
+        return Err(Failure::Input(format!(
+            "--max-boxes: scenario `{}` is not a rack cell ([cell.rack]); leave --max-boxes out",
+            scenario.name
+        )));
+    }
+    // A rack depalletization runs box after box: allow 30 s of simulated time per box.
+    let max_time = match (&scenario.cell, args.max_time) {
+        (world::CellConfig::Rack(_), None) => 60.0 + 30.0 * cell.scene().boxes.len() as f64,
+        _ => max_time,
+    };
     let plan = match &args.contacts {
         None => None,
         Some(spec) => Some((spec.to_uppercase(), parse_plan(spec)?)),
@@ -114,6 +138,19 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
             let first = targets.first().map(|t| t.0.clone()).unwrap_or_default();
             cycle_targets = targets;
             (c, first)
+        }
+        None if matches!(scenario.cell, world::CellConfig::Rack(_)) => {
+            if args.max_boxes == Some(0) {
+                return Err(Failure::Input(
+                    "--max-boxes: 0 boxes is no depalletization; give 1 or more".into(),
+                ));
+            }
+            let opts = plan::depal::DepalOptions {
+                max_boxes: args.max_boxes,
+                ..episode::physical_depal_options()
+            };
+            // A cell without a ready pose or boxes is a job that cannot run, not bad input.
+            episode::depal_controller(&cell, &opts).map_err(Failure::Job)?
         }
         None => episode::controller_for(&cell).map_err(Failure::Input)?,
         Some((_, points)) => {
@@ -145,6 +182,7 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     let bar = progress_bar(max_time, &scenario.name);
     let mut progress = Progress {
         bar,
+        name: scenario.name.clone(),
         inner: observers,
     };
     let report = episode::run(
@@ -225,6 +263,7 @@ fn run_remote(
     let bar = progress_bar(max_time, &format!("{} over {url}", cell.scenario().name));
     let mut progress = Progress {
         bar,
+        name: cell.scenario().name.clone(),
         inner: Vec::new(),
     };
     let mut report = episode::run(
@@ -320,11 +359,18 @@ fn summarize(r: &EpisodeReport) -> String {
         r.events.len(),
         r.max_penetration_m * 1e3
     );
-    if !r.placed.is_empty() || !r.skipped.is_empty() {
-        s += &format!("boxes handled: {}\n", r.placed.join(", "));
-        for (name, why) in &r.skipped {
-            s += &format!("skipped {name}: {why}\n");
-        }
+    if let Some(total) = r.boxes_total {
+        let count = |k: &str| r.boxes.iter().filter(|b| b.outcome == k).count();
+        let n = |v: Option<usize>| v.map_or("not known over RTDE".to_string(), |v| v.to_string());
+        s += &format!(
+            "depalletization: {} of {total} boxes delivered, {} dropped, {} knocked, {} seal not formed, {} not extracted by the planner; unplanned arm contacts: {}\n",
+            n(r.boxes_delivered),
+            n(r.boxes_dropped),
+            n(r.boxes_knocked),
+            count("seal_not_formed"),
+            count("not_extracted"),
+            n(r.unplanned_contacts),
+        );
     }
     if let Some(p) = &r.probe {
         s += &format!(

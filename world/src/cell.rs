@@ -139,6 +139,9 @@ pub const EXTENSION_FOOTPRINT: [f64; 2] = [0.2, 0.15];
 /// tried first: a vertically mounted UR10 cannot reach it around its extension, so every VC
 /// run failed at the deposit.
 pub const DEFAULT_DEPOSIT_XY: [f64; 2] = [0.1, -0.25];
+/// How far behind its placement the mobile base is parked when an episode starts (m): clear
+/// of the rack with the arm at any home (the longest arm, the HC20DT, reaches 1.7 m).
+pub const PARKING_BACKOFF: f64 = 2.0;
 /// Range of the base top height h (m), thesis §1.2.2.
 pub const H_RANGE: (f64, f64) = (0.0, 0.8);
 /// Range accepted for the distance d to the pallet (m); the thesis grid is 0.1-1.1 m.
@@ -207,6 +210,12 @@ impl RackCellConfig {
     /// `world_from_mobile_base`: centre of the base's top face, x towards the rack.
     pub fn world_from_mobile_base(&self) -> Isometry3<f64> {
         Isometry3::translation(-(self.d + MOBILE_BASE_SIZE[0] / 2.0), self.y(), self.h)
+    }
+
+    /// `world_from_mobile_base` where the base waits before it drives to its placement:
+    /// [`PARKING_BACKOFF`] straight back from it (the twin starts there).
+    pub fn world_from_parking(&self) -> Isometry3<f64> {
+        Isometry3::translation(-PARKING_BACKOFF, 0.0, 0.0) * self.world_from_mobile_base()
     }
 
     /// `mobile_base_from_robot`: the robot's `base_link` on its mount.
