@@ -1,6 +1,7 @@
 //! The dependency rules of design/architecture.md, checked so they stay true: `world` and `rtde`
 //! depend on no workspace crate, `robots` only on `world` and `rtde`, `plan` only on `world` and
-//! `robots`, and urdf-rs stays private to one module.
+//! `robots`, `control` on `plan` and `robots` but never on `sim`, and urdf-rs stays private to
+//! one module.
 
 use std::path::Path;
 
@@ -63,6 +64,17 @@ fn plan_depends_only_on_world_and_robots() {
         .filter(|c| **c != "world" && **c != "robots")
     {
         assert!(!deps.iter().any(|d| d == c), "plan depends on {c}");
+    }
+}
+
+#[test]
+fn control_depends_on_plan_but_never_on_sim() {
+    // The same controllers drive the twin and the real arm: control sees `Robot`, never the
+    // Rapier twin.
+    let deps = manifest_deps("control");
+    assert!(deps.iter().any(|d| d == "plan") && deps.iter().any(|d| d == "robots"));
+    for c in ["sim", "palletwin", "rtde"] {
+        assert!(!deps.iter().any(|d| d == c), "control depends on {c}");
     }
 }
 

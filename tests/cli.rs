@@ -849,3 +849,62 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--objects"), "{}", stderr(&o));
 }
+
+#[test]
+fn run_on_a_rack_cell_depalletizes_with_planned_motions_and_records_the_plans() {
+    let dir = std::env::temp_dir().join(format!("palletwin-depal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report = dir.join("report.json");
+    let rrd = dir.join("depal.rrd");
+    let o = palletwin(&[
+        "run",
+        "scenarios/bench-high-pallet.toml",
+        "--max-boxes",
+        "1",
+        "--report",
+        report.to_str().unwrap(),
+        "--record",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("depalletization: 1 of 168 boxes delivered"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    for key in [
+        "boxes_total",
+        "boxes_delivered",
+        "boxes_dropped",
+        "boxes_knocked",
+        "unplanned_contacts",
+        "boxes",
+    ] {
+        assert!(v.get(key).is_some(), "no `{key}` in {v}");
+    }
+    assert_eq!(v["boxes_total"], 168);
+    assert_eq!(v["unplanned_contacts"], 0);
+    let boxes = v["boxes"].as_array().unwrap();
+    assert_eq!(boxes.len(), 168);
+    let delivered: Vec<_> = boxes
+        .iter()
+        .filter(|b| b["outcome"] == "delivered")
+        .collect();
+    assert_eq!(delivered.len(), 1, "{v}");
+    assert!(delivered[0]["planning_time_s"].as_f64().unwrap() > 0.0);
+    assert!(delivered[0]["sim_time_s"].as_f64().unwrap() > 1.0);
+    assert!(
+        std::fs::metadata(&rrd)
+            .map(|m| m.len() > 10_000)
+            .unwrap_or(false)
+    );
+
+    // --max-boxes is for rack cells, and at least 1.
+    let o = palletwin(&["run", "--max-boxes", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-boxes"), "{}", stderr(&o));
+    let o = palletwin(&["run", "scenarios/rack-low.toml", "--max-boxes", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}

@@ -19,7 +19,40 @@ fn spec(policy: BasePolicy, pallet: RackSize, h: f64, d: f64) -> DepalSpec {
 }
 
 /// The physics episode of `spec` with `box_mass` kg boxes, stopping after `boxes` boxes.
+/// Counts what the runner shows an observer: ticks and planned paths.
+#[derive(Default)]
+struct Watcher {
+    ticks: u64,
+    plans: Vec<String>,
+}
+
+impl episode::Observer for Watcher {
+    fn start(&mut self, _twin: &Twin) -> Result<(), String> {
+        Ok(())
+    }
+    fn tick(&mut self, _twin: &Twin, _obs: &robots::Observation, _tick: u64) -> Result<(), String> {
+        self.ticks += 1;
+        Ok(())
+    }
+    fn plan(&mut self, path: &episode::PlannedTcp) {
+        assert!(path.points.len() >= 2, "{}", path.label);
+        self.plans.push(path.label.clone());
+    }
+    fn finish(&mut self, _twin: &Twin, _report: &EpisodeReport) -> Result<(), String> {
+        Ok(())
+    }
+}
+
 fn physics(spec: &DepalSpec, boxes: usize, box_mass: f64) -> (EpisodeReport, Twin) {
+    physics_watched(spec, boxes, box_mass, &mut Watcher::default())
+}
+
+fn physics_watched(
+    spec: &DepalSpec,
+    boxes: usize,
+    box_mass: f64,
+    watcher: &mut Watcher,
+) -> (EpisodeReport, Twin) {
     let mut scenario = spec.scenario().unwrap();
     for p in &mut scenario.pallets {
         if let Some(l) = p.load.as_mut() {
@@ -33,7 +66,15 @@ fn physics(spec: &DepalSpec, boxes: usize, box_mass: f64) -> (EpisodeReport, Twi
         ..episode::physical_depal_options()
     };
     let (mut controller, target) = episode::depal_controller(&cell, &opts).unwrap();
-    let report = episode::run(&mut twin, &cell, &mut controller, &target, 400.0, None).unwrap();
+    let report = episode::run(
+        &mut twin,
+        &cell,
+        &mut controller,
+        &target,
+        400.0,
+        Some(watcher),
+    )
+    .unwrap();
     (report, twin)
 }
 
@@ -52,7 +93,26 @@ fn the_planning_benchmark_cell_delivers_what_the_planner_extracts() {
     .unwrap();
     // 2 kg cartons (the benchmark scene's): the vacuum block's one Ø 80 mm pad holds them by
     // a side face; 5 kg ones peel off it (the next test).
-    let (report, twin) = physics(&s, boxes, 2.0);
+    let extracted: Vec<&str> = kinematic
+        .extracted
+        .iter()
+        .map(|b| b.name.as_str())
+        .collect();
+    let mut watcher = Watcher::default();
+    let (report, twin) = physics_watched(&s, boxes, 2.0, &mut watcher);
+    // Every extraction's four segments and each move back to the ready pose went to the viewer.
+    for b in &extracted {
+        for segment in ["pick", "approach", "retreat", "transport", "return"] {
+            let label = format!("{b} {segment}");
+            assert!(
+                watcher.plans.contains(&label),
+                "{label} not in {:?}",
+                watcher.plans
+            );
+        }
+    }
+    assert!(watcher.plans.iter().any(|p| p == "ready pose"));
+    assert_eq!(watcher.ticks, report.ticks);
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
     let extracted: Vec<&str> = kinematic
         .extracted

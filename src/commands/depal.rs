@@ -121,6 +121,15 @@ pub struct DepalArgs {
     /// Print the one selected run as JSON, box by box (the selection must be exactly one run).
     #[arg(long)]
     pub json: bool,
+    /// Also execute each run in physics (the twin, suction, the base driving) and write
+    /// physics.csv and physics.md: boxes delivered against boxes extracted, the shortfall
+    /// classified. Both runs plan with the support rule (a box carrying another is picked
+    /// after it).
+    #[arg(long)]
+    pub physics: bool,
+    /// With --physics: the mass of every box (kg) [default: the chapter 1 load's, 5 kg].
+    #[arg(long, value_name = "KG")]
+    pub box_mass: Option<f64>,
 }
 
 /// `palletwin study merge`.
@@ -274,6 +283,14 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     if args.json {
         return depal_json(args, &specs, &opts);
     }
+    if args.physics {
+        return depal_physics(args, &specs, threads);
+    }
+    if args.box_mass.is_some() {
+        return Err(Failure::Input(
+            "--box-mass: the kinematic study does not simulate masses; add --physics".into(),
+        ));
+    }
     let dir = args
         .out
         .clone()
@@ -363,6 +380,58 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
                 String::new()
             }
         ),
+    ))
+}
+
+/// `study depal --physics`: each run kinematic and in physics, physics.csv and physics.md.
+fn depal_physics(args: &DepalArgs, specs: &[DepalSpec], threads: usize) -> Result<String, Failure> {
+    if args.ready_near.is_some() || args.max_search_failures.is_some() {
+        return Err(Failure::Input(
+            "--physics runs the planner's defaults: leave out --ready-near and --max-search-failures"
+                .into(),
+        ));
+    }
+    let box_mass = match args.box_mass {
+        None => world::LoadConfig::thesis_ch1(1).box_mass,
+        Some(m) if m.is_finite() && m > 0.0 && m <= 50.0 => m,
+        Some(m) => {
+            return Err(Failure::Input(format!(
+                "--box-mass: {m} kg is not a box mass; give a number in (0, 50] kg"
+            )));
+        }
+    };
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
+    out_dir("--out", &dir)?;
+    let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} depal --physics {bar:30} {pos}/{len} cells, ETA {eta} [{elapsed_precise}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(500));
+    let t0 = Instant::now();
+    let rows =
+        palletwin::depal_physics::run_cells(specs, box_mass, args.max_boxes, threads, &|_| {
+            bar.inc(1);
+            super::report_progress(&bar, "study depal --physics", 0, t0);
+        })
+        .map_err(Failure::Job)?;
+    bar.finish_and_clear();
+    let csv = dir.join("physics.csv");
+    palletwin::depal_physics::write_rows(&csv, &rows).map_err(Failure::Input)?;
+    let table = palletwin::depal_physics::agreement_table(&rows);
+    let md = dir.join("physics.md");
+    std::fs::write(&md, &table)
+        .map_err(|e| Failure::Input(format!("--out: {}: {e}", md.display())))?;
+    Ok(format!(
+        "{} cells in {:.1} s: {} and {}\n\n{table}",
+        rows.len(),
+        t0.elapsed().as_secs_f64(),
+        csv.display(),
+        md.display()
     ))
 }
 
