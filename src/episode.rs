@@ -222,20 +222,21 @@ pub struct EpisodeReport {
 
 /// Where one box's cycle time went (simulated s), split as in thesis Fig. 4.11.
 ///
-/// Detection and planning take no simulated time here: the camera is modelled by its error
-/// (the grasp offset), not its exposure and processing, and the moves are solved inline (IK in
-/// microseconds) until the planner of issue 3 plans them. Estimation runs from the arrival above
-/// the peg to the hold after the last contact; everything else (pick, carry, place) is Other.
+/// Detection and planning are not modelled in the cycle: the camera is modelled by its error
+/// (the grasp offset), not its exposure and processing, and the cycle's moves are straight
+/// lines solved by IK inline, not planned; both are `None` ("not modelled"), never a 0 that
+/// would read as measured. Estimation runs from the arrival above the peg to the hold after
+/// the last contact; everything else (pick, carry, place) is Other.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct BoxTiming {
     /// Box index in the cycle.
     pub index: usize,
     /// From the box's first phase to its `Done` (s).
     pub total_s: f64,
-    /// Camera detection (s).
-    pub detection_s: f64,
-    /// Motion planning (s).
-    pub planning_s: f64,
+    /// Camera detection (s); None: not modelled.
+    pub detection_s: Option<f64>,
+    /// Motion planning (s); None: not modelled.
+    pub planning_s: Option<f64>,
     /// Induced contacts and estimation (s).
     pub estimation_s: f64,
     /// Pick, transfer and place (s).
@@ -265,8 +266,8 @@ pub fn cycle_timing(phases: &[(f64, String)]) -> Vec<BoxTiming> {
         out.push(BoxTiming {
             index: k,
             total_s: total,
-            detection_s: 0.0,
-            planning_s: 0.0,
+            detection_s: None,
+            planning_s: None,
             estimation_s: estimation,
             other_s: total - estimation,
         });

@@ -393,10 +393,16 @@ fn summarize(r: &EpisodeReport) -> String {
                 .unwrap_or_default()
         );
     }
+    let seconds = |v: Option<f64>| v.map_or("not modelled".to_string(), |v| format!("{v:.1} s"));
     for b in &r.cycle_timing {
         s += &format!(
-            "box {} cycle {:.1} s: detection {:.1} s, planning {:.1} s, estimation {:.1} s, other {:.1} s\n",
-            b.index, b.total_s, b.detection_s, b.planning_s, b.estimation_s, b.other_s
+            "box {} cycle {:.1} s: detection {}, planning {}, estimation {:.1} s, other {:.1} s\n",
+            b.index,
+            b.total_s,
+            seconds(b.detection_s),
+            seconds(b.planning_s),
+            b.estimation_s,
+            b.other_s
         );
     }
     if let Some(e) = &r.estimation {
