@@ -432,6 +432,11 @@ impl Depalletize {
                     }
                 },
                 Stage::Return(k, leave) => {
+                    // A move cut short (a lost box) leaves the arm moving: stop it before the
+                    // way back is planned from where it is.
+                    if obs.qd.iter().any(|v| v.abs() > 1e-3) {
+                        return Step::Command(robots::Command::stop(0));
+                    }
                     let label = match k {
                         Some(k) => format!("{} return", self.attempts[k].name),
                         None => "ready pose".into(),

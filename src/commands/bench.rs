@@ -1,5 +1,6 @@
 //! `palletwin bench twin`: real-time factor of the physics twin, recording off and on, on the
-//! 168-box high-pallet rack cell episode and on the default episode. One thread.
+//! first 200 s of the 168-box high-pallet depalletization and on the default episode. One
+//! thread.
 
 use std::path::Path;
 
@@ -54,12 +55,12 @@ pub fn twin() -> Result<String, Failure> {
     let rack = "scenarios/bench-high-pallet.toml";
     let runs: [(&str, Option<&str>, bool); 4] = [
         (
-            "bench-high-pallet: 168 boxes, top-row boxes pulled out and pushed back",
+            "bench-high-pallet: 168-box depalletization, first 200 s simulated",
             Some(rack),
             false,
         ),
         (
-            "bench-high-pallet: 168 boxes, top-row boxes pulled out and pushed back",
+            "bench-high-pallet: 168-box depalletization, first 200 s simulated",
             Some(rack),
             true,
         ),
