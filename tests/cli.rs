@@ -901,6 +901,23 @@ fn run_on_a_rack_cell_depalletizes_with_planned_motions_and_records_the_plans() 
             .unwrap_or(false)
     );
 
+    // A rack cell without a collision-free ready pose: the job cannot run (exit 1, one line).
+    let cell = dir.join("no-ready-pose.toml");
+    std::fs::write(
+        &cell,
+        "name = \"no-ready-pose\"\nseed = 1\n[robot]\nmodel = \"ur10\"\n[cell.rack]\n\
+         pallet = \"low\"\nmount = \"VC\"\npolicy = \"cp-fixed\"\nh = 0.0\nd = 0.1\n",
+    )
+    .unwrap();
+    let o = palletwin(&["run", cell.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no collision-free ready pose"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(stderr(&o).trim().lines().count(), 1, "{}", stderr(&o));
+
     // --max-boxes is for rack cells, and at least 1.
     let o = palletwin(&["run", "--max-boxes", "2"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
