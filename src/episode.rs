@@ -427,12 +427,20 @@ pub fn controller_for(cell: &Cell) -> Result<(Controller, String), String> {
     Ok((Controller::Probe(p), name))
 }
 
+/// How far past the load's front a box is pulled out before it is carried off, in physics (m):
+/// a box held by its front face sags up to 5 deg on the cup and the transport may tilt it by
+/// its 5 deg tolerance, which lowers the far end of a 0.24 m deep box by ~4 cm; the study's
+/// 2 cm left it to meet its neighbours (docs/results/chapter1-physics.md).
+pub const PULL_OUT_CLEARANCE: f64 = 0.10;
+
 /// The planner settings a depalletization in physics runs with: the study's, but a box that
-/// carries another is not picked before the boxes on it (`DepalOptions::respect_support`):
-/// pulled out from under them, it drags them along.
+/// carries another is not picked before the boxes on it (`DepalOptions::respect_support`:
+/// pulled out from under them, it drags them along), and a box pulled out of its row is taken
+/// [`PULL_OUT_CLEARANCE`] past the load's front before it is carried off.
 pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,
+        pull_out_clearance: PULL_OUT_CLEARANCE,
         ..Default::default()
     }
 }

@@ -150,6 +150,10 @@ pub struct DepalOptions {
     /// which in physics drags that box along (docs/results/chapter1-physics.md). Off by
     /// default: the study follows the thesis.
     pub respect_support: bool,
+    /// How far past the load's front a pull-out retreat takes the box (m). The study's 2 cm
+    /// leave a box sagging on its cup a few millimetres from its neighbours when the transport
+    /// starts (docs/results/chapter1-physics.md).
+    pub pull_out_clearance: f64,
 }
 
 impl Default for DepalOptions {
@@ -167,6 +171,7 @@ impl Default for DepalOptions {
             max_boxes: None,
             ready_near: None,
             respect_support: false,
+            pull_out_clearance: 0.02,
         }
     }
 }
@@ -1100,7 +1105,12 @@ impl DepalCell {
         model.hold_box(held);
         let result = (|| {
             let mut retreat = None;
-            'moves: for (kind, segments) in retreat_moves(target_box, remaining, grasp.side) {
+            'moves: for (kind, segments) in retreat_moves(
+                target_box,
+                remaining,
+                grasp.side,
+                self.opts.pull_out_clearance,
+            ) {
                 // One straight line per segment, each from where the last one ended.
                 let mut states: Vec<Joints> = Vec::new();
                 for (j, displacement) in segments.iter().enumerate() {
@@ -1399,6 +1409,7 @@ fn retreat_moves(
     target: &SceneBox,
     remaining: &[&SceneBox],
     side: GraspSide,
+    clearance: f64,
 ) -> Vec<(u8, Vec<Vector3<f64>>)> {
     let (lo, hi) = bounds(target);
     let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
@@ -1447,7 +1458,7 @@ fn retreat_moves(
             })
             .map(|(olo, _)| olo.x)
             .fold(hi.x, f64::min);
-        (!blocked).then(|| (hi.x - front + 0.02).max(0.03))
+        (!blocked).then(|| (hi.x - front + clearance).max(0.03))
     };
     let out = out_at(0.0).map(|dist| (2, vec![-Vector3::x() * dist]));
     let lift_out = out_at(RETREAT_LIFT)
