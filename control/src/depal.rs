@@ -395,13 +395,11 @@ impl Depalletize {
                                     return Step::Failed(format!("{failed}: {why}"));
                                 }
                                 self.log.push((t, format!("{failed} failed: {why}")));
-                                // Vacuum off; back off the face only if still on it.
-                                let leave = if sealed {
-                                    0.0
-                                } else {
-                                    self.cell.options().standoff
-                                };
-                                self.stage = Stage::Return(Some(k), leave);
+                                // Vacuum off, and back off along the tool before the way back:
+                                // the gripper is on the face, or where it lost the box, next
+                                // to the load (the way back falls back to no back-off when
+                                // the line is blocked).
+                                self.stage = Stage::Return(Some(k), self.cell.options().standoff);
                                 continue;
                             }
                             _ => return Step::Failed(format!("{failed}: {why}")),
