@@ -3,10 +3,10 @@
 //! mobile base driving, suction, boxes in physics) with the same planner; one row per cell with
 //! both counts, and an agreement table that classifies every box the physics run fell short by.
 //!
-//! Both runs plan with `DepalOptions::respect_support` on (a box carrying another is picked
-//! after it), so they plan the same extraction sequence as long as every box arrives: what
-//! differs is physics alone. The thesis protocol's own count (without the support rule) is
-//! kept beside them.
+//! Both runs plan with the physics settings (`episode::physical_depal_options`: a box carrying
+//! another is picked after it, and a box pulled out of its row goes 10 cm past the load), so
+//! they plan the same extraction sequence as long as every box arrives: what differs is physics
+//! alone. The thesis protocol's own count (the study's settings) is kept beside them.
 
 use std::path::Path;
 
@@ -25,9 +25,9 @@ pub struct PhysicsRow {
     pub box_mass_kg: f64,
     /// Boxes on the pallet.
     pub boxes_total: usize,
-    /// Boxes the thesis protocol extracts kinematically (no support rule).
+    /// Boxes the thesis protocol extracts kinematically (the study's settings).
     pub extracted_thesis_protocol: usize,
-    /// Boxes extracted kinematically with the support rule: what physics is compared with.
+    /// Boxes extracted kinematically with the physics settings: what physics is compared with.
     pub boxes_extracted: usize,
     /// Boxes that came to rest on the deposit spot in physics.
     pub boxes_delivered: usize,
@@ -133,21 +133,12 @@ pub fn run_cells(
     threads: usize,
     done: &(dyn Fn(&PhysicsRow) + Sync),
 ) -> Result<Vec<PhysicsRow>, String> {
-    use rayon::prelude::*;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| format!("cannot start {threads} threads: {e}"))?;
-    pool.install(|| {
-        specs
-            .par_iter()
-            .map(|spec| {
-                let row = run_cell(spec, box_mass, max_boxes)?;
-                done(&row);
-                Ok(row)
-            })
-            .collect()
-    })
+    crate::depal_study::run_parallel(
+        specs,
+        threads,
+        |spec| run_cell(spec, box_mass, max_boxes),
+        done,
+    )
 }
 
 /// Write the rows as CSV.
@@ -172,7 +163,7 @@ pub fn read_rows(path: &Path) -> Result<Vec<PhysicsRow>, String> {
 /// physics against the kinematic extraction, and what it is made of; a total line.
 pub fn agreement_table(rows: &[PhysicsRow]) -> String {
     let mut s = String::from(
-        "| cell | box kg | total | extracted (thesis protocol) | extracted (support rule) | delivered | delivered / extracted | dropped | seal not formed | knocked | unplanned arm contacts | episode |\n\
+        "| cell | box kg | total | extracted (thesis protocol) | extracted (physics settings) | delivered | delivered / extracted | dropped | seal not formed | knocked | unplanned arm contacts | episode |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let pct = |a: usize, b: usize| {

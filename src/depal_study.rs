@@ -573,6 +573,26 @@ pub fn run_rows(
     threads: usize,
     done: &(dyn Fn(&StudyRow) + Sync),
 ) -> Result<Vec<StudyRow>, String> {
+    run_parallel(
+        specs,
+        threads,
+        |spec| {
+            plan::depal::run(spec, opts)
+                .map(|r| StudyRow::from_result(&r))
+                .map_err(|e| format!("{}: {e}", spec.label()))
+        },
+        done,
+    )
+}
+
+/// `row` of every spec on `threads` threads (a local rayon pool), in the order of `specs`;
+/// `done` sees each row as it finishes (from the worker threads). The first error ends it.
+pub fn run_parallel<T: Send>(
+    specs: &[DepalSpec],
+    threads: usize,
+    row: impl Fn(&DepalSpec) -> Result<T, String> + Sync,
+    done: &(dyn Fn(&T) + Sync),
+) -> Result<Vec<T>, String> {
     use rayon::prelude::*;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
@@ -582,11 +602,9 @@ pub fn run_rows(
         specs
             .par_iter()
             .map(|spec| {
-                let row = plan::depal::run(spec, opts)
-                    .map(|r| StudyRow::from_result(&r))
-                    .map_err(|e| format!("{}: {e}", spec.label()))?;
-                done(&row);
-                Ok(row)
+                let r = row(spec)?;
+                done(&r);
+                Ok(r)
             })
             .collect()
     })

@@ -346,7 +346,9 @@ pub trait Observer {
     /// After every tick of an episode on a remote arm (no twin to look at).
     fn tick_remote(&mut self, _obs: &Observation, _tick: u64) {}
     /// A path the controller has just planned (its TCP, world frame).
-    fn plan(&mut self, _path: &PlannedTcp) {}
+    fn plan(&mut self, _path: &PlannedTcp) -> Result<(), String> {
+        Ok(())
+    }
     /// After the last tick.
     fn finish(&mut self, twin: &Twin, report: &EpisodeReport) -> Result<(), String>;
 }
@@ -709,10 +711,7 @@ fn depal_outcomes(
                     None => "not_extracted".to_string(),
                 }
             }
-            (None, Some(a)) => serde_json::to_value(a.outcome)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default(),
+            (None, Some(a)) => a.outcome.as_str().to_string(),
             (None, None) => "not_extracted".to_string(),
         };
         out.push(BoxOutcome {
@@ -791,7 +790,7 @@ pub fn run<R: EpisodeRobot>(
             }
             if let Some(o) = observer.as_deref_mut() {
                 for p in d.take_plans() {
-                    o.plan(&p);
+                    o.plan(&p)?;
                 }
             }
         }

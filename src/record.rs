@@ -445,16 +445,18 @@ fn describe(e: &Event) -> (TextLogLevel, String) {
 }
 
 impl Observer for Recorder {
-    fn plan(&mut self, path: &crate::episode::PlannedTcp) {
+    fn plan(&mut self, path: &crate::episode::PlannedTcp) -> Result<(), String> {
         // One entity per kind of segment (`rack/27 transport` -> world/plan/transport): the
         // viewer shows the latest plan of each beside the executed arm.
         let kind = path.label.rsplit(' ').next().unwrap_or("path");
-        let _ = self.rec.log(
-            format!("world/plan/{kind}"),
-            &LineStrips3D::new([path.points.iter().map(v3).collect::<Vec<_>>()])
-                .with_colors([Color::from_rgb(40, 200, 220)])
-                .with_labels([path.label.clone()]),
-        );
+        self.rec
+            .log(
+                format!("world/plan/{kind}"),
+                &LineStrips3D::new([path.points.iter().map(v3).collect::<Vec<_>>()])
+                    .with_colors([Color::from_rgb(40, 200, 220)])
+                    .with_labels([path.label.clone()]),
+            )
+            .map_err(err)
     }
 
     fn start(&mut self, twin: &Twin) -> Result<(), String> {

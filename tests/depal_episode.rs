@@ -34,9 +34,10 @@ impl episode::Observer for Watcher {
         self.ticks += 1;
         Ok(())
     }
-    fn plan(&mut self, path: &episode::PlannedTcp) {
+    fn plan(&mut self, path: &episode::PlannedTcp) -> Result<(), String> {
         assert!(path.points.len() >= 2, "{}", path.label);
         self.plans.push(path.label.clone());
+        Ok(())
     }
     fn finish(&mut self, _twin: &Twin, _report: &EpisodeReport) -> Result<(), String> {
         Ok(())

@@ -60,6 +60,18 @@ pub enum AttemptOutcome {
     Aborted,
 }
 
+impl AttemptOutcome {
+    /// The name used in reports (`released`, `seal_not_formed`, ...), as serialized.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AttemptOutcome::Released => "released",
+            AttemptOutcome::SealNotFormed => "seal_not_formed",
+            AttemptOutcome::LostInTransport => "lost_in_transport",
+            AttemptOutcome::Aborted => "aborted",
+        }
+    }
+}
+
 /// One box the planner extracted and the robot then handled.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BoxAttempt {
@@ -88,8 +100,6 @@ pub struct PlannedTcp {
 
 #[derive(Debug)]
 enum Stage {
-    /// Move to the ready pose at the parking pose.
-    Start,
     /// Plan the next box.
     Plan,
     /// Executing the extraction of attempt `k`.
@@ -151,7 +161,8 @@ impl Depalletize {
             speeds,
             period,
             world_from_mobile_base: world_from_parking,
-            stage: Stage::Start,
+            // First to the ready pose, where the base is parked.
+            stage: Stage::Return(None, 0.0),
             sequence: None,
             attempts: Vec::new(),
             log: Vec::new(),
@@ -168,11 +179,6 @@ impl Depalletize {
     /// Boxes attempted so far, in order.
     pub fn attempts(&self) -> &[BoxAttempt] {
         &self.attempts
-    }
-
-    /// The planner's record (boxes it extracted, failures, search times).
-    pub fn planning(&self) -> &plan::depal::DepalResult {
-        &self.state.result
     }
 
     /// The box being worked on, if any: the gripper may touch it.
@@ -361,7 +367,7 @@ impl Depalletize {
                     Step::Done => {
                         self.sequence = None;
                         self.stage = match self.stage {
-                            Stage::Start | Stage::Plan | Stage::Finished => Stage::Plan,
+                            Stage::Plan | Stage::Finished => Stage::Plan,
                             Stage::Extract(k) => {
                                 self.attempts[k].outcome = AttemptOutcome::Released;
                                 Stage::Return(Some(k), self.cell.options().standoff)
@@ -375,50 +381,43 @@ impl Depalletize {
                         continue;
                     }
                     Step::Failed(why) => {
-                        let failed = seq.current().unwrap_or("").to_string();
+                        let (label, skill) = match seq.current() {
+                            Some((label, skill)) => (label.to_string(), Some(skill.clone())),
+                            None => (String::new(), None),
+                        };
                         self.sequence = None;
-                        match self.stage {
-                            Stage::Extract(k)
-                                if failed.ends_with(" seal")
-                                    || failed.ends_with(" retreat")
-                                    || failed.ends_with(" transport") =>
-                            {
-                                let sealed = !failed.ends_with(" seal");
-                                if sealed && why.contains("digital input") {
-                                    self.attempts[k].outcome = AttemptOutcome::LostInTransport;
-                                } else if !sealed {
-                                    self.attempts[k].outcome = AttemptOutcome::SealNotFormed;
-                                    if let Some(i) = self.cell.box_index(&self.attempts[k].name) {
-                                        self.state.restore(i);
-                                    }
-                                } else {
-                                    return Step::Failed(format!("{failed}: {why}"));
+                        let Stage::Extract(k) = self.stage else {
+                            return Step::Failed(format!("{label}: {why}"));
+                        };
+                        // A box that never sealed is still in place; one that the gripper
+                        // held and now does not is lost. Anything else ends the episode.
+                        let part_present = obs.input(io::DI_PART_PRESENT);
+                        self.attempts[k].outcome = match skill {
+                            Some(Skill::WaitInput { .. }) => {
+                                if let Some(i) = self.cell.box_index(&self.attempts[k].name) {
+                                    self.state.restore(i);
                                 }
-                                self.log.push((t, format!("{failed} failed: {why}")));
-                                // Vacuum off, and back off along the tool before the way back:
-                                // the gripper is on the face, or where it lost the box, next
-                                // to the load (the way back falls back to no back-off when
-                                // the line is blocked).
-                                self.stage = Stage::Return(Some(k), self.cell.options().standoff);
-                                continue;
+                                AttemptOutcome::SealNotFormed
                             }
-                            _ => return Step::Failed(format!("{failed}: {why}")),
-                        }
+                            Some(Skill::Move(m))
+                                if m.required_input() == Some(io::DI_PART_PRESENT)
+                                    && !part_present =>
+                            {
+                                AttemptOutcome::LostInTransport
+                            }
+                            _ => return Step::Failed(format!("{label}: {why}")),
+                        };
+                        self.log.push((t, format!("{label} failed: {why}")));
+                        // Vacuum off, and back off along the tool before the way back: the
+                        // gripper is on the face, or where it lost the box, next to the load
+                        // (the way back falls back to no back-off when the line is blocked).
+                        self.stage = Stage::Return(Some(k), self.cell.options().standoff);
+                        continue;
                     }
                     other => return other,
                 }
             }
             match self.stage {
-                Stage::Start => {
-                    let label = "ready pose".to_string();
-                    match self.return_sequence(&obs.q, 0.0, label) {
-                        Ok(seq) => {
-                            self.sequence = Some(seq);
-                            self.stage = Stage::Return(None, 0.0);
-                        }
-                        Err(why) => return Step::Failed(why),
-                    }
-                }
                 Stage::Plan => match self.plan_next(t) {
                     Some(seq) => {
                         self.stage = Stage::Extract(self.attempts.len() - 1);

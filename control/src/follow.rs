@@ -68,11 +68,6 @@ impl FollowTrajectory {
         self
     }
 
-    /// The trajectory.
-    pub fn trajectory(&self) -> &Trajectory {
-        &self.trajectory
-    }
-
     /// The largest tracking error seen so far (rad, any joint).
     pub fn worst_error(&self) -> f64 {
         self.worst_error

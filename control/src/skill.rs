@@ -53,9 +53,9 @@ impl PathMove {
         self
     }
 
-    /// The planned path.
-    pub fn path(&self) -> &JointPath {
-        &self.path
+    /// The digital input the move needs high, if any.
+    pub fn required_input(&self) -> Option<u8> {
+        self.requires_input
     }
 
     fn update(&mut self, obs: &Observation, outputs: u8, period: f64) -> Step {
@@ -255,14 +255,9 @@ impl Sequence {
         self
     }
 
-    /// The digital outputs as the sequence last set them.
-    pub fn outputs(&self) -> u8 {
-        self.outputs
-    }
-
-    /// The label of the skill running (or that failed), if any.
-    pub fn current(&self) -> Option<&str> {
-        self.skills.get(self.next).map(|(l, _)| l.as_str())
+    /// The skill running (or that failed) with its label, if any.
+    pub fn current(&self) -> Option<(&str, &Skill)> {
+        self.skills.get(self.next).map(|(l, s)| (l.as_str(), s))
     }
 
     /// Skill starts with their times (s).

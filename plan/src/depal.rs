@@ -357,11 +357,6 @@ pub struct DepalState {
 }
 
 impl DepalState {
-    /// Whether box `index` (into the scene's boxes) has been planned out.
-    pub fn removed(&self, index: usize) -> bool {
-        self.removed.get(index).copied().unwrap_or(false)
-    }
-
     /// Put box `index` back where it was: its extraction was planned but the box never left
     /// (the gripper did not seal on it). It becomes unavailable until the next success, like
     /// a box whose planning failed. The road trees are dropped: their nodes were checked with
@@ -371,13 +366,6 @@ impl DepalState {
             *r = false;
             self.unavailable[index] = true;
             self.memo.roads.clear();
-        }
-    }
-
-    /// Mark box `index` gone without an extraction plan (it fell or was knocked off).
-    pub fn remove(&mut self, index: usize) {
-        if let Some(r) = self.removed.get_mut(index) {
-            *r = true;
         }
     }
 

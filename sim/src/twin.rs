@@ -288,11 +288,9 @@ impl Twin {
             world::CellConfig::Cart(_) => None,
         };
         let mobile_base = rack.map(|r| {
-            let at_placement = r.world_from_mobile_base();
             let parked = r.world_from_parking();
-            let body = world.insert_body(
-                RigidBodyBuilder::kinematic_position_based().pose(to_pose(&at_placement)),
-            );
+            let body = world
+                .insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&parked)));
             let box_height = world::load::first_box_height(&scenario.pallets);
             MobileBaseBody {
                 body,
@@ -303,6 +301,7 @@ impl Twin {
                 speed: 0.0,
             }
         });
+        let placement_from_world = rack.map(|r| r.world_from_mobile_base().inverse());
         for object in &scene.objects {
             let friction = match object.role {
                 Role::Peg => STEEL_FRICTION,
@@ -320,12 +319,11 @@ impl Twin {
                 } => ColliderBuilder::cylinder(half_height as f32, radius as f32)
                     .position(to_pose(&(object.world_from_object * y_to_z()))),
             };
-            let handle = match (&mobile_base, object.role) {
-                (Some(base), Role::MobileBase) => {
-                    // Carried by the base body: posed relative to it, and tested against the
-                    // arm's kinematic bodies too.
-                    let world_from_body = to_iso(world.bodies[base.body].position());
-                    let local = world_from_body.inverse() * to_iso(&builder.position);
+            let handle = match (&mobile_base, placement_from_world, object.role) {
+                (Some(base), Some(placement_from_world), Role::MobileBase) => {
+                    // Carried by the base body: posed relative to it (the scene lays the base
+                    // out at its placement), and tested against the arm's kinematic bodies too.
+                    let local = placement_from_world * to_iso(&builder.position);
                     world.insert_collider(
                         builder
                             .position(to_pose(&local))
@@ -389,9 +387,6 @@ impl Twin {
             });
         }
 
-        if let Some(base) = &mobile_base {
-            world.bodies[base.body].set_position(to_pose(&base.world_from_mobile_base), true);
-        }
         // The arm: one kinematic body per chain frame, colliders from the URDF capsules.
         let world_from_base = match &mobile_base {
             Some(base) => base.world_from_mobile_base * base.mobile_base_from_robot,
@@ -879,28 +874,41 @@ impl Twin {
     /// object a box name or a fixed solid's name. The base and shoulder on their mount are
     /// left out; the held box is not a contact (the grasp joint disables it).
     pub fn arm_contacts(&self) -> Vec<(String, String)> {
-        let mut out = Vec::new();
-        for (arm, arm_name, frame) in &self.arm_colliders {
-            for pair in self.world.narrow_phase.contact_pairs_with(*arm) {
-                let other = if pair.collider1 == *arm {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                if *frame <= 1 && self.mount_colliders.contains(&other) {
-                    continue;
-                }
-                let touching = pair
-                    .manifolds()
-                    .iter()
-                    .flat_map(|m| m.points.iter())
-                    .any(|p| p.dist < 0.0);
-                if touching {
-                    out.push((arm_name.clone(), self.collider_name(other)));
-                }
-            }
-        }
-        out
+        self.arm_pairs()
+            .filter(|(.., deepest)| *deepest < 0.0)
+            .map(|(part, _, other, _)| (part.to_string(), self.collider_name(other)))
+            .collect()
+    }
+
+    /// Every contact pair of an arm or gripper collider: its name, its chain frame, the other
+    /// collider, and the signed distance of the pair's deepest point (m, negative inside;
+    /// infinite without points). The base and shoulder on their mount are left out: they sit
+    /// there by design.
+    fn arm_pairs(&self) -> impl Iterator<Item = (&str, usize, ColliderHandle, f32)> + '_ {
+        self.arm_colliders
+            .iter()
+            .flat_map(move |(arm, name, frame)| {
+                self.world
+                    .narrow_phase
+                    .contact_pairs_with(*arm)
+                    .filter_map(move |pair| {
+                        let other = if pair.collider1 == *arm {
+                            pair.collider2
+                        } else {
+                            pair.collider1
+                        };
+                        if *frame <= 1 && self.mount_colliders.contains(&other) {
+                            return None;
+                        }
+                        let deepest = pair
+                            .manifolds()
+                            .iter()
+                            .flat_map(|m| m.points.iter())
+                            .map(|p| p.dist)
+                            .fold(f32::INFINITY, f32::min);
+                        Some((name.as_str(), *frame, other, deepest))
+                    })
+            })
     }
 
     /// Clear a protective stop (the dashboard's `unlock protective stop`).
@@ -1171,43 +1179,24 @@ impl Twin {
     }
 
     fn check_protective_stop(&mut self) -> Option<String> {
-        let mount = &self.mount_colliders;
-        for (arm, arm_name, frame) in &self.arm_colliders {
-            for pair in self.world.narrow_phase.contact_pairs_with(*arm) {
-                let other = if pair.collider1 == *arm {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                // Fixed geometry, or a box pressed by an arm link (the gripper presses boxes
-                // to grasp them): a real UR stops on the force either would take.
-                let other_name = match self.fixed_colliders.iter().find(|(h, _, _)| *h == other) {
-                    Some((_, name, _)) => name.clone(),
-                    None if *frame <= DOF => {
-                        match self.boxes.iter().find(|b| b.collider == other) {
-                            Some(b) => format!("box {}", b.name),
-                            None => continue,
-                        }
-                    }
+        for (arm_name, frame, other, deepest) in self.arm_pairs() {
+            // Fixed geometry, or a box pressed by an arm link (the gripper presses boxes to
+            // grasp them): a real UR stops on the force either would take.
+            let other_name = match self.fixed_colliders.iter().find(|(h, _, _)| *h == other) {
+                Some((_, name, _)) => name.clone(),
+                None if frame <= DOF => match self.boxes.iter().find(|b| b.collider == other) {
+                    Some(b) => format!("box {}", b.name),
                     None => continue,
-                };
-                // The base and shoulder sit on their mount by design.
-                if *frame <= 1 && mount.contains(&other) {
-                    continue;
-                }
-                let limit = if other_name.starts_with("box ") {
-                    ARM_BOX_PENETRATION
-                } else {
-                    STOP_PENETRATION
-                };
-                let deep = pair
-                    .manifolds()
-                    .iter()
-                    .flat_map(|m| m.points.iter())
-                    .any(|p| p.dist < -limit);
-                if deep {
-                    return Some(format!("{arm_name} hit {other_name}"));
-                }
+                },
+                None => continue,
+            };
+            let limit = if other_name.starts_with("box ") {
+                ARM_BOX_PENETRATION
+            } else {
+                STOP_PENETRATION
+            };
+            if deepest < -limit {
+                return Some(format!("{arm_name} hit {other_name}"));
             }
         }
         None

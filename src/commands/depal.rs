@@ -123,8 +123,8 @@ pub struct DepalArgs {
     pub json: bool,
     /// Also execute each run in physics (the twin, suction, the base driving) and write
     /// physics.csv and physics.md: boxes delivered against boxes extracted, the shortfall
-    /// classified. Both runs plan with the support rule (a box carrying another is picked
-    /// after it).
+    /// classified. Both runs plan with the physics settings (a box carrying another is picked
+    /// after it; a box pulled out of its row goes 10 cm past the load).
     #[arg(long)]
     pub physics: bool,
     /// With --physics: the mass of every box (kg) [default: the chapter 1 load's, 5 kg].
@@ -241,6 +241,16 @@ fn threads(args: &DepalArgs) -> Result<usize, Failure> {
     }
 }
 
+/// A bar over `len` runs drawn with `template`, redrawn between runs too (one can take a while).
+fn progress_bar(len: usize, template: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len as u64).with_style(
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(500));
+    bar
+}
+
 fn out_dir(flag: &str, dir: &Path) -> Result<(), Failure> {
     std::fs::create_dir_all(dir)
         .map_err(|e| Failure::Input(format!("{flag} {}: {e}", dir.display())))
@@ -296,14 +306,10 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
     out_dir("--out", &dir)?;
-    let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} depal {bar:30} {pos}/{len} runs, {per_sec}, ETA {eta} [{elapsed_precise}]",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    let bar = progress_bar(
+        specs.len(),
+        "{spinner} depal {bar:30} {pos}/{len} runs, {per_sec}, ETA {eta} [{elapsed_precise}]",
     );
-    // Redraw between runs too: one run can take a while.
-    bar.enable_steady_tick(std::time::Duration::from_millis(500));
     // Finished runs go to the journal at once; a rerun with the same --out resumes from it.
     let journal_path = dir.join(study::Journal::file_name(
         args.max_boxes,
@@ -405,13 +411,10 @@ fn depal_physics(args: &DepalArgs, specs: &[DepalSpec], threads: usize) -> Resul
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
     out_dir("--out", &dir)?;
-    let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} depal --physics {bar:30} {pos}/{len} cells, ETA {eta} [{elapsed_precise}]",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    let bar = progress_bar(
+        specs.len(),
+        "{spinner} depal --physics {bar:30} {pos}/{len} cells, ETA {eta} [{elapsed_precise}]",
     );
-    bar.enable_steady_tick(std::time::Duration::from_millis(500));
     let t0 = Instant::now();
     let rows =
         palletwin::depal_physics::run_cells(specs, box_mass, args.max_boxes, threads, &|_| {

@@ -68,6 +68,10 @@ impl Observer for Progress {
             .try_for_each(|o| o.tick(twin, obs, tick))
     }
 
+    fn plan(&mut self, path: &palletwin::episode::PlannedTcp) -> Result<(), String> {
+        self.inner.iter_mut().try_for_each(|o| o.plan(path))
+    }
+
     fn tick_remote(&mut self, obs: &Observation, tick: u64) {
         if tick.is_multiple_of(250) {
             self.bar.set_position((obs.time() * 10.0) as u64);
