@@ -220,58 +220,56 @@ pub struct EpisodeReport {
     pub cycle_timing: Vec<BoxTiming>,
 }
 
-/// Where one box's cycle time went (simulated s), split as in thesis Fig. 4.11.
+/// Where one box's cycle time went, split as in thesis Fig. 4.11.
 ///
-/// Detection and planning are not modelled in the cycle: the camera is modelled by its error
-/// (the grasp offset), not its exposure and processing, and the cycle's moves are straight
-/// lines solved by IK inline, not planned; both are `None` ("not modelled"), never a 0 that
-/// would read as measured. Estimation runs from the arrival above the peg to the hold after
-/// the last contact; everything else (pick, carry, place) is Other.
+/// Detection is not modelled: the camera is modelled by its error (the grasp offset), not its
+/// exposure and processing, so it is `None` ("not modelled"), never a 0 that would read as
+/// measured. Planning is the wall time of the box's transfer plans: the twin runs in lockstep
+/// with the controller and does not advance while it plans, as a real arm would wait, so it is
+/// added to the simulated time. Estimation runs from the arrival above the peg to the hold
+/// after the last contact; everything else (pick, carry, place) is Other.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct BoxTiming {
     /// Box index in the cycle.
     pub index: usize,
-    /// From the box's first phase to its `Done` (s).
+    /// Simulated time from the box's first phase to its `Done`, plus its planning (s).
     pub total_s: f64,
     /// Camera detection (s); None: not modelled.
     pub detection_s: Option<f64>,
-    /// Motion planning (s); None: not modelled.
+    /// Motion planning, wall time (s).
     pub planning_s: Option<f64>,
-    /// Induced contacts and estimation (s).
+    /// Induced contacts and estimation (simulated s).
     pub estimation_s: f64,
-    /// Pick, transfer and place (s).
+    /// Pick, transfer and place (simulated s).
     pub other_s: f64,
 }
 
-/// The Fig. 4.11 split of each box of a cycle, from the phase log (`box K: Phase` entries).
-pub fn cycle_timing(phases: &[(f64, String)]) -> Vec<BoxTiming> {
-    let mut out: Vec<BoxTiming> = Vec::new();
-    let mut k = 0;
-    loop {
-        let prefix = format!("box {k}: ");
-        let mine: Vec<(f64, &str)> = phases
-            .iter()
-            .filter_map(|(t, p)| p.strip_prefix(&prefix).map(|name| (*t, name)))
-            .collect();
-        let (Some(first), Some(done)) = (mine.first(), mine.iter().find(|(_, p)| *p == "Done"))
-        else {
+/// The Fig. 4.11 split of each box of a cycle that finished, from its phase log and planning
+/// times; empty for other controllers.
+pub fn cycle_timing(controller: &Controller) -> Vec<BoxTiming> {
+    let Controller::Cycle(routines, _, _) = controller else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (k, r) in routines.iter().enumerate() {
+        let log = r.log();
+        let at = |name: &str| log.iter().find(|(_, p)| p == name).map(|(t, _)| *t);
+        let (Some(first), Some(done)) = (log.first(), at("Done")) else {
             break;
         };
-        let at = |name: &str| mine.iter().find(|(_, p)| *p == name).map(|(t, _)| *t);
-        let estimation = match (at("AbovePeg"), at("Hold")) {
+        let estimation = match (at("Lower"), at("Hold")) {
             (Some(a), Some(b)) if b >= a => b - a,
             _ => 0.0,
         };
-        let total = done.0 - first.0;
+        let simulated = done - first.0;
         out.push(BoxTiming {
             index: k,
-            total_s: total,
+            total_s: simulated + r.planning_s(),
             detection_s: None,
-            planning_s: None,
+            planning_s: Some(r.planning_s()),
             estimation_s: estimation,
-            other_s: total - estimation,
+            other_s: simulated - estimation,
         });
-        k += 1;
     }
     out
 }
@@ -380,13 +378,21 @@ impl Routine for Controller {
                         Step::Done
                     };
                 };
-                match r.update(obs) {
-                    Step::Done => *k += 1,
-                    Step::Failed(why) => {
-                        failures.push((*k, why));
-                        *k += 1;
-                    }
+                let ended = match r.update(obs) {
+                    Step::Done => None,
+                    Step::Failed(why) => Some(why),
                     other => return other,
+                };
+                // The next box is planned in the cell as this routine left it.
+                let mut planner = r.planner().clone();
+                if let Some(why) = ended {
+                    // A given-up box may be anywhere: off the flange, out of the obstacles.
+                    planner.lose_held();
+                    failures.push((*k, why));
+                }
+                *k += 1;
+                if let Some(next) = routines.get_mut(*k) {
+                    next.set_planner(planner);
                 }
             },
         }
@@ -402,6 +408,17 @@ impl Routine for Controller {
 }
 
 impl Controller {
+    /// Paths planned since the last call, for a viewer.
+    fn take_plans(&mut self) -> Vec<PlannedTcp> {
+        match self {
+            Controller::Probe(r) => r.take_plans(),
+            Controller::Depal(r) => r.take_plans(),
+            Controller::Cycle(routines, _, _) => {
+                routines.iter_mut().flat_map(|r| r.take_plans()).collect()
+            }
+        }
+    }
+
     fn log(&self) -> Vec<(f64, String)> {
         match self {
             Controller::Probe(r) => r.log().to_vec(),
@@ -508,6 +525,7 @@ pub fn probe_controller(cell: &Cell, face: ProbeFace) -> Result<(PickAndProbe, S
     };
     let tau_max = if target.mass < 1.0 { 1.0 } else { 3.0 };
     let mut config = ProbeConfig::new(
+        &target.name,
         base_from_world * detected,
         Vector3::new(target.size.x, target.size.y, target.size.z),
         cell.gripper().flange_from_tcp,
@@ -518,10 +536,7 @@ pub fn probe_controller(cell: &Cell, face: ProbeFace) -> Result<(PickAndProbe, S
         tau_max,
     );
     config.face = face;
-    Ok((
-        PickAndProbe::new(cell.model().clone(), config),
-        target.name.clone(),
-    ))
+    Ok((probe_routine(cell, config, &transfer_planner(cell))?, target.name.clone()))
 }
 
 /// The contact-plan probe (thesis §4.3.2): pick the first box, then touch the peg with the
@@ -565,7 +580,28 @@ pub fn estimation_controller(
     // A displaced box can meet the peg up to its offset earlier or later than planned.
     config.max_travel = config.start_gap + 0.12;
     config.lowering_margin = 0.06;
-    Ok((PickAndProbe::new(cell.model().clone(), config), target))
+    let planner = probe.planner().clone();
+    Ok((probe_routine(cell, config, &planner)?, target))
+}
+
+/// The transfer planner of a cart cell: its scene as laid out, seeded with the scenario's seed.
+pub fn transfer_planner(cell: &Cell) -> control::TransferPlanner {
+    control::TransferPlanner::new(
+        cell.model(),
+        cell.gripper(),
+        cell.scene(),
+        cell.scenario().seed,
+    )
+}
+
+/// A probe routine for `config` in `cell`, its transfers planned by a copy of `planner`.
+fn probe_routine(
+    cell: &Cell,
+    config: ProbeConfig,
+    planner: &control::TransferPlanner,
+) -> Result<PickAndProbe, String> {
+    let period = robots::robot_spec(cell.model()).period;
+    PickAndProbe::new(cell.model().clone(), config, planner.clone(), period)
 }
 
 /// Each box of a cycle with its target pose (world).
@@ -606,10 +642,11 @@ pub fn palletize_controller(
         let detected = cell.detect_box(&b.name).ok_or("a box vanished")?;
         let world_target = world_from_destination * world_from_source.inverse() * b.world_from_box;
         let mut config = template.config().clone();
+        config.name = b.name.clone();
         config.base_from_box = base_from_world * detected;
         config.place = Some(base_from_world * world_target);
         config.shrink = shrink;
-        routines.push(PickAndProbe::new(cell.model().clone(), config));
+        routines.push(probe_routine(cell, config, template.planner())?);
         targets.push((b.name.clone(), world_target));
     }
     if routines.is_empty() {
@@ -784,14 +821,14 @@ pub fn run<R: EpisodeRobot>(
             Err(e) => break (Outcome::Failed, Some(e.to_string())),
         };
         ticks += 1;
-        if let Controller::Depal(d) = routine {
-            if let (Some(t), Some(twin)) = (truth.as_mut(), robot.twin_mut()) {
-                t.tick(twin, d.current_box(), obs.time());
-            }
-            if let Some(o) = observer.as_deref_mut() {
-                for p in d.take_plans() {
-                    o.plan(&p)?;
-                }
+        if let (Controller::Depal(d), Some(t), Some(twin)) =
+            (&*routine, truth.as_mut(), robot.twin_mut())
+        {
+            t.tick(twin, d.current_box(), obs.time());
+        }
+        if let Some(o) = observer.as_deref_mut() {
+            for p in routine.take_plans() {
+                o.plan(&p)?;
             }
         }
         if obs.safety_mode == robots::SafetyMode::ProtectiveStop {
@@ -850,7 +887,7 @@ pub fn run<R: EpisodeRobot>(
         boxes: Vec::new(),
         placements: Vec::new(),
         phases: routine.log(),
-        cycle_timing: Vec::new(),
+        cycle_timing: cycle_timing(routine),
     };
     let mut report = report;
     if let Controller::Depal(d) = routine {

@@ -1,7 +1,10 @@
 //! Pick a box from the top and probe the peg with it (thesis §4.2.1, one *Collide*): the
-//! routine of the default episode. Pre-grasp above the detected box, straight descent, vacuum on
-//! and wait for DI1, lift, move beside the peg with the box horizontal, zero the F/T sensor, push
-//! slowly towards the peg until the filtered flange torque passes `tau_max`, back off and hold.
+//! routine of the default episode. A planned transfer to the pre-grasp above the detected box,
+//! straight descent, vacuum on and wait for DI1, lift, a planned transfer to above the peg with
+//! the box attached, lowered beside it with the box horizontal, zero the F/T sensor, push slowly
+//! towards the peg until the filtered flange torque passes `tau_max`, back off and hold; with a
+//! place pose, up beside the peg, a planned transfer above the place and straight down onto it.
+//! Transfers are planned by `plan` ([`TransferPlanner`]); the straight lines are Cartesian.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
@@ -10,11 +13,18 @@ use robots::{
     Command, IkOptions, Joints, Observation, RobotModel, Wrench, io, top_grasp_tcp_from_box,
 };
 
-use crate::motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
+use plan::Limits;
+
+use crate::depal::PlannedTcp;
+use crate::motion::{CartesianMove, Routine, Step, lowpass_torque};
+use crate::skill::PathMove;
+use crate::transfer::TransferPlanner;
 
 /// Where things are and how to probe, in the robot base frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProbeConfig {
+    /// The box's name (the planner's obstacle it is).
+    pub name: String,
     /// The box as detected (`base_from_box`, its centre).
     pub base_from_box: Isometry3<f64>,
     /// Box size (m).
@@ -77,6 +87,7 @@ impl ProbeConfig {
     /// Defaults for everything but the geometry.
     #[allow(clippy::too_many_arguments)] // one argument per geometric fact of the cell
     pub fn new(
+        name: &str,
         base_from_box: Isometry3<f64>,
         box_size: Vector3<f64>,
         flange_from_tcp: Isometry3<f64>,
@@ -87,6 +98,7 @@ impl ProbeConfig {
         tau_max: f64,
     ) -> ProbeConfig {
         ProbeConfig {
+            name: name.to_string(),
             base_from_box,
             box_size,
             flange_from_tcp,
@@ -127,11 +139,11 @@ pub struct ProbeResult {
 #[derive(Debug, Clone)]
 enum Phase {
     Start,
-    PreGrasp(JointMove),
+    ToPick(PathMove),
     Descend(CartesianMove),
     Seal { since: f64 },
     Lift(CartesianMove),
-    AbovePeg(CartesianMove),
+    ToPeg(PathMove),
     Lower(CartesianMove),
     Align(CartesianMove),
     Settle { since: f64, zeroed: bool },
@@ -139,10 +151,8 @@ enum Phase {
     Collide(CartesianMove),
     BackOff(CartesianMove),
     Hold { since: f64 },
-    PlaceUp(CartesianMove),
-    PlaceTurn(CartesianMove),
-    PlaceRetrace(CartesianMove),
-    PlaceSwing(JointMove),
+    LeavePeg(CartesianMove),
+    ToPlace(PathMove),
     PlaceDown(CartesianMove),
     Release { since: f64 },
     PlaceLeave(CartesianMove),
@@ -154,40 +164,91 @@ enum Phase {
 pub struct PickAndProbe {
     config: ProbeConfig,
     model: RobotModel,
+    planner: TransferPlanner,
+    limits: Limits,
+    period: f64,
     phase: Phase,
     outputs: u8,
     wrenches: Vec<Wrench>,
     results: Vec<ProbeResult>,
     next: usize,
     log: Vec<(f64, String)>,
-    /// The flange pose at the end of the lift over the pick: the way back from the peg.
-    lifted: Option<Isometry3<f64>>,
+    plans: Vec<PlannedTcp>,
+    planning_s: f64,
 }
 
+/// Height of the pre-grasp and of the pre-place above the box top, and of the stop above the
+/// peg before the box is lowered beside it (m): the box's bottom then clears the peg's top.
 const PRE_GRASP_HEIGHT: f64 = 0.15;
+/// Straight lift off the source pallet (m): the box's bottom then clears its neighbours.
 const LIFT: f64 = 0.25;
-/// TCP height above the robot base for moves between the pallets and the peg (m).
-const TRANSFER_HEIGHT: f64 = 0.45;
+/// Speed of the straight descents and lifts (m/s).
 const TRANSFER_SPEED: f64 = 0.15;
+/// Share of the arm's joint speed (and its square, of the acceleration) of a planned
+/// transfer: empty, and carrying a box (which swings on its cups).
+const FREE_SPEED: f64 = 1.0;
+const CARRY_SPEED: f64 = 0.5;
+/// How much the held box is grown on each side for the planner before the estimate (m): the
+/// largest grasp offset a scenario may hold (`world::GRASP_OFFSET_MAX_TRANSLATION`).
+const GRASP_UNCERTAINTY: f64 = 0.05;
+/// The same after the estimate (m): its residual is millimetres.
+const ESTIMATE_UNCERTAINTY: f64 = 0.01;
+/// The last part of the place's descent left out of the planner's check (m): the box comes
+/// down to a few millimetres above the pallet or a box, inside the margin by design.
+const DESCENT_UNCHECKED: f64 = 0.02;
+/// Height of the box above its target when it is let go (m).
+const PLACE_HOVER: f64 = 0.003;
 const SEAL_TIMEOUT: f64 = 1.5;
 const SETTLE: f64 = 0.3;
 const BACK_OFF: f64 = 0.02;
 const HOLD: f64 = 0.5;
 
 impl PickAndProbe {
-    /// A routine for `model` with `config`.
-    pub fn new(model: RobotModel, config: ProbeConfig) -> PickAndProbe {
-        PickAndProbe {
+    /// A routine for `model` with `config`, its transfers planned by `planner` (the cell as the
+    /// controller believes it), commanded at the arm's control `period` (s).
+    pub fn new(
+        model: RobotModel,
+        config: ProbeConfig,
+        planner: TransferPlanner,
+        period: f64,
+    ) -> Result<PickAndProbe, String> {
+        let limits = Limits::of(&model).map_err(|e| e.to_string())?;
+        Ok(PickAndProbe {
             config,
             model,
+            planner,
+            limits,
+            period,
             phase: Phase::Start,
             outputs: 0,
             wrenches: Vec::new(),
             results: Vec::new(),
             next: 0,
             log: Vec::new(),
-            lifted: None,
-        }
+            plans: Vec::new(),
+            planning_s: 0.0,
+        })
+    }
+
+    /// The transfer planner, with what the routine has done to the cell so far (the next
+    /// routine of a cycle plans with it).
+    pub fn planner(&self) -> &TransferPlanner {
+        &self.planner
+    }
+
+    /// Replace the transfer planner: hand on the previous routine's belief of the cell.
+    pub fn set_planner(&mut self, planner: TransferPlanner) {
+        self.planner = planner;
+    }
+
+    /// Wall time spent planning transfers so far (s).
+    pub fn planning_s(&self) -> f64 {
+        self.planning_s
+    }
+
+    /// Paths planned since the last call, for a viewer.
+    pub fn take_plans(&mut self) -> Vec<PlannedTcp> {
+        std::mem::take(&mut self.plans)
     }
 
     /// The configuration.
@@ -298,16 +359,6 @@ impl PickAndProbe {
             .ik_near(base_from_flange, seed, &IkOptions::default())
     }
 
-    /// Of the solutions on the seed's side of the shoulder (pan within 90 deg of the seed's),
-    /// the one with the highest elbow, wrapped nearest `seed`: reaching down onto a pallet
-    /// beside the cart, an elbow-down arm lays its upper arm on the cart top. The nearest
-    /// solution if none.
-    fn ik_elbow_up(&self, base_from_flange: &Isometry3<f64>, seed: &Joints) -> Option<Joints> {
-        let same_shoulder = |q: &Joints| (q[0] - seed[0]).abs() < std::f64::consts::FRAC_PI_2;
-        crate::motion::ik_highest_elbow(&self.model, base_from_flange, seed, same_shoulder)
-            .or_else(|| self.ik(base_from_flange, seed))
-    }
-
     /// The top-grasp TCP pose over the detected box, of the two symmetric yaws the one whose
     /// IK lies nearest `seed`, and the IK of its pre-grasp.
     fn grasp_tcp(&self, seed: &Joints) -> Option<(Isometry3<f64>, Joints)> {
@@ -371,6 +422,100 @@ impl PickAndProbe {
         self.phase = phase;
     }
 
+    /// `flange_from_box` of the held box: the aligned top grasp, displaced by the estimate
+    /// once there is one.
+    fn flange_from_held_box(&self) -> Isometry3<f64> {
+        let aligned = top_grasp_tcp_from_box(&self.config.box_size);
+        let tcp_from_box = match self.estimate() {
+            Some(e) => {
+                let d = e.displacement;
+                Isometry3::new(Vector3::new(d.x, d.y, 0.0), Vector3::new(0.0, 0.0, d.theta))
+                    * aligned
+            }
+            None => aligned,
+        };
+        self.config.flange_from_tcp * tcp_from_box
+    }
+
+    /// The held box for the planner, grown by what is not known of the grasp.
+    fn hold_in_planner(&mut self) {
+        let grow = if self.estimate().is_some() {
+            ESTIMATE_UNCERTAINTY
+        } else {
+            GRASP_UNCERTAINTY
+        };
+        let size = self.config.box_size + Vector3::new(2.0 * grow, 2.0 * grow, 0.0);
+        let name = self.config.name.clone();
+        self.planner.hold(&name, self.flange_from_held_box(), size);
+    }
+
+    /// Plan a transfer from `q` to the flange at `base_from_flange`, the straight moves through
+    /// `then` free from there (`TransferPlanner::plan`), timed at `speed` of the arm's limits, the planned TCP kept for a viewer.
+    fn transfer(
+        &mut self,
+        label: &str,
+        q: &Joints,
+        base_from_flange: &Isometry3<f64>,
+        then: &[Isometry3<f64>],
+        then_with_held_box: bool,
+        speed: f64,
+    ) -> Result<PathMove, String> {
+        let transfer = self
+            .planner
+            .plan(q, base_from_flange, then, then_with_held_box)
+            .map_err(|e| format!("no collision-free path {label}: {e}"))?;
+        self.planning_s += transfer.planning_s;
+        let world_from_base = self.planner.model().world_from_base();
+        let points = transfer
+            .path
+            .waypoints
+            .iter()
+            .map(|q| {
+                (world_from_base * self.model.flange_pose(q) * self.config.flange_from_tcp)
+                    .translation
+                    .vector
+            })
+            .collect();
+        self.plans.push(PlannedTcp {
+            label: format!("{} {label}", self.config.name),
+            points,
+        });
+        let limits = self.limits.scaled(speed, speed * speed).unwrap_or(self.limits);
+        Ok(PathMove::new(transfer.path, limits))
+    }
+
+    /// The flange poses the straight moves at the peg go through, for the nominal targets:
+    /// lowered to each target's safe pose, pushed past the contact, backed off, and up beside
+    /// the peg at the end.
+    fn probe_lines(&self) -> Vec<Isometry3<f64>> {
+        let c = &self.config;
+        let u = Vector3::new(c.approach.x, c.approach.y, 0.0);
+        let n = self.targets().len();
+        let mut tcp = Vec::new();
+        for k in 0..n {
+            let (safe, start) = self.target_poses(k);
+            tcp.push(safe);
+            tcp.push(start);
+            tcp.push(Isometry3::translation(u.x * c.start_gap, u.y * c.start_gap, 0.0) * start);
+            tcp.push(if k + 1 < n {
+                safe
+            } else {
+                Isometry3::translation(-u.x * BACK_OFF, -u.y * BACK_OFF, 0.0) * start
+            });
+        }
+        if let Some(last) = tcp.last().copied() {
+            tcp.push(Isometry3::translation(0.0, 0.0, PRE_GRASP_HEIGHT) * last);
+        }
+        tcp.iter().map(|p| self.flange_for_tcp(p)).collect()
+    }
+
+    /// A straight move of the flange by `d` (m, base frame) from where it is.
+    fn line_by(&self, obs: &Observation, d: Vector3<f64>, speed: f64) -> CartesianMove {
+        let end = Isometry3::from_parts(Translation3::from(d), UnitQuaternion::identity())
+            * obs.base_from_flange;
+        CartesianMove::new(obs.base_from_flange, end, speed)
+    }
+
     /// The step for this period.
     pub fn update(&mut self, obs: &Observation) -> Step {
         self.wrenches.push(obs.wrench);
@@ -379,22 +524,30 @@ impl PickAndProbe {
         }
         let t = obs.time();
         let vacuum = 1u8 << io::DO_VACUUM_ON;
+        let period = self.period;
         loop {
             match &mut self.phase {
                 Phase::Start => {
-                    // Without a motion planner, reach the box from above the robot's mount
-                    // (the tool over the box, high), then descend in a straight line.
+                    // A planned transfer to the pre-grasp above the box, from where the cups
+                    // go straight down onto its top face.
                     let Some((tcp, _)) = self.grasp_tcp(&obs.q) else {
                         return Step::Failed("the box is out of reach: no pre-grasp IK".into());
                     };
-                    let lift = (TRANSFER_HEIGHT - tcp.translation.z).max(PRE_GRASP_HEIGHT);
-                    let high = Isometry3::translation(0.0, 0.0, lift) * tcp;
-                    let Some(q) = self.ik(&self.flange_for_tcp(&high), &obs.q) else {
-                        return Step::Failed("no IK above the box".into());
-                    };
-                    self.enter(Phase::PreGrasp(JointMove::to(q)), t);
+                    let down = PRE_GRASP_HEIGHT;
+                    let lip = tcp * Isometry3::translation(0.0, 0.0, -self.config.standoff - down);
+                    let name = self.config.name.clone();
+                    self.planner.ignore(&name);
+                    let goal = self.flange_for_tcp(&lip);
+                    let then = [self.flange_for_tcp(
+                        &(tcp * Isometry3::translation(0.0, 0.0, -self.config.standoff)),
+                    )];
+                    match self.transfer("to the pre-grasp", &obs.q, &goal, &then, true, FREE_SPEED)
+                    {
+                        Ok(m) => self.enter(Phase::ToPick(m), t),
+                        Err(why) => return Step::Failed(why),
+                    }
                 }
-                Phase::PreGrasp(m) => match m.update(obs, self.outputs) {
+                Phase::ToPick(m) => match m.update(obs, self.outputs, period) {
                     Step::Done => {
                         let Some((tcp, _)) = self.grasp_tcp(&obs.q) else {
                             return Step::Failed("lost the grasp IK".into());
@@ -418,12 +571,7 @@ impl PickAndProbe {
                 },
                 Phase::Seal { since } => {
                     if obs.input(io::DI_PART_PRESENT) {
-                        let tcp_z = (obs.base_from_flange * self.config.flange_from_tcp)
-                            .translation
-                            .z;
-                        let lift = (TRANSFER_HEIGHT - tcp_z).max(LIFT);
-                        let up = Isometry3::translation(0.0, 0.0, lift) * obs.base_from_flange;
-                        let mv = CartesianMove::new(obs.base_from_flange, up, TRANSFER_SPEED);
+                        let mv = self.line_by(obs, Vector3::new(0.0, 0.0, LIFT), TRANSFER_SPEED);
                         self.enter(Phase::Lift(mv), t);
                         continue;
                     }
@@ -434,22 +582,22 @@ impl PickAndProbe {
                 }
                 Phase::Lift(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
-                        self.lifted = Some(obs.base_from_flange);
-                        let (start, _) = self.target_poses(0);
-                        let lift = (TRANSFER_HEIGHT - start.translation.z).max(PRE_GRASP_HEIGHT);
-                        let above = Isometry3::translation(0.0, 0.0, lift) * start;
-                        // A straight line at the transfer height keeps the arm in one branch,
-                        // so the upper arm does not dip into the peg or the cart on the way.
-                        let mv = CartesianMove::new(
-                            obs.base_from_flange,
-                            self.flange_for_tcp(&above),
-                            TRANSFER_SPEED,
-                        );
-                        self.enter(Phase::AbovePeg(mv), t);
+                        // Planned to above the first target's safe pose beside the peg, the
+                        // held box grown by the unknown grasp offset; lowered from there.
+                        self.hold_in_planner();
+                        let (safe, _) = self.target_poses(0);
+                        let above = Isometry3::translation(0.0, 0.0, PRE_GRASP_HEIGHT) * safe;
+                        let goal = self.flange_for_tcp(&above);
+                        let then = self.probe_lines();
+                        match self.transfer("to the peg", &obs.q, &goal, &then, false, CARRY_SPEED)
+                        {
+                            Ok(m) => self.enter(Phase::ToPeg(m.requiring_input(io::DI_PART_PRESENT)), t),
+                            Err(why) => return Step::Failed(why),
+                        }
                     }
                     other => return other,
                 },
-                Phase::AbovePeg(m) => match m.update(&self.model, obs, self.outputs) {
+                Phase::ToPeg(m) => match m.update(obs, self.outputs, period) {
                     Step::Done => {
                         let (safe, _) = self.target_poses(0);
                         let mv = CartesianMove::new(
@@ -458,6 +606,10 @@ impl PickAndProbe {
                             TRANSFER_SPEED,
                         );
                         self.enter(Phase::Lower(mv), t);
+                    }
+                    Step::Failed(why) if !obs.input(io::DI_PART_PRESENT) => {
+                        self.planner.lose_held();
+                        return Step::Failed(format!("the box was lost on the way to the peg ({why})"));
                     }
                     other => return other,
                 },
@@ -581,16 +733,13 @@ impl PickAndProbe {
                 Phase::Hold { since } => {
                     if t - *since >= HOLD {
                         if self.config.place.is_some() {
-                            let tcp_z = (obs.base_from_flange * self.config.flange_from_tcp)
-                                .translation
-                                .z;
-                            let up = Isometry3::translation(
-                                0.0,
-                                0.0,
-                                (TRANSFER_HEIGHT - tcp_z).max(0.05),
-                            ) * obs.base_from_flange;
-                            let mv = CartesianMove::new(obs.base_from_flange, up, TRANSFER_SPEED);
-                            self.enter(Phase::PlaceUp(mv), t);
+                            // Straight up beside the peg until the box clears its top.
+                            let mv = self.line_by(
+                                obs,
+                                Vector3::new(0.0, 0.0, PRE_GRASP_HEIGHT),
+                                TRANSFER_SPEED,
+                            );
+                            self.enter(Phase::LeavePeg(mv), t);
                         } else {
                             self.enter(Phase::Done, t);
                         }
@@ -598,76 +747,43 @@ impl PickAndProbe {
                     }
                     return Step::Command(Command::servo(obs.q, self.outputs));
                 }
-                Phase::PlaceUp(_)
-                | Phase::PlaceRetrace(_)
-                | Phase::PlaceSwing(_)
-                | Phase::PlaceDown(_)
+                Phase::LeavePeg(_) | Phase::ToPlace(_) | Phase::PlaceDown(_)
                     if !obs.input(io::DI_PART_PRESENT) =>
                 {
+                    self.planner.lose_held();
                     return Step::Failed(
                         "the box was lost on the way to its place (DI1 fell)".into(),
                     );
                 }
-                // Back over the pick the way the box came (a path known to be clear), swing in
-                // joint space at the transfer height (the pan turns, the arm keeps its shape),
-                // then straight down onto the target.
-                Phase::PlaceUp(m) => match m.update(&self.model, obs, self.outputs) {
+                Phase::LeavePeg(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
-                        // Away from the peg until the whole box clears it, turning back to the
-                        // yaw the box came with on the way: the line back with the wrist turned
-                        // otherwise passes by the shoulder singularity.
-                        let back = self.lifted.unwrap_or(obs.base_from_flange);
-                        let c = &self.config;
-                        let half_diagonal =
-                            (c.box_size.x.powi(2) + c.box_size.y.powi(2)).sqrt() / 2.0;
-                        let away = -Vector3::new(c.approach.x, c.approach.y, 0.0)
-                            * (half_diagonal + c.peg_radius + 0.03);
-                        let turned = Isometry3::from_parts(
-                            Translation3::from(obs.base_from_flange.translation.vector + away),
-                            back.rotation,
-                        );
-                        let mv =
-                            CartesianMove::new(obs.base_from_flange, turned, TRANSFER_SPEED / 2.0);
-                        self.enter(Phase::PlaceTurn(mv), t);
+                        // Planned to above the place pose with the estimated grasp, from where
+                        // the box goes straight down onto the pallet.
+                        let Some(tcp) = self.place_tcp() else {
+                            return Step::Failed("no place pose".into());
+                        };
+                        self.hold_in_planner();
+                        let above = Isometry3::translation(0.0, 0.0, PRE_GRASP_HEIGHT) * tcp;
+                        let goal = self.flange_for_tcp(&above);
+                        // Down to where the box is let go, the last of it (inside the margin
+                        // by design, over the pallet or a box) unchecked.
+                        let low = Isometry3::translation(0.0, 0.0, PLACE_HOVER + DESCENT_UNCHECKED);
+                        let then = [self.flange_for_tcp(&(low * tcp))];
+                        match self.transfer("to the place", &obs.q, &goal, &then, true, CARRY_SPEED)
+                        {
+                            Ok(m) => self.enter(Phase::ToPlace(m.requiring_input(io::DI_PART_PRESENT)), t),
+                            Err(why) => return Step::Failed(why),
+                        }
                     }
                     other => return other,
                 },
-                Phase::PlaceTurn(m) => match m.update(&self.model, obs, self.outputs) {
-                    Step::Done => {
-                        let back = self.lifted.unwrap_or(obs.base_from_flange);
-                        let mv = CartesianMove::new(obs.base_from_flange, back, TRANSFER_SPEED);
-                        self.enter(Phase::PlaceRetrace(mv), t);
-                    }
-                    other => return other,
-                },
-                Phase::PlaceRetrace(m) => match m.update(&self.model, obs, self.outputs) {
+                Phase::ToPlace(m) => match m.update(obs, self.outputs, period) {
                     Step::Done => {
                         let Some(tcp) = self.place_tcp() else {
                             return Step::Failed("no place pose".into());
                         };
-                        let lift = (TRANSFER_HEIGHT - tcp.translation.z).max(PRE_GRASP_HEIGHT);
-                        let above =
-                            self.flange_for_tcp(&(Isometry3::translation(0.0, 0.0, lift) * tcp));
-                        // Seed the IK with the pan turned towards the target.
-                        let here = obs.base_from_flange.translation.vector;
-                        let there = above.translation.vector;
-                        let turn = there.y.atan2(there.x) - here.y.atan2(here.x);
-                        let mut seed = obs.q;
-                        seed[0] += robots::wrap_pi(turn);
-                        let Some(q) = self.ik_elbow_up(&above, &seed) else {
-                            return Step::Failed("no IK above the place pose".into());
-                        };
-                        self.enter(Phase::PlaceSwing(JointMove::to(q)), t);
-                    }
-                    other => return other,
-                },
-                Phase::PlaceSwing(m) => match m.update(obs, self.outputs) {
-                    Step::Done => {
-                        let Some(tcp) = self.place_tcp() else {
-                            return Step::Failed("no place pose".into());
-                        };
-                        // Down to 3 mm above the target, then let go.
-                        let over = Isometry3::translation(0.0, 0.0, 0.003) * tcp;
+                        // Down to a few millimetres above the target, then let go.
+                        let over = Isometry3::translation(0.0, 0.0, PLACE_HOVER) * tcp;
                         let mv = CartesianMove::new(
                             obs.base_from_flange,
                             self.flange_for_tcp(&over),
@@ -689,12 +805,15 @@ impl PickAndProbe {
                         return Step::Command(Command::servo(obs.q, self.outputs));
                     }
                     self.outputs = 0;
-                    let tcp_z = (obs.base_from_flange * self.config.flange_from_tcp)
-                        .translation
-                        .z;
-                    let up = Isometry3::translation(0.0, 0.0, (TRANSFER_HEIGHT - tcp_z).max(0.05))
-                        * obs.base_from_flange;
-                    let mv = CartesianMove::new(obs.base_from_flange, up, TRANSFER_SPEED);
+                    if let Some(place) = self.config.place {
+                        let name = self.config.name.clone();
+                        self.planner.put_down(&name, place);
+                    }
+                    let mv = self.line_by(
+                        obs,
+                        Vector3::new(0.0, 0.0, PRE_GRASP_HEIGHT),
+                        TRANSFER_SPEED,
+                    );
                     self.enter(Phase::PlaceLeave(mv), t);
                 }
                 Phase::PlaceLeave(m) => match m.update(&self.model, obs, self.outputs) {

@@ -58,7 +58,8 @@ impl PathMove {
         self.requires_input
     }
 
-    fn update(&mut self, obs: &Observation, outputs: u8, period: f64) -> Step {
+    /// The command for this period: the path is timed from `obs` on the first call.
+    pub fn update(&mut self, obs: &Observation, outputs: u8, period: f64) -> Step {
         if self.follow.is_none() {
             let mut waypoints = self.path.waypoints.clone();
             // Start from where the arm is: replace a first state it is close to, else join it.

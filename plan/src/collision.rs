@@ -545,6 +545,26 @@ impl CollisionModel {
         found
     }
 
+    /// Move the environment solid `name` to `world_from_shape` (e.g. a box put down elsewhere)
+    /// and enable it. Returns whether such a solid exists.
+    pub fn move_solid(&mut self, name: &str, world_from_shape: Isometry3<f64>) -> bool {
+        let margin = self.margin;
+        let mut found = false;
+        for e in self.env.iter_mut().filter(|e| e.name == name) {
+            e.pose = to_pose(&world_from_shape);
+            e.aabb = e.shape.compute_aabb(&e.pose).loosened(margin);
+            if let Some((shape_from_world, _)) = e.cuboid.as_mut() {
+                *shape_from_world = world_from_shape.inverse();
+            }
+            e.enabled = true;
+            found = true;
+        }
+        if found {
+            self.rebuild_indices();
+        }
+        found
+    }
+
     /// Attach a box to the flange (replacing any held before). It is checked against the
     /// environment and every robot link except the gripper and the last link, which hold it.
     pub fn hold_box(&mut self, held: HeldBox) {
@@ -935,6 +955,26 @@ fn robot_bodies(
                 p.flange_from_part,
                 SharedShape::cuboid(h.x, h.y, h.z),
             ));
+        }
+        // Cups that stand out of the body (the PXT's, on holders under its profiles) as a
+        // square prism from the body's far face to the lip, one cup diameter wide.
+        let body_end = g
+            .parts
+            .iter()
+            .map(|p| p.flange_from_part.translation.z + p.size.z.abs() / 2.0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        for c in &g.cups {
+            let lip = c.flange_from_cup.translation.vector;
+            let length = lip.z - body_end;
+            if length > 1e-6 {
+                let r = c.spec.diameter / 2.0;
+                shapes.push(RobotShape::new(
+                    bodies.len() - 1,
+                    Mount::Flange,
+                    Isometry3::translation(lip.x, lip.y, body_end + length / 2.0),
+                    SharedShape::cuboid(r, r, length / 2.0),
+                ));
+            }
         }
     }
     (bodies, shapes)

@@ -201,7 +201,6 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     let mut report = report;
     if args.palletize {
         report.placements = episode::placements(&twin, &routine, &cycle_targets);
-        report.cycle_timing = episode::cycle_timing(&report.phases);
     }
     if let (Some((name, _)), episode::Controller::Probe(probe)) = (&plan, &routine)
         && report.outcome == Outcome::Completed
@@ -292,9 +291,6 @@ fn run_remote(
         )?);
     }
     drop(robot);
-    if args.palletize {
-        report.cycle_timing = episode::cycle_timing(&report.phases);
-    }
     finish(args, &report)
 }
 

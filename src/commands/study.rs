@@ -571,7 +571,7 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
             palletwin::episode::run(&mut twin, &cell, &mut controller, &first, 1200.0, None)
                 .map_err(Failure::Job)?;
         let placements = palletwin::episode::placements(&twin, &controller, &targets);
-        let timing = palletwin::episode::cycle_timing(&report.phases);
+        let timing = &report.cycle_timing;
         // Placed: not given up, and standing on its target (an aborted cycle leaves boxes
         // behind without a failure of their own).
         let placed: Vec<_> = placements
