@@ -536,7 +536,10 @@ pub fn probe_controller(cell: &Cell, face: ProbeFace) -> Result<(PickAndProbe, S
         tau_max,
     );
     config.face = face;
-    Ok((probe_routine(cell, config, &transfer_planner(cell))?, target.name.clone()))
+    Ok((
+        probe_routine(cell, config, &transfer_planner(cell))?,
+        target.name.clone(),
+    ))
 }
 
 /// The contact-plan probe (thesis §4.3.2): pick the first box, then touch the peg with the
@@ -590,6 +593,7 @@ pub fn transfer_planner(cell: &Cell) -> control::TransferPlanner {
         cell.model(),
         cell.gripper(),
         cell.scene(),
+        cell.scenario().robot.home(),
         cell.scenario().seed,
     )
 }

@@ -250,6 +250,36 @@ pub fn estimate(input: &EstimateInput) -> Result<Estimate, EstimateError> {
     })
 }
 
+/// Estimate the displacement of the held box from contacts whose edges are known: `edges[i]`
+/// (0 = v1v2, ... as in [`Estimate::edges`]) is the side contact `i` was made with. A robot
+/// that pushed a side onto the peg knows it: the first point of a convex box to meet the peg
+/// lies on the side whose outward normal is nearest the push, whatever the offset (up to 45
+/// deg of rotation). Nearest-edge association ([`estimate`]) can pair a contact near a corner
+/// with the neighbouring side under a large offset and settle there.
+pub fn estimate_on_edges(
+    input: &EstimateInput,
+    edges: &[usize],
+) -> Result<Estimate, EstimateError> {
+    validate(input)?;
+    if edges.len() != input.contacts.len() || edges.iter().any(|&k| k > 3) {
+        return Err(EstimateError::Degenerate(format!(
+            "{} edges (each 0-3) for {} contacts",
+            edges.len(),
+            input.contacts.len()
+        )));
+    }
+    let v = &input.vertices;
+    let (d_prime, data, iterations) = solve(v, edges, &input.contacts, &input.regularization);
+    let residual = data.iter().map(|(r, _)| r * r).sum::<f64>().sqrt();
+    Ok(Estimate {
+        displacement: d_prime.inverse(),
+        determined: determined(&data, v),
+        residual,
+        edges: edges.to_vec(),
+        iterations,
+    })
+}
+
 type Residuals = Vec<(f64, Vector3<f64>)>;
 
 /// Levenberg-Marquardt on Eq. 4.3 for a fixed association: `D'`, the data residuals at it, and

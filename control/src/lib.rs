@@ -16,5 +16,5 @@ pub mod transfer;
 pub use depal::{AttemptOutcome, BoxAttempt, DepalSpeeds, Depalletize, PlannedTcp};
 pub use follow::FollowTrajectory;
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
-pub use transfer::{Transfer, TransferPlanner};
 pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};
+pub use transfer::{Transfer, TransferPlanner};

@@ -186,7 +186,7 @@ const LIFT: f64 = 0.25;
 const TRANSFER_SPEED: f64 = 0.15;
 /// Share of the arm's joint speed (and its square, of the acceleration) of a planned
 /// transfer: empty, and carrying a box (which swings on its cups).
-const FREE_SPEED: f64 = 1.0;
+const FREE_SPEED: f64 = 0.7;
 const CARRY_SPEED: f64 = 0.5;
 /// How much the held box is grown on each side for the planner before the estimate (m): the
 /// largest grasp offset a scenario may hold (`world::GRASP_OFFSET_MAX_TRANSLATION`).
@@ -294,18 +294,24 @@ impl PickAndProbe {
     }
 
     /// The estimate from the contacts found so far, the ideal outline shrunk by `shrink`
-    /// (`[f_x, f_y]`, m) on each side.
+    /// (`[f_x, f_y]`, m) on each side, each contact on the side that was pushed onto the peg
+    /// (`estimate::estimate_on_edges`).
     pub fn estimate_with(&self, shrink: [f64; 2]) -> Option<crate::estimate::Estimate> {
         if self.results.is_empty() {
             return None;
         }
         let size = &self.config.box_size;
-        crate::estimate::estimate(&crate::estimate::EstimateInput {
+        let input = crate::estimate::EstimateInput {
             vertices: crate::estimate::outline(size.x - 2.0 * shrink[0], size.y - 2.0 * shrink[1]),
             contacts: self.contacts(),
             regularization: crate::estimate::DEFAULT_REGULARIZATION,
-        })
-        .ok()
+        };
+        // Each contact lies on the side the routine pushed onto the peg.
+        let targets = self.targets();
+        let edges: Vec<usize> = (0..self.results.len())
+            .map(|k| edge_of(&targets[k].normal))
+            .collect();
+        crate::estimate::estimate_on_edges(&input, &edges).ok()
     }
 
     /// The estimate of the grasp displacement from the contacts found, the outline shrunk by
@@ -480,7 +486,10 @@ impl PickAndProbe {
             label: format!("{} {label}", self.config.name),
             points,
         });
-        let limits = self.limits.scaled(speed, speed * speed).unwrap_or(self.limits);
+        let limits = self
+            .limits
+            .scaled(speed, speed * speed)
+            .unwrap_or(self.limits);
         Ok(PathMove::new(transfer.path, limits))
     }
 
@@ -591,7 +600,9 @@ impl PickAndProbe {
                         let then = self.probe_lines();
                         match self.transfer("to the peg", &obs.q, &goal, &then, false, CARRY_SPEED)
                         {
-                            Ok(m) => self.enter(Phase::ToPeg(m.requiring_input(io::DI_PART_PRESENT)), t),
+                            Ok(m) => {
+                                self.enter(Phase::ToPeg(m.requiring_input(io::DI_PART_PRESENT)), t)
+                            }
                             Err(why) => return Step::Failed(why),
                         }
                     }
@@ -609,7 +620,9 @@ impl PickAndProbe {
                     }
                     Step::Failed(why) if !obs.input(io::DI_PART_PRESENT) => {
                         self.planner.lose_held();
-                        return Step::Failed(format!("the box was lost on the way to the peg ({why})"));
+                        return Step::Failed(format!(
+                            "the box was lost on the way to the peg ({why})"
+                        ));
                     }
                     other => return other,
                 },
@@ -771,7 +784,8 @@ impl PickAndProbe {
                         let then = [self.flange_for_tcp(&(low * tcp))];
                         match self.transfer("to the place", &obs.q, &goal, &then, true, CARRY_SPEED)
                         {
-                            Ok(m) => self.enter(Phase::ToPlace(m.requiring_input(io::DI_PART_PRESENT)), t),
+                            Ok(m) => self
+                                .enter(Phase::ToPlace(m.requiring_input(io::DI_PART_PRESENT)), t),
                             Err(why) => return Step::Failed(why),
                         }
                     }
@@ -824,6 +838,15 @@ impl PickAndProbe {
             }
         }
     }
+}
+
+/// The edge of `estimate::outline` (0 = -y side, 1 = +x, 2 = +y, 3 = -x) whose outward normal
+/// is nearest `normal` (TCP frame).
+fn edge_of(normal: &Vector2<f64>) -> usize {
+    let normals = [-Vector2::y(), Vector2::x(), Vector2::y(), -Vector2::x()];
+    (0..4)
+        .max_by(|&a, &b| normals[a].dot(normal).total_cmp(&normals[b].dot(normal)))
+        .unwrap_or(0)
 }
 
 impl Routine for PickAndProbe {

@@ -12,7 +12,6 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Vector3};
 
-
 use plan::collision::{SELF_PAIR_SAMPLES, SELF_PAIR_SEED};
 use plan::{
     CollisionModel, HeldBox, JointPath, LineConfig, RrtConfig, RrtConnect, SelfCollisionPairs,
@@ -47,6 +46,8 @@ pub struct TransferPlanner {
     /// moves that bring the box into contact on purpose.
     arm_model: CollisionModel,
     robot: RobotModel,
+    /// The ready pose the arm starts from: goals on its branch come first.
+    home: Joints,
     seed: u64,
     queries: u64,
 }
@@ -61,11 +62,13 @@ pub struct Transfer {
 }
 
 impl TransferPlanner {
-    /// The obstacles of `scene` for `robot` carrying `gripper`; queries seeded from `seed`.
+    /// The obstacles of `scene` for `robot` carrying `gripper`, the arm starting at `home`;
+    /// queries seeded from `seed`.
     pub fn new(
         robot: &RobotModel,
         gripper: &EndEffector,
         scene: &Scene,
+        home: Joints,
         seed: u64,
     ) -> TransferPlanner {
         let pairs = SelfCollisionPairs::compute(
@@ -91,6 +94,7 @@ impl TransferPlanner {
                 &pairs,
             ),
             robot: robot.clone(),
+            home,
             seed,
             queries: 0,
         }
@@ -173,15 +177,38 @@ impl TransferPlanner {
             max_iterations: MAX_ITERATIONS,
             ..RrtConfig::default()
         };
-        // The arm keeps its shape where it can: the goal nearest the start first, any free
-        // goal if that fails.
+        // The arm keeps the shape it started in where it can: first the goal whose shape is
+        // nearest the ready pose's (joint differences taken modulo a full turn), of its turns
+        // the one nearest the start; any free goal if that fails. Nearest the start alone
+        // drifts from branch to branch over a cycle, into one from which the next transfer is
+        // long and narrow among the cart, the pallets and the peg (measured, h-man seed 2);
+        // the ready pose's own turns would make the arm unwind a wrist by a full turn.
+        let home = self.home;
+        let key = |q: &Joints| (shape_distance(q, &home), robots::joint_distance(q, start));
         goals.sort_by(|a, b| {
-            robots::joint_distance(a, start).total_cmp(&robots::joint_distance(b, start))
+            let (ka, kb) = (key(a), key(b));
+            ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
         });
-        let (path, _) = checker
+        let direct = checker
             .plan_to_any(start, &goals[..1], &cfg)
-            .or_else(|_| checker.plan_to_any(start, &goals, &cfg))
-            .map_err(|e| e.to_string())?;
+            .or_else(|_| checker.plan_to_any(start, &goals, &cfg));
+        let path = match direct {
+            Ok((path, _)) => path,
+            // By way of the ready pose: the open middle of the cell, between the corners
+            // where a direct search starved (a start with the arm folded down beside the cart
+            // onto the far corner of a pallet, measured).
+            Err(first) => {
+                let (to_home, _) = checker
+                    .plan(start, &self.home, &cfg)
+                    .map_err(|_| first.to_string())?;
+                let (from_home, _) = checker
+                    .plan_to_any(&self.home, &goals, &cfg)
+                    .map_err(|_| first.to_string())?;
+                let mut waypoints = to_home.waypoints;
+                waypoints.extend(from_home.waypoints.into_iter().skip(1));
+                JointPath { waypoints }
+            }
+        };
         Ok(Transfer {
             path,
             planning_s: started.elapsed().as_secs_f64(),
@@ -235,4 +262,14 @@ fn wrist_turns(q: Joints, limits: &[robots::JointLimit; robots::DOF]) -> Vec<Joi
         }
     }
     out
+}
+
+/// Joint-space distance between two arm shapes: each joint's difference taken modulo a full
+/// turn (rad, Euclidean).
+fn shape_distance(a: &Joints, b: &Joints) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| robots::wrap_pi(x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
