@@ -662,6 +662,39 @@ pub fn palletize_controller(
 /// Which way round the contact-plan probe pushes (+1 or -1, see `estimation_controller`).
 const APPROACH_SIDE: f64 = 1.0;
 
+/// `routine.update(obs)` for a robot on a real-time link: while the controller thinks longer
+/// than a control period (a motion plan takes tens of milliseconds, and the UR program's
+/// watchdog stops the arm after 100 ms without a command), the arm is held still with a stop
+/// command every period. Controllers plan only with the arm at rest, so holding does not change
+/// what they planned from. Returns the step and the latest observation.
+fn update_keeping_link<R: EpisodeRobot>(
+    robot: &mut R,
+    routine: &mut Controller,
+    obs: &Observation,
+) -> Result<(Step, Observation), String> {
+    let period = std::time::Duration::from_nanos(robot.spec().period_ns());
+    let mut latest = obs.clone();
+    let step = std::thread::scope(|scope| {
+        let thinking = scope.spawn(|| routine.update(obs));
+        let started = Instant::now();
+        let mut held = 0u32;
+        while !thinking.is_finished() {
+            if started.elapsed() < period * (held + 1) {
+                std::thread::sleep(std::time::Duration::from_micros(100));
+                continue;
+            }
+            held += 1;
+            latest = robot
+                .step(&Command::stop(obs.digital_outputs))
+                .map_err(|e| e.to_string())?;
+        }
+        thinking
+            .join()
+            .map_err(|_| "the controller panicked".to_string())
+    })?;
+    Ok((step, latest))
+}
+
 /// Ground truth of a rack depalletization on the twin, gathered tick by tick: boxes taken off
 /// the deposit spot, and contacts of the arm that the plan did not ask for.
 #[derive(Debug, Default)]
@@ -803,7 +836,19 @@ pub fn run<R: EpisodeRobot>(
             Command::stop(obs.digital_outputs)
         } else {
             driving = false;
-            match routine.update(&obs) {
+            let step = if robot.twin().is_some() {
+                // In lockstep: the twin waits for the controller, however long it thinks.
+                routine.update(&obs)
+            } else {
+                match update_keeping_link(robot, routine, &obs) {
+                    Ok((step, latest)) => {
+                        obs = latest;
+                        step
+                    }
+                    Err(e) => break (Outcome::Failed, Some(e)),
+                }
+            };
+            match step {
                 Step::Command(c) => c,
                 Step::ZeroFtSensor => {
                     robot.zero_ft_sensor().map_err(|e| e.to_string())?;

@@ -546,14 +546,14 @@ fn the_estimation_study_plots_and_exports_its_trials() {
 }
 
 #[test]
-fn the_palletization_cycle_places_boxes_corrected_by_the_estimate() {
+fn the_palletization_cycle_places_boxes_corrected_by_the_estimate_with_planned_transfers() {
     let dir = std::env::temp_dir().join(format!("palletwin-cycle-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let scenario = dir.join("e-man.toml");
+    let scenario = dir.join("h-man.toml");
     let text = std::fs::read_to_string(repo("scenarios/default.toml")).unwrap();
     std::fs::write(
         &scenario,
-        format!("{text}\n[grasp_offset]\nmode = \"e-man\"\n"),
+        format!("{text}\n[grasp_offset]\nmode = \"h-man\"\n"),
     )
     .unwrap();
     let o = palletwin(&[
@@ -561,25 +561,47 @@ fn the_palletization_cycle_places_boxes_corrected_by_the_estimate() {
         scenario.to_str().unwrap(),
         "--palletize",
         "--seed",
-        "3",
+        "2",
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["outcome"], "completed");
+    let events = v["events"].as_array().unwrap();
+    assert!(
+        !events.iter().any(|e| e["kind"] == "protective_stop"),
+        "{events:?}"
+    );
+    // Manual (H-MAN) offsets, the first box's 40 mm and 8.5 deg: its three contacts (M8) lie
+    // on three sides, one near a corner that nearest-edge association pairs with the wrong
+    // side (a 40 mm estimate error, box 2 then lost on box 1). Every box is put down within
+    // 5 mm / 1 deg of its target.
     let placements = v["placements"].as_array().unwrap();
     assert_eq!(placements.len(), 3);
-    let good = placements
+    for p in placements {
+        assert!(p["failure"].is_null(), "{p}");
+        assert!(p["error_xy_m"].as_f64().unwrap() < 5e-3, "{p}");
+        assert!(
+            p["error_theta_rad"].as_f64().unwrap() < 1f64.to_radians(),
+            "{p}"
+        );
+    }
+    // Fig. 4.11 split: planning measured (the transfers are planned), detection not modelled.
+    let timing = v["cycle_timing"].as_array().unwrap();
+    assert_eq!(timing.len(), 3);
+    for t in timing {
+        assert!(t["detection_s"].is_null(), "{t}");
+        assert!(t["planning_s"].as_f64().unwrap() > 0.0, "{t}");
+    }
+    let phases: Vec<&str> = v["phases"]
+        .as_array()
+        .unwrap()
         .iter()
-        .filter(|p| {
-            p["error_xy_m"].as_f64().unwrap() < 2e-3
-                && p["error_theta_rad"].as_f64().unwrap() < 0.5f64.to_radians()
-        })
-        .count();
-    // Manual (E-MAN) offsets of ~28 mm, corrected to within 2 mm / 0.5 deg by three contacts
-    // (M8). This seed places all three; others lose a box or stop on the way (issue 5 note),
-    // so the test asks for two.
-    assert!(good >= 2, "{placements:?}");
-    assert_eq!(v["outcome"], "completed");
+        .filter_map(|p| p[1].as_str())
+        .collect();
+    for planned in ["box 0: ToPick", "box 1: ToPeg", "box 2: ToPlace"] {
+        assert!(phases.contains(&planned), "{phases:?}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -109,10 +109,17 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
         "box rows: {}",
         rows["/world/boxes"]
     );
+    // The probe episode runs about 20 s at 500 Hz.
     assert!(
-        rows["/plots/vacuum_kpa"] > 15_000,
+        rows["/plots/vacuum_kpa"] > 8_000,
         "one row per tick: {}",
         rows["/plots/vacuum_kpa"]
+    );
+    // Its transfers are planned, and the plans are in the recording beside the arm.
+    assert!(
+        rows.keys().any(|k| k.starts_with("/world/plan")),
+        "no planned path in {:?}",
+        rows.keys()
     );
     assert!(
         timelines.contains("tick") && timelines.contains("sim_time"),

@@ -47,8 +47,10 @@ fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
         dashboard_port: server.dashboard_addr().port(),
         script_port: server.script_addrs()[0].port(),
     };
-    let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
+    // Built before connecting: the program's watchdog stops an arm that waits 100 ms for its
+    // first command.
     let (mut remote, _) = controller(&cell);
+    let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
     let report_rtde = episode::run(&mut robot, &cell, &mut remote, &first, 300.0, None).unwrap();
     drop(robot);
     let stats = server.stats();

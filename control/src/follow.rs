@@ -41,6 +41,8 @@ pub struct FollowTrajectory {
     requires_input: Option<u8>,
     stopping: bool,
     worst_error: f64,
+    /// Time of the last observation (s).
+    last_seen: Option<f64>,
 }
 
 impl FollowTrajectory {
@@ -53,6 +55,7 @@ impl FollowTrajectory {
             requires_input: None,
             stopping: false,
             worst_error: 0.0,
+            last_seen: None,
         }
     }
 
@@ -100,6 +103,15 @@ impl FollowTrajectory {
                 Step::Command(Command::stop(outputs))
             };
         }
+        // Periods skipped with the arm at rest: a real-time link held it still while the
+        // controller thought (the episode runner does so on RTDE), so the trajectory waits too.
+        if let (Some(last), Some(t0)) = (self.last_seen, self.started_at.as_mut()) {
+            let gap = obs.time() - last;
+            if gap > 1.5 * period && rest {
+                *t0 += gap - period;
+            }
+        }
+        self.last_seen = Some(obs.time());
         let t0 = *self.started_at.get_or_insert(obs.time());
         let t = obs.time() - t0;
         let reference = self.trajectory.sample(t);
