@@ -613,7 +613,7 @@ fn run_drives_palletwin_serve_over_rtde() {
     // Free ports picked by the OS (several test runs may share the machine), read back from
     // the server's banner line.
     let mut server = Command::new(env!("CARGO_BIN_EXE_palletwin"))
-        .args(["serve", "--rtde-port", "0", "--speedup", "4", "--report"])
+        .args(["serve", "--rtde-port", "0", "--speedup", "2", "--report"])
         .arg(&report)
         .arg("--record")
         .arg(&rrd)

@@ -75,7 +75,7 @@ fn picked(scenario: &Scenario, zero_first: bool) -> Twin {
                 twin.zero_ft_sensor().unwrap();
             }
             first = false;
-            phase(r) == "AbovePeg"
+            phase(r) == "ToPeg"
         },
         40.0,
     );
