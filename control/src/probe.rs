@@ -550,7 +550,7 @@ impl PickAndProbe {
                     let then = [self.flange_for_tcp(
                         &(tcp * Isometry3::translation(0.0, 0.0, -self.config.standoff)),
                     )];
-                    match self.transfer("to the pre-grasp", &obs.q, &goal, &then, true, FREE_SPEED)
+                    match self.transfer("to the pre-grasp", &obs.q, &goal, &then, false, FREE_SPEED)
                     {
                         Ok(m) => self.enter(Phase::ToPick(m), t),
                         Err(why) => return Step::Failed(why),

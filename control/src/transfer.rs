@@ -23,9 +23,12 @@ use world::Scene;
 /// from every obstacle.
 pub const TRANSFER_MARGIN: f64 = 0.01;
 
-/// Margin of the straight moves that bring the held box into contact on purpose (m), the arm
-/// and gripper against everything else: the peg stands where the upper arm passes within
-/// 7-9 mm of the cart's top edge, and those moves are executed to a fraction of a millimetre.
+/// Margin of the straight moves checked for the arm and gripper alone (m): the pushes that
+/// bring the held box onto the peg on purpose, and the cups' descent onto a box. They are
+/// slow Cartesian lines executed to a fraction of a millimetre; at the peg the upper arm passes
+/// 7-9 mm from the cart's top edge, and over the pallet a gripper displaced by a manual grasp
+/// offset passes within 1 cm of the neighbouring box (7 of 960 estimation trials failed at
+/// the transfer margin).
 pub const CONTACT_LINE_MARGIN: f64 = 0.005;
 
 /// Longest Cartesian step (m) and largest turn (rad) between checked states of the straight
@@ -42,11 +45,11 @@ const MAX_ITERATIONS: usize = 20_000;
 #[derive(Debug, Clone)]
 pub struct TransferPlanner {
     model: CollisionModel,
-    /// The same obstacles at [`CONTACT_LINE_MARGIN`], without the held box: for the straight
-    /// moves that bring the box into contact on purpose.
+    /// The same obstacles at [`CONTACT_LINE_MARGIN`], never holding a box: for the straight
+    /// moves checked for the arm and gripper alone.
     arm_model: CollisionModel,
     robot: RobotModel,
-    /// The ready pose the arm starts from: goals on its branch come first.
+    /// The ready pose the arm starts from: goals shaped like it come first.
     home: Joints,
     seed: u64,
     queries: u64,
@@ -139,8 +142,8 @@ impl TransferPlanner {
     /// A collision-free joint path from `start` to a configuration with the flange at
     /// `base_from_flange` from where the straight moves through the flange poses `then` (base
     /// frame; the Cartesian lines the routine runs next, each period's IK nearest the last) are
-    /// free too: with the held box when `then_with_held_box`, else for the arm and gripper
-    /// alone (moves that bring the box into contact on purpose). Err names why not.
+    /// free too: with the held box at the transfer margin when `then_with_held_box`, else for
+    /// the arm and gripper alone at [`CONTACT_LINE_MARGIN`]. Err names why not.
     pub fn plan(
         &mut self,
         start: &Joints,
