@@ -280,10 +280,65 @@ pub enum Failure {
     Input(String),
     /// The job itself failed (exit 1).
     Job(String),
+    /// The job ran and failed, with its result as a JSON document (exit 1): on stdout with
+    /// `--json`, the message on stderr.
+    Report {
+        /// The command's JSON result.
+        document: String,
+        /// What failed, for stderr.
+        message: String,
+    },
+}
+
+/// Whether the command line asks for JSON: then stdout carries exactly one JSON document,
+/// failures included, and human text goes to stderr.
+fn wants_json() -> bool {
+    std::env::args_os().skip(1).any(|a| a == "--json")
+}
+
+/// The JSON document of a failure that has no result of its own: `outcome` (`error` for bad
+/// input, `failed` for a failed job) and `error` with its `kind` and `message`.
+fn error_document(kind: &str, message: &str) -> String {
+    let outcome = if kind == "input" { "error" } else { "failed" };
+    let v = serde_json::json!({
+        "outcome": outcome,
+        "error": { "kind": kind, "message": message },
+    });
+    format!("{v:#}\n")
+}
+
+/// Write `text` to stdout; a closed pipe (`palletwin robots | head`) is the reader's choice.
+fn print_stdout(text: &str) -> Result<(), std::io::Error> {
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => other,
+    }
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let json = wants_json();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if json && !matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                let message = e.to_string();
+                let first = message
+                    .lines()
+                    .next()
+                    .unwrap_or("")
+                    .trim_start_matches("error: ");
+                let _ = print_stdout(&error_document("input", first));
+                eprint!("{message}");
+                return ExitCode::from(2);
+            }
+            e.exit();
+        }
+    };
     let result = match cli.command {
         None => commands::run::default_episode(),
         Some(Command::Robots { json }) => commands::robots::list(json),
@@ -391,27 +446,32 @@ fn main() -> ExitCode {
         },
     };
     match result {
-        Ok(text) => {
-            // A closed pipe (`palletwin robots | head`) is the reader's choice, not an error.
-            let mut stdout = std::io::stdout().lock();
-            match stdout
-                .write_all(text.as_bytes())
-                .and_then(|()| stdout.flush())
-            {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("error: cannot write to stdout: {e}");
-                    ExitCode::from(1)
-                }
+        Ok(text) => match print_stdout(&text) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: cannot write to stdout: {e}");
+                ExitCode::from(1)
             }
-        }
+        },
         Err(Failure::Input(msg)) => {
+            if json {
+                let _ = print_stdout(&error_document("input", &msg));
+            }
             eprintln!("error: {msg}");
             ExitCode::from(2)
         }
         Err(Failure::Job(msg)) => {
+            if json {
+                let _ = print_stdout(&error_document("job", &msg));
+            }
             eprintln!("error: {msg}");
+            ExitCode::from(1)
+        }
+        Err(Failure::Report { document, message }) => {
+            if json {
+                let _ = print_stdout(&document);
+            }
+            eprintln!("error: {message}");
             ExitCode::from(1)
         }
     }

@@ -611,9 +611,11 @@ fn run_drives_palletwin_serve_over_rtde() {
     let report = std::env::temp_dir().join(format!("palletwin-serve-{}.json", std::process::id()));
     let rrd = std::env::temp_dir().join(format!("palletwin-serve-{}.rrd", std::process::id()));
     // Free ports picked by the OS (several test runs may share the machine), read back from
-    // the server's banner line.
+    // the server's banner line. Real time (speedup 1): the planned transfers are followed with
+    // speedj, and at 2x a client late by a period under the parallel tests' load drifted past
+    // the follower's 0.02 rad tracking limit (twice in four runs).
     let mut server = Command::new(env!("CARGO_BIN_EXE_palletwin"))
-        .args(["serve", "--rtde-port", "0", "--speedup", "2", "--report"])
+        .args(["serve", "--rtde-port", "0", "--speedup", "1", "--report"])
         .arg(&report)
         .arg("--record")
         .arg(&rrd)

@@ -11,10 +11,12 @@ const THESIS: [(f64, f64, f64); 2] = [(0.25, 6.5, 5.5), (1.6, 10.0, 8.5)];
 
 /// Run the calibration on `scenario` (the embedded default when `None`).
 pub fn run(scenario: Option<&Path>, json: bool) -> Result<String, Failure> {
+    let path = scenario;
     let scenario = match scenario {
         Some(p) => world::Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
+    super::require_peg(&scenario, path, "`palletwin calibrate`")?;
     let cal = calibrate(&scenario, &[0.25, 1.6]).map_err(Failure::Job)?;
     if json {
         return serde_json::to_string_pretty(&cal)

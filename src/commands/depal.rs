@@ -678,6 +678,16 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
             "path": path,
         });
         let text = serde_json::to_string_pretty(&v).map_err(|e| Failure::Job(e.to_string()))?;
+        if extraction.is_none() {
+            return Err(Failure::Report {
+                document: format!("{text}\n"),
+                message: format!(
+                    "{}, box {name}: no extraction ({})",
+                    spec.label(),
+                    reason.unwrap_or("every grasp side failed")
+                ),
+            });
+        }
         return Ok(format!("{text}\n"));
     }
     let mut s = format!("{}, box {name}: ", spec.label());
@@ -704,5 +714,9 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     if !failures.is_empty() {
         s += &format!("  failed candidates: {}\n", failures.join(", "));
     }
-    Ok(s)
+    // No extraction is a job that ran and failed.
+    match extraction {
+        Some(_) => Ok(s),
+        None => Err(Failure::Job(s.trim_end().to_string())),
+    }
 }

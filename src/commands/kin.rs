@@ -91,14 +91,20 @@ pub fn ik(robot: &str, pose: &str, seed: u64, json: bool) -> Result<String, Fail
         struct Out {
             solutions: Vec<[f64; 6]>,
         }
+        let empty = solutions.is_empty();
         let text =
             serde_json::to_string(&Out { solutions }).map_err(|e| Failure::Job(e.to_string()))?;
+        if empty {
+            return Err(Failure::Report {
+                document: format!("{text}\n"),
+                message: format!("{id}: no solution within the joint limits (pose out of reach?)"),
+            });
+        }
         let _ = writeln!(out_text, "{text}");
     } else if solutions.is_empty() {
-        let _ = writeln!(
-            out_text,
+        return Err(Failure::Job(format!(
             "{id}: no solution within the joint limits (pose out of reach?)"
-        );
+        )));
     } else {
         let _ = writeln!(
             out_text,

@@ -81,6 +81,27 @@ fn eta_s(elapsed: f64, done: u64, left: u64) -> f64 {
     elapsed / done as f64 * left as f64
 }
 
+/// Bad input unless `scenario` has a peg: `what` (a flag or a command) touches one. Names the
+/// file (`path`, the embedded default when `None`) and the fix.
+pub fn require_peg(
+    scenario: &world::Scenario,
+    path: Option<&std::path::Path>,
+    what: &str,
+) -> Result<(), crate::Failure> {
+    if !scenario.pegs.is_empty() {
+        return Ok(());
+    }
+    let file = path.map_or("the embedded default".to_string(), |p| {
+        p.display().to_string()
+    });
+    Err(crate::Failure::Input(format!(
+        "{file}: scenario `{}` has no `[[pegs]]`, and {what} pushes the held box onto a peg; \
+         fix: add a `[[pegs]]` table to a cart cell (as in scenarios/default.toml), or leave \
+         {what} out",
+        scenario.name
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::eta_s;

@@ -128,6 +128,11 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         None => None,
         Some(spec) => Some((spec.to_uppercase(), parse_plan(spec)?)),
     };
+    if args.palletize {
+        super::require_peg(&scenario, args.scenario.as_deref(), "--palletize")?;
+    } else if args.contacts.is_some() {
+        super::require_peg(&scenario, args.scenario.as_deref(), "--contacts")?;
+    }
     let mut cycle_targets = Vec::new();
     let (mut routine, target) = match &plan {
         _ if args.palletize => {
@@ -230,14 +235,19 @@ fn finish(args: &RunArgs, report: &EpisodeReport) -> Result<String, Failure> {
     {
         summary += &format!("recording: {}\n", p.display());
     }
+    let failed = format!(
+        "episode {:?}: {}",
+        report.outcome,
+        report.failure.as_deref().unwrap_or("")
+    );
     match report.outcome {
         Outcome::Completed => Ok(summary),
-        _ => Err(Failure::Job(format!(
-            "{}episode {:?}: {}",
-            summary,
-            report.outcome,
-            report.failure.as_deref().unwrap_or("")
-        ))),
+        // The report on stdout, the reason on stderr.
+        _ if args.json => Err(Failure::Report {
+            document: summary,
+            message: failed,
+        }),
+        _ => Err(Failure::Job(format!("{summary}{failed}"))),
     }
 }
 

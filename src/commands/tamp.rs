@@ -88,7 +88,8 @@ pub struct SolveArgs {
     pub record: Option<PathBuf>,
     /// Print JSON: solved, planning_time_s, configurations, symbolic_states, actions (with
     /// their joint paths, rad), and the validator's verdict. A problem left unsolved within the
-    /// time limit is a result (`"solved": false`, exit 0), as for `palletwin plan`.
+    /// time limit prints the same document (`"solved": false`) and exits 1, as `palletwin plan`
+    /// does when no extraction is found.
     #[arg(long)]
     pub json: bool,
 }
@@ -171,7 +172,22 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
             "collision_checks": result.collision_checks,
             "actions": actions,
         });
-        return Ok(format!("{v:#}\n"));
+        let document = format!("{v:#}\n");
+        return match (&result.solution, &verdict) {
+            (Some(_), Some(Ok(()))) => Ok(document),
+            (None, _) => Err(Failure::Report {
+                document,
+                message: format!(
+                    "{}: no solution ({})",
+                    problem.name,
+                    result.failure.as_deref().unwrap_or("the planner gave up")
+                ),
+            }),
+            (Some(_), _) => Err(Failure::Report {
+                document,
+                message: format!("{}: the solution is not valid", problem.name),
+            }),
+        };
     }
     let picks = domain
         .actions
@@ -207,7 +223,12 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
     match verdict {
         Some(Ok(())) => out += "validated: every state collision-free at 0.005 rad, goal met\n",
         Some(Err(e)) => return Err(Failure::Job(format!("{out}invalid solution: {e}"))),
-        None => {}
+        None => {
+            return Err(Failure::Job(format!(
+                "{out}no solution: {}",
+                result.failure.as_deref().unwrap_or("the planner gave up")
+            )));
+        }
     }
     Ok(out)
 }

@@ -1,0 +1,148 @@
+//! The command line's output contract (README): with `--json`, exactly one JSON document on
+//! stdout, success or failure; exit 0 when the job is done, 1 when it ran and failed, 2 on bad
+//! input (arguments, files). Walks every subcommand with good and bad input.
+
+use std::process::Command;
+
+fn repo(p: &str) -> String {
+    format!("{}/{p}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Run `palletwin args`, check the exit code, and parse stdout as one JSON document.
+fn json_run(args: &[&str], code: i32) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(
+        o.status.code(),
+        Some(code),
+        "palletwin {args:?}\nstdout: {stdout}\nstderr: {stderr}"
+    );
+    // One document: serde_json refuses trailing text.
+    serde_json::from_str(&stdout).unwrap_or_else(|e| {
+        panic!("palletwin {args:?}: stdout is not one JSON document ({e}): {stdout}")
+    })
+}
+
+/// Bad input: exit 2, `outcome` "error", `error.kind` "input" and a message naming `needle`.
+fn bad_input(args: &[&str], needle: &str) {
+    let v = json_run(args, 2);
+    assert_eq!(v["outcome"], "error", "{args:?}: {v}");
+    assert_eq!(v["error"]["kind"], "input", "{args:?}: {v}");
+    let message = v["error"]["message"].as_str().unwrap_or_default();
+    assert!(
+        message.contains(needle),
+        "{args:?}: `{needle}` not in {message}"
+    );
+}
+
+#[test]
+fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
+    let dir = std::env::temp_dir().join(format!("palletwin-contract-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+
+    // Done: exit 0 and the result.
+    let v = json_run(&["robots", "--json"], 0);
+    assert!(v.as_array().is_some_and(|a| a.len() == 6), "{v}");
+    let joints = "0,-1.5708,1.5708,-1.5708,-1.5708,0";
+    let v = json_run(
+        &[
+            "kin", "fk", "--robot", "ur10e", "--joints", joints, "--json",
+        ],
+        0,
+    );
+    assert_eq!(v["position"].as_array().map(|p| p.len()), Some(3), "{v}");
+    let reachable = "0.6,0.2,0.4,0,1,0,0";
+    let v = json_run(
+        &[
+            "kin", "ik", "--robot", "ur10e", "--pose", reachable, "--json",
+        ],
+        0,
+    );
+    assert!(!v["solutions"].as_array().unwrap().is_empty(), "{v}");
+    let v = json_run(&["contacts", "--config", "M8", "--json"], 0);
+    assert!(v.is_object(), "{v}");
+    let input = dir.join("estimate.json");
+    std::fs::write(
+        &input,
+        r#"{"vertices":[[-0.1575,-0.115],[0.1575,-0.115],[0.1575,0.115],[-0.1575,0.115]],
+            "contacts":[[0.16,0.0],[0.0,0.118],[-0.05,0.118]],
+            "regularization":[0.001,0.001,0.001]}"#,
+    )
+    .unwrap();
+    let v = json_run(
+        &["estimate", "--input", input.to_str().unwrap(), "--json"],
+        0,
+    );
+    assert!(v["displacement"]["x"].is_number(), "{v}");
+
+    // The job ran and failed: exit 1, still one document on stdout.
+    let unreachable = "5,0,0,1,0,0,0";
+    let v = json_run(
+        &[
+            "kin",
+            "ik",
+            "--robot",
+            "ur10e",
+            "--pose",
+            unreachable,
+            "--json",
+        ],
+        1,
+    );
+    assert_eq!(v["solutions"].as_array().map(|s| s.len()), Some(0), "{v}");
+    // An episode cut short by its time limit: the report, outcome `timed_out`.
+    let v = json_run(&["run", "--max-time", "0.5", "--json"], 1);
+    assert_eq!(v["outcome"], "timed_out", "{v}");
+    assert!(v["failure"].as_str().is_some(), "{v}");
+
+    // Bad input: exit 2 and an error document naming the problem.
+    bad_input(&["robots", "--json", "--bogus"], "--bogus");
+    bad_input(
+        &["kin", "fk", "--robot", "ur11", "--joints", joints, "--json"],
+        "ur11",
+    );
+    bad_input(
+        &["run", "/nonexistent/cell.toml", "--json"],
+        "/nonexistent/cell.toml",
+    );
+    let rack = repo("scenarios/bench-high-pallet.toml");
+    // No peg: the same error, exit 2, for every way of asking for a peg.
+    for args in [
+        vec!["run", rack.as_str(), "--palletize", "--json"],
+        vec!["run", rack.as_str(), "--contacts", "M8", "--json"],
+        vec!["calibrate", rack.as_str(), "--json"],
+    ] {
+        bad_input(&args, "[[pegs]]");
+    }
+    bad_input(
+        &[
+            "plan", "--robot", "ur10", "--mount", "XX", "--policy", "cp-fixed", "--pallet", "low",
+            "--h", "0.5", "--d", "0.3", "--json",
+        ],
+        "--mount",
+    );
+    bad_input(
+        &["tamp", "solve", "/nonexistent/task.toml", "--json"],
+        "/nonexistent/task.toml",
+    );
+    bad_input(
+        &[
+            "estimate",
+            "--input",
+            "/nonexistent/contacts.json",
+            "--json",
+        ],
+        "/nonexistent",
+    );
+    bad_input(
+        &["scenario", "check", "/nonexistent/cell.toml", "--json"],
+        "--json",
+    );
+    bad_input(&["study", "cycle", "--configs", "M99", "--json"], "--json");
+    let _ = std::fs::remove_dir_all(&dir);
+}
