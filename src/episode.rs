@@ -214,6 +214,9 @@ pub struct EpisodeReport {
     pub boxes: Vec<BoxOutcome>,
     /// Palletization cycle: where each box ended against its target.
     pub placements: Vec<Placement>,
+    /// Whether the episode ran on the twin in-process: events, penetration, grasp truth and
+    /// box outcomes are its ground truth; over RTDE they are not known (empty, `null`).
+    pub ground_truth: bool,
     /// Controller phases with their start times (s).
     pub phases: Vec<(f64, String)>,
     /// Palletization cycle: each box's time split as in thesis Fig. 4.11.
@@ -935,6 +938,7 @@ pub fn run<R: EpisodeRobot>(
         unplanned_contacts: truth.as_ref().map(|t| t.unplanned_contacts),
         boxes: Vec::new(),
         placements: Vec::new(),
+        ground_truth: twin.is_some(),
         phases: routine.log(),
         cycle_timing: cycle_timing(routine),
     };

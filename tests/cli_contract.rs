@@ -144,5 +144,23 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
         "--json",
     );
     bad_input(&["study", "cycle", "--configs", "M99", "--json"], "--json");
+    // Over RTDE only a UR can be driven: refused before connecting.
+    let h2515 = dir.join("h2515.toml");
+    let text = std::fs::read_to_string(repo("scenarios/default.toml")).unwrap();
+    std::fs::write(
+        &h2515,
+        text.replace("model = \"ur10e\"", "model = \"h2515\""),
+    )
+    .unwrap();
+    bad_input(
+        &[
+            "run",
+            h2515.to_str().unwrap(),
+            "--robot",
+            "rtde://127.0.0.1:30004",
+            "--json",
+        ],
+        "Universal Robots",
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

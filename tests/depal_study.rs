@@ -375,7 +375,13 @@ fn bad_flags_exit_2_naming_the_flag() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         let err = stderr(&o);
         assert!(err.contains(flag), "{args:?}: {err}");
-        assert!(stdout(&o).is_empty(), "{args:?}: {}", stdout(&o));
+        if args.contains(&"--json") {
+            // The output contract: with --json, the error as one JSON document on stdout.
+            let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+            assert_eq!(v["error"]["kind"], "input", "{args:?}: {v}");
+        } else {
+            assert!(stdout(&o).is_empty(), "{args:?}: {}", stdout(&o));
+        }
     }
     let _ = std::fs::remove_dir_all(out);
 }

@@ -90,3 +90,24 @@ fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
         |r: &episode::EpisodeReport| r.phases.iter().map(|p| p.1.clone()).collect::<Vec<_>>();
     assert_eq!(names(&report), names(&report_rtde));
 }
+
+#[test]
+fn a_client_for_another_arm_is_refused_by_name() {
+    let scenario = scenario();
+    let server =
+        VirtualUr::start(Twin::build(&scenario).unwrap(), ServeConfig::ephemeral()).unwrap();
+    let target = UrTarget {
+        host: "127.0.0.1".into(),
+        rtde_port: server.rtde_addr().port(),
+        dashboard_port: server.dashboard_addr().port(),
+        script_port: server.script_addrs()[0].port(),
+    };
+    // A UR10 (CB3, 125 Hz) client against the UR10e (e-Series) being served.
+    let ur10 = robots::RobotModel::load(world::RobotModelId::Ur10).unwrap();
+    let e = UrRobot::connect(&ur10, &target, UrOptions::default())
+        .err()
+        .unwrap();
+    assert!(matches!(e, robots::RobotError::Mismatch(_)), "{e}");
+    assert!(e.to_string().contains("e-Series"), "{e}");
+    let _ = server.shutdown();
+}

@@ -33,6 +33,9 @@ pub enum RobotError {
     /// The link to the controller is lost or broke the protocol.
     #[error("link to the robot lost: {0}")]
     Link(String),
+    /// The controller drives another robot than the one asked for (model or series).
+    #[error("the controller is not this robot: {0}")]
+    Mismatch(String),
     /// A numerical blow-up (NaN or runaway state) in a simulated backend.
     #[error("simulation diverged: {0}")]
     Diverged(String),

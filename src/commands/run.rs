@@ -270,9 +270,21 @@ fn run_remote(
     }
     let ur_target =
         robots::ur::UrTarget::parse(url).map_err(|e| Failure::Input(format!("--robot: {e}")))?;
+    if !cell.model().id.to_string().starts_with("ur") {
+        return Err(Failure::Input(format!(
+            "--robot {url}: RTDE drives Universal Robots arms, and scenario `{}` has a {} \
+             ([robot] model); run it on the twin (leave --robot out) or pick a UR model",
+            cell.scenario().name,
+            cell.model().id
+        )));
+    }
     let mut robot =
         robots::ur::UrRobot::connect(cell.model(), &ur_target, robots::ur::UrOptions::default())
-            .map_err(|e| Failure::Job(e.to_string()))?;
+            .map_err(|e| match e {
+                // The arm behind the address is not the scenario's: bad input, not a failed job.
+                robots::RobotError::Mismatch(_) => Failure::Input(format!("--robot {url}: {e}")),
+                _ => Failure::Job(e.to_string()),
+            })?;
     let bar = progress_bar(max_time, &format!("{} over {url}", cell.scenario().name));
     let mut progress = Progress {
         bar,
@@ -358,16 +370,20 @@ fn estimate_episode(
 }
 
 fn summarize(r: &EpisodeReport) -> String {
+    let truth = if r.ground_truth {
+        format!(
+            "{} events, max penetration {:.2} mm",
+            r.events.len(),
+            r.max_penetration_m * 1e3
+        )
+    } else {
+        "events and penetration not available over RTDE (the twin's ground truth: \
+         `palletwin serve --report`)"
+            .to_string()
+    };
     let mut s = format!(
-        "scenario {} seed {}: {:?} after {:.2} s simulated in {:.2} s ({:.1}x real time), {} events, max penetration {:.2} mm\n",
-        r.scenario,
-        r.seed,
-        r.outcome,
-        r.sim_time_s,
-        r.wall_time_s,
-        r.real_time_factor,
-        r.events.len(),
-        r.max_penetration_m * 1e3
+        "scenario {} seed {}: {:?} after {:.2} s simulated in {:.2} s ({:.1}x real time), {truth}\n",
+        r.scenario, r.seed, r.outcome, r.sim_time_s, r.wall_time_s, r.real_time_factor,
     );
     if let Some(total) = r.boxes_total {
         let count = |k: &str| r.boxes.iter().filter(|b| b.outcome == k).count();

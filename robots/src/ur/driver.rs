@@ -222,6 +222,20 @@ impl UrRobot {
         };
         robot.handshake(&input_names)?;
         let mut dashboard = Dashboard::connect(&target.host, target.dashboard_port)?;
+        // The dashboard names the arm without its series (`UR10` for the UR10 and the UR10e).
+        let family = model.id.to_string().to_uppercase();
+        let family = family.trim_end_matches('E');
+        let reported = dashboard.command("get robot model")?;
+        if reported.trim() != family {
+            return Err(RobotError::Mismatch(format!(
+                "{}:{}: the controller reports a {}, the scenario's robot is a {}: pick the \
+                 scenario of the arm behind this address",
+                target.host,
+                target.dashboard_port,
+                reported.trim(),
+                model.id
+            )));
+        }
         if robot.options.power_up {
             dashboard.power_up(Duration::from_secs(10))?;
         }
@@ -290,15 +304,25 @@ impl UrRobot {
             other => return Err(link(addr, format!("no controller version: {other:?}"))),
         };
         let control_hz = 1.0 / self.spec.period;
-        if version[0] <= 3 && control_hz > 125.0 {
-            return Err(link(
-                addr,
-                format!(
-                    "controller {}.{} is a CB3 (125 Hz), but the model {} needs {control_hz} Hz: \
-                     pick the matching robot model in the scenario",
-                    version[0], version[1], self.spec.model
-                ),
-            ));
+        let cb3 = version[0] <= 3;
+        if cb3 != (control_hz <= 125.0) {
+            return Err(RobotError::Mismatch(format!(
+                "{addr}: controller {}.{} is {}, but the model {} runs at {control_hz} Hz \
+                 ({}): pick the matching robot model in the scenario",
+                version[0],
+                version[1],
+                if cb3 {
+                    "a CB3 (125 Hz)"
+                } else {
+                    "an e-Series (500 Hz)"
+                },
+                self.spec.model,
+                if control_hz <= 125.0 {
+                    "CB3"
+                } else {
+                    "e-Series"
+                }
+            )));
         }
         self.send(&ClientPackage::SetupOutputs {
             frequency: control_hz,
