@@ -79,6 +79,46 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
         0,
     );
     assert!(v["displacement"]["x"].is_number(), "{v}");
+    // The shipped example: three contacts on a box displaced by (5 mm, -3 mm, 1 deg).
+    let example = repo("docs/examples/estimate-contacts.json");
+    let v = json_run(&["estimate", "--input", &example, "--json"], 0);
+    let d = &v["displacement"];
+    assert!((d["x"].as_f64().unwrap() - 0.005).abs() < 2e-4, "{v}");
+    assert!((d["y"].as_f64().unwrap() + 0.003).abs() < 2e-4, "{v}");
+    assert!(
+        (d["theta"].as_f64().unwrap() - 1f64.to_radians()).abs() < 2e-3,
+        "{v}"
+    );
+    // A contact 0.4 m off the box is refused, naming it.
+    let far = dir.join("far.json");
+    std::fs::write(
+        &far,
+        r#"{"vertices":[[-0.1575,-0.115],[0.1575,-0.115],[0.1575,0.115],[-0.1575,0.115]],
+            "contacts":[[0.16,0.0],[0.0,0.52]]}"#,
+    )
+    .unwrap();
+    bad_input(
+        &["estimate", "--input", far.to_str().unwrap(), "--json"],
+        "contacts[1]",
+    );
+    // Joints out of the model's limits; degrees given as radians get a hint.
+    bad_input(
+        &[
+            "kin",
+            "fk",
+            "--robot",
+            "ur10e",
+            "--joints",
+            "0,-90,90,-90,-90,0",
+            "--json",
+        ],
+        "--deg",
+    );
+    // A file of the other kind names the command that reads it.
+    let tamp = repo("scenarios/tamp/transfer1.toml");
+    bad_input(&["run", &tamp, "--json"], "tamp solve");
+    let cell = repo("scenarios/default.toml");
+    bad_input(&["tamp", "solve", &cell, "--json"], "palletwin run");
 
     // The job ran and failed: exit 1, still one document on stdout.
     let unreachable = "5,0,0,1,0,0,0";

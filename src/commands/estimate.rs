@@ -21,6 +21,17 @@ struct InputFile {
 
 const FORMAT: &str = "expected {\"vertices\":[[x,y],[x,y],[x,y],[x,y]], \"contacts\":[[x,y],...], \"regularization\":[eps_x,eps_y,eps_theta]} (m; regularization optional)";
 
+/// Farthest a contact may lie from the ideal outline (m): a scenario's grasp offset is at most
+/// 50 mm and 20 deg (`world::GRASP_OFFSET_MAX_TRANSLATION`, `_ROTATION`), which moves a
+/// corner of a 0.315 x 0.23 m box by less than this.
+const OUTLIER_DISTANCE: f64 = 0.1;
+
+fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-18)).clamp(0.0, 1.0);
+    (a + ab * t - p).norm()
+}
+
 /// Run the estimator on `path`.
 pub fn run(path: &Path, json: bool) -> Result<String, Failure> {
     let name = path.display();
@@ -45,6 +56,25 @@ pub fn run(path: &Path, json: bool) -> Result<String, Failure> {
             .collect(),
         regularization: file.regularization.unwrap_or(DEFAULT_REGULARIZATION),
     };
+    // A contact far from the ideal outline is no offset a grasp can have: a unit slip (mm for
+    // m) or a point of another box. Refused, not fitted.
+    for (i, c) in input.contacts.iter().enumerate() {
+        let v = &input.vertices;
+        let d = (0..4)
+            .map(|k| point_segment_distance(c, &v[k], &v[(k + 1) % 4]))
+            .fold(f64::INFINITY, f64::min);
+        if d > OUTLIER_DISTANCE {
+            return Err(Failure::Input(format!(
+                "{name}: field `contacts[{i}]`: ({:.4}, {:.4}) m lies {:.0} mm from the ideal \
+                 outline, more than the {:.0} mm a grasp offset can move it; fix: give contacts \
+                 in the gripper frame in metres, on the held box's outline",
+                c.x,
+                c.y,
+                d * 1e3,
+                OUTLIER_DISTANCE * 1e3
+            )));
+        }
+    }
     let e = estimate(&input).map_err(|err| Failure::Input(format!("{name}: {err}")))?;
     if json {
         return serde_json::to_string_pretty(&e)

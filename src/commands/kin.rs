@@ -35,6 +35,24 @@ pub fn fk(robot: &str, joints: &str, deg: bool, json: bool) -> Result<String, Fa
         q = q.map(f64::to_radians);
     }
     let model = load_model(id)?;
+    let limits = model.chain.limits();
+    if let Some(i) = (0..6).find(|&i| !limits[i].contains(q[i], 1e-9)) {
+        let (lo, hi) = (limits[i].lower, limits[i].upper);
+        let shown = |v: f64| if deg { v.to_degrees() } else { v };
+        // Values in degrees given as radians are the usual slip: say so.
+        let hint = if !deg && q.iter().any(|v| v.abs() > 2.0 * std::f64::consts::TAU) {
+            "; these look like degrees: add --deg"
+        } else {
+            ""
+        };
+        return Err(Failure::Input(format!(
+            "--joints: joint {} is {:.4} {unit}, outside {id}'s limits [{:.4}, {:.4}] {unit}{hint}",
+            i + 1,
+            shown(q[i]),
+            shown(lo),
+            shown(hi)
+        )));
+    }
     let pose = model.flange_pose(&q);
     let out = pose_json(&pose);
     if json {

@@ -24,6 +24,19 @@ pub enum ScenarioError {
         /// Offset of the first invalid byte.
         offset: usize,
     },
+    /// A file of the other kind: a TAMP problem given where a cell scenario is read, or the
+    /// other way round.
+    #[error("{}: this is {what}, not {expected}; {fix}", path.display())]
+    WrongKind {
+        /// The file.
+        path: PathBuf,
+        /// What the file is.
+        what: &'static str,
+        /// What was asked for.
+        expected: &'static str,
+        /// Which command reads it.
+        fix: &'static str,
+    },
     /// The file is empty or holds only comments.
     #[error("{}: the file is empty; a scenario needs at least `name`, [robot] and [cell] (see scenarios/README.md)", path.display())]
     Empty {

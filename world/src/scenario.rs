@@ -432,6 +432,14 @@ impl ScenarioFile {
                 path: path.to_path_buf(),
             });
         }
+        if is_tamp_problem(src) == Some(true) {
+            return Err(ScenarioError::WrongKind {
+                path: path.to_path_buf(),
+                what: "a TAMP problem ([[object]], [[goal]])",
+                expected: "a cell scenario",
+                fix: "solve it with `palletwin tamp solve FILE`",
+            });
+        }
         parse_toml(src, path, SCENARIO_NEEDS)
     }
 
@@ -568,6 +576,21 @@ const SCENARIO_NEEDS: &str = "a scenario needs `name`, [robot] with `model`, and
 
 /// Parse TOML text into `T`, with errors that name the file, the line and the field;
 /// `needs` says what a file of this kind must hold (appended to a missing top-level field).
+/// Which kind of file `src` is by its top-level tables: `Some(true)` a TAMP problem
+/// (`[[object]]`, `[[goal]]`, `[[obstacle]]`), `Some(false)` a cell scenario (`[cell]`,
+/// `[[pallets]]`), `None` neither or not TOML.
+pub(crate) fn is_tamp_problem(src: &str) -> Option<bool> {
+    let table: toml::Table = src.parse().ok()?;
+    let has = |k: &str| table.contains_key(k);
+    if has("object") || has("goal") || has("obstacle") {
+        Some(true)
+    } else if has("cell") || has("pallets") {
+        Some(false)
+    } else {
+        None
+    }
+}
+
 pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(
     src: &str,
     path: &Path,

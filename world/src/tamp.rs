@@ -301,6 +301,14 @@ impl TampProblem {
 
     /// Parse and validate TAMP problem text; `path` names it in errors.
     pub fn from_toml_str(src: &str, path: &Path) -> Result<TampProblem, ScenarioError> {
+        if crate::scenario::is_tamp_problem(src) == Some(false) {
+            return Err(ScenarioError::WrongKind {
+                path: path.to_path_buf(),
+                what: "a cell scenario ([cell], [[pallets]])",
+                expected: "a TAMP problem",
+                fix: "run it with `palletwin run FILE` or check it with `palletwin scenario check FILE`",
+            });
+        }
         let file: TampFile = crate::scenario::parse_toml(src, path, NEEDS)?;
         file.validate(path)
     }
