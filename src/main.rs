@@ -15,7 +15,15 @@ mod commands;
 /// With no command, runs the palletization cycle of the embedded default scenario
 /// (scenarios/default.toml) and records it to recordings/default.rrd.
 #[derive(Debug, Parser)]
-#[command(name = "palletwin", version, about, long_about = None)]
+#[command(
+    name = "palletwin",
+    version,
+    about = "Digital twin of collaborative robots that build and break down pallets.\n\n\
+             With no command: the palletization cycle of the embedded default scenario \
+             (scenarios/default.toml, about 180 s simulated, a few seconds of wall time), \
+             recorded to recordings/default.rrd under the working directory.",
+    long_about = None
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -450,9 +450,18 @@ fn summarize(r: &EpisodeReport) -> String {
             );
         }
     }
-    if let (Some(a), Some(b)) = (r.grasp_offset_planned, r.grasp_offset_true) {
+    if let (Some(planned), Some(b)) = (r.grasp_offset_planned, r.grasp_offset_true) {
+        // The twin measures against the nearer of the box's two grasps a half turn apart, which
+        // flips x and y; print the plan the same way so equal offsets read equal.
+        let flipped = [-planned[0], -planned[1], planned[2]];
+        let gap = |p: &[f64; 3]| (p[0] - b[0]).hypot(p[1] - b[1]);
+        let a = if gap(&flipped) < gap(&planned) {
+            flipped
+        } else {
+            planned
+        };
         s += &format!(
-            "grasp offset: planned ({:.1} mm, {:.1} mm, {:.2} deg), in the twin ({:.1} mm, {:.1} mm, {:.2} deg)\n",
+            "grasp offset (against the nearer of the box's two half-turn grasps): planned ({:.1} mm, {:.1} mm, {:.2} deg), in the twin ({:.1} mm, {:.1} mm, {:.2} deg)\n",
             a[0] * 1e3,
             a[1] * 1e3,
             a[2].to_degrees(),
