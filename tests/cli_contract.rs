@@ -202,5 +202,31 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
         ],
         "Universal Robots",
     );
+    // `scenario check` checks the start: a home in collision names what touches what.
+    let bad_home = dir.join("bad-home.toml");
+    std::fs::write(
+        &bad_home,
+        text.replace(
+            "model = \"ur10e\"",
+            "model = \"ur10e\"\nhome = [0.0, 1.2, 0.0, 0.0, 0.0, 0.0]",
+        ),
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(["scenario", "check", bad_home.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("robot.home") && err.contains("upper_arm_link touches cart"),
+        "{err}"
+    );
+    let o = Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(["scenario", "check", &repo("scenarios/rack-medium.toml")])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("ready pose exists"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -236,9 +236,10 @@ fn finish(args: &RunArgs, report: &EpisodeReport) -> Result<String, Failure> {
         summary += &format!("recording: {}\n", p.display());
     }
     let failed = format!(
-        "episode {:?}: {}",
+        "episode {:?}: {}{}",
         report.outcome,
-        report.failure.as_deref().unwrap_or("")
+        report.failure.as_deref().unwrap_or(""),
+        stop_cause(report)
     );
     match report.outcome {
         Outcome::Completed => Ok(summary),
@@ -249,6 +250,27 @@ fn finish(args: &RunArgs, report: &EpisodeReport) -> Result<String, Failure> {
         }),
         _ => Err(Failure::Job(format!("{summary}{failed}"))),
     }
+}
+
+/// What stopped the arm, when, and in which controller phase, from the twin's protective-stop
+/// event (` at 21.60 s in box 0: ToPeg: upper_arm_link#0 hit cart`); empty without one.
+fn stop_cause(report: &EpisodeReport) -> String {
+    report
+        .events
+        .iter()
+        .find_map(|e| match e {
+            sim::Event::ProtectiveStop { time, what } => {
+                let phase = report
+                    .phases
+                    .iter()
+                    .rev()
+                    .find(|(t, _)| t <= time)
+                    .map_or("its start", |(_, p)| p.as_str());
+                Some(format!(" at {time:.2} s in {phase}: {what}"))
+            }
+            _ => None,
+        })
+        .unwrap_or_default()
 }
 
 /// The same controller over RTDE, against a UR or `palletwin serve`. Only what the arm reports

@@ -26,11 +26,72 @@ pub fn load(path: &Path) -> Result<Scenario, Failure> {
     }
 }
 
+/// Whether the episode can start: on a cart cell the arm at its home clear of the cell, on a
+/// rack cell a collision-free ready pose at the base's placement. Err names what touches what.
+fn check_start(path: &Path, scenario: &Scenario) -> Result<String, Failure> {
+    let model = load_model(scenario.robot.model)?;
+    let gripper = robots::EndEffector::new(scenario.gripper.model, scenario.gripper.cup());
+    let scene = Scene::build(scenario);
+    let home = scenario.robot.home();
+    let touching = |scene: &Scene| {
+        plan::CollisionModel::new(&model, Some(&gripper), scene, 0.0)
+            .collisions(&home)
+            .iter()
+            .map(|(a, b)| format!("{a} touches {b}"))
+            .collect::<Vec<_>>()
+    };
+    match &scenario.cell {
+        CellConfig::Cart(_) => {
+            let pairs = touching(&scene);
+            if !pairs.is_empty() {
+                return Err(Failure::Input(format!(
+                    "{}: field `robot.home`: the arm at its home is in collision ({}); fix: \
+                     give a `home` clear of the cart, the pallets and the fixtures",
+                    path.display(),
+                    pairs.join(", ")
+                )));
+            }
+            Ok("  start     the arm at its home is clear of the cell\n".into())
+        }
+        CellConfig::Rack(rack) => {
+            let cell = plan::depal::DepalCell::for_scenario(
+                scenario,
+                &palletwin::episode::physical_depal_options(),
+            )
+            .map_err(|e| Failure::Input(format!("{}: {e}", path.display())))?;
+            match cell.home() {
+                Some(_) => Ok(format!(
+                    "  start     the base drives from {:.1} m behind its placement; a \
+                     collision-free ready pose exists there\n",
+                    world::cell::PARKING_BACKOFF
+                )),
+                None => {
+                    let pairs = touching(&scene);
+                    Err(Failure::Input(format!(
+                        "{}: field `cell.rack`: at the placement (h {} m, d {} m) no ready pose \
+                         of the arm is collision-free{}; fix: change h, d or the mount",
+                        path.display(),
+                        rack.h,
+                        rack.d,
+                        if pairs.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" (at its home: {})", pairs.join(", "))
+                        }
+                    )))
+                }
+            }
+        }
+    }
+}
+
 /// `scenario check FILE`.
 pub fn check(path: &Path) -> Result<String, Failure> {
     let mut out_text = String::new();
     let scenario = load(path)?;
+    let start = check_start(path, &scenario)?;
     let _ = writeln!(out_text, "{}: ok", path.display());
+    out_text.push_str(&start);
     out_text.push_str(&summary(&scenario));
     Ok(out_text)
 }
