@@ -459,3 +459,31 @@ fn an_interrupted_study_resumes_from_its_journal() {
         broken
     );
 }
+
+#[test]
+fn a_study_does_not_overwrite_the_runs_of_another_selection() {
+    let out = temp_dir("depal-overwrite");
+    let o = depal(&[], &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut other: Vec<&str> = vec!["study", "depal"];
+    other.extend(TINY);
+    let d = other.iter().position(|a| *a == "--d").unwrap();
+    other[d + 1] = "0.9";
+    other.extend(["--out", out.to_str().unwrap()]);
+    let o = palletwin(&other);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("runs.csv")).unwrap(),
+        before
+    );
+    other.push("--force");
+    let o = palletwin(&other);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_ne!(
+        std::fs::read_to_string(out.join("runs.csv")).unwrap(),
+        before
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

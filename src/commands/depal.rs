@@ -121,6 +121,10 @@ pub struct DepalArgs {
     /// Print the one selected run as JSON, box by box (the selection must be exactly one run).
     #[arg(long)]
     pub json: bool,
+    /// Replace a runs.csv in --out that holds runs of another selection (without it such a
+    /// folder is refused, so a quick look cannot overwrite a whole study).
+    #[arg(long)]
+    pub force: bool,
     /// Also execute each run in physics (the twin, suction, the base driving) and write
     /// physics.csv and physics.md: boxes delivered against boxes extracted, the shortfall
     /// classified. Both runs plan with the physics settings (a box carrying another is picked
@@ -306,6 +310,19 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
     out_dir("--out", &dir)?;
+    let previous = dir.join("runs.csv");
+    if previous.exists() && !args.force {
+        let rows =
+            study::read_rows(&previous).map_err(|e| Failure::Input(format!("--out: {e}")))?;
+        let other = study::Resume::split(rows, &specs).foreign;
+        if other > 0 {
+            return Err(Failure::Input(format!(
+                "--out {}: its runs.csv holds {other} runs of another selection, which this \
+                 study would replace; fix: give another --out, or add --force to replace them",
+                dir.display()
+            )));
+        }
+    }
     let bar = progress_bar(
         specs.len(),
         "{spinner} depal {bar:30} {pos}/{len} runs, {per_sec}, ETA {eta} [{elapsed_precise}]",
