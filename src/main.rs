@@ -20,8 +20,8 @@ mod commands;
     version,
     about = "Digital twin of collaborative robots that build and break down pallets.\n\n\
              With no command: the palletization cycle of the embedded default scenario \
-             (scenarios/default.toml, about 180 s simulated, a few seconds of wall time), \
-             recorded to recordings/default.rrd under the working directory.",
+             (scenarios/default.toml, about 185 s simulated in about 7 s), recorded to \
+             recordings/default.rrd (about 50 MB) under the working directory.",
     long_about = None
 )]
 struct Cli {

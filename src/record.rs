@@ -275,6 +275,13 @@ impl Recorder {
                 .with_names(["Tx (N m)", "Ty (N m)", "Tz (N m)"])
                 .with_colors(xyz),
         )?;
+        for (path, unit) in [("plots/joints/q", "rad"), ("plots/joints/qd", "rad/s")] {
+            let kind = if unit == "rad" { "q" } else { "qd" };
+            rec.log_static(
+                path,
+                &SeriesLines::new().with_names((1..=6).map(|i| format!("{kind}{i} ({unit})"))),
+            )?;
+        }
         Ok(())
     }
 
@@ -380,6 +387,9 @@ impl Recorder {
         let (f, tq) = (obs.wrench.force, obs.wrench.torque);
         rec.log("plots/force", &Scalars::new([f.x, f.y, f.z]))?;
         rec.log("plots/torque", &Scalars::new([tq.x, tq.y, tq.z]))?;
+        // The arm's measured joint positions and speeds, as a UR reports them.
+        rec.log("plots/joints/q", &Scalars::new(obs.q))?;
+        rec.log("plots/joints/qd", &Scalars::new(obs.qd))?;
         if tick.is_multiple_of(CONTACT_LOG_EVERY) {
             let contacts = twin.contacts();
             rec.log(

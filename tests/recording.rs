@@ -115,6 +115,15 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
         "one row per tick: {}",
         rows["/plots/vacuum_kpa"]
     );
+    // The joint positions and speeds, every tick.
+    for series in ["/plots/joints/q", "/plots/joints/qd"] {
+        assert_eq!(
+            rows.get(series),
+            rows.get("/plots/vacuum_kpa"),
+            "{series}: {:?}",
+            rows.keys()
+        );
+    }
     // Its transfers are planned, and the plans are in the recording beside the arm.
     assert!(
         rows.keys().any(|k| k.starts_with("/world/plan")),
