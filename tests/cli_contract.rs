@@ -230,3 +230,93 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("ready pose exists"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn plan_plans_in_a_scenario_and_writes_a_timed_trajectory() {
+    let dir = std::env::temp_dir().join(format!("palletwin-plan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let check_csv = |path: &std::path::Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("t,q1,q2,q3,q4,q5,q6,qd1,qd2,qd3,qd4,qd5,qd6")
+        );
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert!(rows.len() > 10, "{} rows", rows.len());
+        assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]), "time increases");
+        // Speeds agree with the positions (one period apart) and end at rest.
+        for w in rows.windows(2) {
+            let dt = w[1][0] - w[0][0];
+            for j in 1..=6 {
+                let v = (w[1][j] - w[0][j]) / dt;
+                // Positions are printed to 1e-9 rad; the last step can be microseconds long.
+                assert!((v - w[0][j + 6]).abs() < 1e-6 + 2e-9 / dt, "{w:?}");
+            }
+        }
+        assert!(rows.last().unwrap()[7..].iter().all(|v| *v == 0.0));
+    };
+    // A cart scenario: home to the pre-grasp over the box.
+    let csv = dir.join("cart.csv");
+    let v = json_run(
+        &[
+            "plan",
+            &repo("scenarios/default.toml"),
+            "--box",
+            "source/1",
+            "--json",
+            "--trajectory",
+            csv.to_str().unwrap(),
+        ],
+        0,
+    );
+    assert_eq!(v["outcome"], "planned", "{v}");
+    assert_eq!(v["box"], "source/1");
+    check_csv(&csv);
+    // A rack scenario: the extraction of a box of the top layer's front row, planned with
+    // the full pallet as `palletwin run` plans it (the first target, rack/109, has no free
+    // grasp then: exit 1).
+    let csv = dir.join("rack.csv");
+    let v = json_run(
+        &["plan", &repo("scenarios/bench-high-pallet.toml"), "--json"],
+        1,
+    );
+    assert_eq!(v["outcome"], "failed", "{v}");
+    let v = json_run(
+        &[
+            "plan",
+            &repo("scenarios/bench-high-pallet.toml"),
+            "--box",
+            "rack/111",
+            "--json",
+            "--trajectory",
+            csv.to_str().unwrap(),
+        ],
+        0,
+    );
+    assert_eq!(v["outcome"], "extracted", "{v}");
+    check_csv(&csv);
+    bad_input(
+        &[
+            "plan",
+            &repo("scenarios/default.toml"),
+            "--box",
+            "nope",
+            "--json",
+        ],
+        "--box `nope`",
+    );
+    bad_input(
+        &[
+            "plan",
+            &repo("scenarios/default.toml"),
+            "--robot",
+            "ur10",
+            "--json",
+        ],
+        "--robot",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

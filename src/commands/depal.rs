@@ -151,23 +151,23 @@ pub struct MergeArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct SpecFlags {
     /// Robot id: ur10, ur10e, crx10ia, crx10ia_l, h2515, hc20dt.
-    #[arg(long)]
-    pub robot: String,
+    #[arg(long, required_unless_present = "scenario")]
+    pub robot: Option<String>,
     /// Mount: HC, VC, VRC.
-    #[arg(long)]
-    pub mount: String,
+    #[arg(long, required_unless_present = "scenario")]
+    pub mount: Option<String>,
     /// Placement policy: cp-fixed, cp-centered (HC, VC), cp-shifted (VRC).
-    #[arg(long)]
-    pub policy: String,
+    #[arg(long, required_unless_present = "scenario")]
+    pub policy: Option<String>,
     /// Pallet: low, medium, high.
-    #[arg(long)]
-    pub pallet: String,
+    #[arg(long, required_unless_present = "scenario")]
+    pub pallet: Option<String>,
     /// Base top height h (m, 0 to 0.8).
-    #[arg(long, allow_hyphen_values = true)]
-    pub h: String,
+    #[arg(long, allow_hyphen_values = true, required_unless_present = "scenario")]
+    pub h: Option<String>,
     /// Distance d to the pallet (m, 0 to 2).
-    #[arg(long, allow_hyphen_values = true)]
-    pub d: String,
+    #[arg(long, allow_hyphen_values = true, required_unless_present = "scenario")]
+    pub d: Option<String>,
 }
 
 impl SpecFlags {
@@ -182,25 +182,34 @@ impl SpecFlags {
                 _ => Err(Failure::Input(format!("{flag}: give one number (m)"))),
             }
         };
+        let flag = |v: &Option<String>, name: &str| -> Result<String, Failure> {
+            v.clone().ok_or_else(|| {
+                Failure::Input(format!("{name}: give it, or a scenario file to plan in"))
+            })
+        };
+        let (robot, mount, policy, pallet, h, d) = (
+            flag(&self.robot, "--robot")?,
+            flag(&self.mount, "--mount")?,
+            flag(&self.policy, "--policy")?,
+            flag(&self.pallet, "--pallet")?,
+            flag(&self.h, "--h")?,
+            flag(&self.d, "--d")?,
+        );
         let spec = DepalSpec {
-            robot: self
-                .robot
+            robot: robot
                 .parse()
                 .map_err(|e: String| Failure::Input(format!("--robot: {e}")))?,
-            mount: self
-                .mount
+            mount: mount
                 .parse()
                 .map_err(|e: String| Failure::Input(format!("--mount: {e}")))?,
-            policy: self
-                .policy
+            policy: policy
                 .parse()
                 .map_err(|e: String| Failure::Input(format!("--policy: {e}")))?,
-            pallet: self
-                .pallet
+            pallet: pallet
                 .parse()
                 .map_err(|e: String| Failure::Input(format!("--pallet: {e}")))?,
-            h: one("--h", &self.h, H_RANGE, "the base top height h")?,
-            d: one("--d", &self.d, D_RANGE, "the distance to the pallet d")?,
+            h: one("--h", &h, H_RANGE, "the base top height h")?,
+            d: one("--d", &d, D_RANGE, "the distance to the pallet d")?,
         };
         if !study::valid(spec.robot, spec.mount, spec.policy) {
             return Err(Failure::Input(format!(
@@ -219,9 +228,16 @@ impl SpecFlags {
 /// `palletwin plan`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlanArgs {
+    /// A scenario file to plan in (rack or cart cell) instead of the grid's flags.
+    #[arg(value_name = "SCENARIO", conflicts_with_all = ["robot", "mount", "policy", "pallet", "h", "d"])]
+    pub scenario: Option<PathBuf>,
     #[command(flatten)]
     /// The cell.
     pub spec: SpecFlags,
+    /// Write the planned motion, timed within the arm's joint limits, as CSV: `t` (s), `q1`..`q6`
+    /// (rad), `qd1`..`qd6` (rad/s), one row per control period.
+    #[arg(long, value_name = "FILE")]
+    pub trajectory: Option<PathBuf>,
     /// The box to extract (`rack/7`) [default: the pipeline's first, the closest to the
     /// initial TCP].
     #[arg(long = "box", value_name = "NAME")]
@@ -620,11 +636,29 @@ pub fn merge(args: &MergeArgs) -> Result<String, Failure> {
 }
 
 /// `palletwin plan`: plan the extraction of one box from the full pallet, as the pipeline's
-/// first attempt at it does. A query that finds no motion is a result (`"outcome": "failed"`, exit 0).
+/// first attempt at it does, in a grid cell (the flags) or a rack scenario (with the planner
+/// settings `palletwin run` executes); in a cart scenario, the transfer from the home to the
+/// pre-grasp above the box. A query that finds no motion prints its document and exits 1.
 pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
-    let spec = args.spec.spec()?;
-    let cell = DepalCell::new(&spec, &DepalOptions::default())
-        .map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?;
+    let scenario = match &args.scenario {
+        Some(p) => Some(super::scenario::load(p)?),
+        None => None,
+    };
+    if let Some(s) = &scenario
+        && matches!(s.cell, world::CellConfig::Cart(_))
+    {
+        return plan_cart(args, s);
+    }
+    let cell = match &scenario {
+        Some(s) => DepalCell::for_scenario(s, &palletwin::episode::physical_depal_options())
+            .map_err(|e| Failure::Job(format!("{}: {e}", s.name)))?,
+        None => {
+            let spec = args.spec.spec()?;
+            DepalCell::new(&spec, &DepalOptions::default())
+                .map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?
+        }
+    };
+    let spec = cell.spec;
     let boxes = &cell.scene.boxes;
     let target = match &args.box_name {
         Some(name) => cell.box_index(name).ok_or_else(|| {
@@ -665,6 +699,14 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     };
     let planning_time_s = t0.elapsed().as_secs_f64();
     let motion_time_s = extraction.as_ref().map(|e| cell.motion_time(e));
+    if let (Some(path), Some(e)) = (&args.trajectory, &extraction) {
+        let waypoints: Vec<robots::Joints> = e
+            .segments()
+            .into_iter()
+            .flat_map(|(_, p)| p.waypoints.iter().copied())
+            .collect();
+        write_trajectory(path, &cell.robot, &waypoints)?;
+    }
     let failures: Vec<&str> = failures.iter().map(|f| f.as_str()).collect();
     if args.json {
         let path: Vec<serde_json::Value> = extraction
@@ -736,4 +778,118 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
         Some(_) => Ok(s),
         None => Err(Failure::Job(s.trim_end().to_string())),
     }
+}
+
+/// `plan` in a cart scenario: the transfer from the home to the pre-grasp above `--box` (the
+/// source pallet's first box by default), planned as the palletization cycle plans it.
+fn plan_cart(args: &PlanArgs, scenario: &world::Scenario) -> Result<String, Failure> {
+    let cell = palletwin::episode::Cell::new(scenario).map_err(Failure::Job)?;
+    let boxes = &cell.scene().boxes;
+    let target = match &args.box_name {
+        Some(name) => boxes.iter().find(|b| &b.name == name).ok_or_else(|| {
+            Failure::Input(format!(
+                "--box `{name}`: no such box in scenario `{}`; its boxes are {}",
+                scenario.name,
+                boxes
+                    .iter()
+                    .map(|b| b.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?,
+        None => boxes
+            .first()
+            .ok_or_else(|| Failure::Job(format!("{}: the cell has no box", scenario.name)))?,
+    };
+    let mut planner = palletwin::episode::transfer_planner(&cell);
+    if let Some(seed) = args.seed {
+        planner = control::TransferPlanner::new(
+            cell.model(),
+            cell.gripper(),
+            cell.scene(),
+            scenario.robot.home(),
+            seed,
+        );
+    }
+    planner.ignore(&target.name);
+    let base_from_box = cell.world_from_base().inverse() * target.world_from_box;
+    let tcp = base_from_box * robots::top_grasp_tcp_from_box(&target.size).inverse();
+    let flange_from_tcp = cell.gripper().flange_from_tcp;
+    let flange =
+        |h: f64| tcp * nalgebra::Isometry3::translation(0.0, 0.0, -h) * flange_from_tcp.inverse();
+    let home = scenario.robot.home();
+    let result = planner.plan(&home, &flange(0.15), &[flange(0.001)], false);
+    let (path, planning_time_s, failure) = match result {
+        Ok(t) => (Some(t.path), t.planning_s, None),
+        Err(e) => (None, 0.0, Some(e)),
+    };
+    if let (Some(file), Some(p)) = (&args.trajectory, &path) {
+        write_trajectory(file, cell.model(), &p.waypoints)?;
+    }
+    let v = json!({
+        "scenario": scenario.name,
+        "outcome": if path.is_some() { "planned" } else { "failed" },
+        "reason": failure,
+        "box": target.name,
+        "motion": "home to the pre-grasp 0.15 m above the box",
+        "planning_time_s": planning_time_s,
+        "home": home,
+        "path": path.as_ref().map(|p| p.waypoints.clone()),
+    });
+    let text = if args.json {
+        format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).map_err(|e| Failure::Job(e.to_string()))?
+        )
+    } else {
+        match &path {
+            Some(p) => format!(
+                "{}, box {}: home to the pre-grasp planned in {planning_time_s:.3} s, {} waypoints\n",
+                scenario.name,
+                target.name,
+                p.waypoints.len()
+            ),
+            None => String::new(),
+        }
+    };
+    match failure {
+        None => Ok(text),
+        Some(why) if args.json => Err(Failure::Report {
+            document: text,
+            message: format!("{}, box {}: {why}", scenario.name, target.name),
+        }),
+        Some(why) => Err(Failure::Job(format!(
+            "{}, box {}: {why}",
+            scenario.name, target.name
+        ))),
+    }
+}
+
+/// Write `waypoints`, timed within `robot`'s joint limits, to `path` as CSV: one row per
+/// control period, `t` (s), `q1`..`q6` (rad), `qd1`..`qd6` (rad/s).
+fn write_trajectory(
+    path: &Path,
+    robot: &robots::RobotModel,
+    waypoints: &[robots::Joints],
+) -> Result<(), Failure> {
+    let limits = plan::Limits::of(robot).map_err(|e| Failure::Job(e.to_string()))?;
+    let joint_path = plan::JointPath {
+        waypoints: waypoints.to_vec(),
+    };
+    let timed = plan::time_parameterize(&joint_path, &limits, control::skill::TIMING_RESOLUTION)
+        .map_err(|e| Failure::Job(format!("the planned path cannot be timed: {e}")))?
+        .resample(robots::robot_spec(robot).period);
+    let speeds = timed.velocities();
+    let mut out = String::from("t,q1,q2,q3,q4,q5,q6,qd1,qd2,qd3,qd4,qd5,qd6\n");
+    for (k, (t, q)) in timed.times.iter().zip(&timed.states).enumerate() {
+        let qd = speeds.get(k).copied().unwrap_or([0.0; 6]);
+        let cells: Vec<String> = std::iter::once(format!("{t:.9}"))
+            .chain(q.iter().map(|v| format!("{v:.9}")))
+            .chain(qd.iter().map(|v| format!("{v:.9}")))
+            .collect();
+        out += &cells.join(",");
+        out.push('\n');
+    }
+    std::fs::write(path, out)
+        .map_err(|e| Failure::Input(format!("--trajectory {}: {e}", path.display())))
 }
