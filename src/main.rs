@@ -288,6 +288,15 @@ pub enum Failure {
     Input(String),
     /// The job itself failed (exit 1).
     Job(String),
+    /// Bad input in a file (exit 2): the message, the file and the field when known.
+    InputIn {
+        /// What is wrong, with where and the fix.
+        message: String,
+        /// The file.
+        file: String,
+        /// The dotted field, when known.
+        field: Option<String>,
+    },
     /// The job ran and failed, with its result as a JSON document (exit 1): on stdout with
     /// `--json`, the message on stderr.
     Report {
@@ -296,6 +305,16 @@ pub enum Failure {
         /// What failed, for stderr.
         message: String,
     },
+}
+
+impl From<world::ScenarioError> for Failure {
+    fn from(e: world::ScenarioError) -> Failure {
+        Failure::InputIn {
+            message: e.to_string(),
+            file: e.file().display().to_string(),
+            field: e.field().map(str::to_string),
+        }
+    }
 }
 
 /// Whether the command line asks for JSON: then stdout carries exactly one JSON document,
@@ -466,6 +485,21 @@ fn main() -> ExitCode {
                 let _ = print_stdout(&error_document("input", &msg));
             }
             eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(Failure::InputIn {
+            message,
+            file,
+            field,
+        }) => {
+            if json {
+                let v = serde_json::json!({
+                    "outcome": "error",
+                    "error": { "kind": "input", "message": message, "file": file, "field": field },
+                });
+                let _ = print_stdout(&format!("{v:#}\n"));
+            }
+            eprintln!("error: {message}");
             ExitCode::from(2)
         }
         Err(Failure::Job(msg)) => {

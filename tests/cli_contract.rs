@@ -150,6 +150,18 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
         &["run", "/nonexistent/cell.toml", "--json"],
         "/nonexistent/cell.toml",
     );
+    // A scenario error carries its file and field.
+    let bad_field = dir.join("bad-field.toml");
+    let default_text = std::fs::read_to_string(repo("scenarios/default.toml")).unwrap();
+    std::fs::write(
+        &bad_field,
+        default_text.replace("mount = \"B\"", "mount = \"Q\""),
+    )
+    .unwrap();
+    let v = json_run(&["run", bad_field.to_str().unwrap(), "--json"], 2);
+    assert_eq!(v["error"]["kind"], "input", "{v}");
+    assert_eq!(v["error"]["file"], bad_field.to_str().unwrap(), "{v}");
+    assert_eq!(v["error"]["field"], "cell.cart.mount", "{v}");
     let rack = repo("scenarios/bench-high-pallet.toml");
     // No peg: the same error, exit 2, for every way of asking for a peg.
     for args in [

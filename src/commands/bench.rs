@@ -22,7 +22,7 @@ fn episode(
     let scenario = match scenario {
         Some(file) => {
             let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
-            world::Scenario::load(&path).map_err(|e| Failure::Input(e.to_string()))?
+            world::Scenario::load(&path)?
         }
         None => world::default_scenario().map_err(job)?,
     };

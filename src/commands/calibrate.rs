@@ -13,7 +13,7 @@ const THESIS: [(f64, f64, f64); 2] = [(0.25, 6.5, 5.5), (1.6, 10.0, 8.5)];
 pub fn run(scenario: Option<&Path>, json: bool) -> Result<String, Failure> {
     let path = scenario;
     let scenario = match scenario {
-        Some(p) => world::Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
+        Some(p) => world::Scenario::load(p)?,
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
     super::require_peg(&scenario, path, "`palletwin calibrate`")?;

@@ -89,7 +89,7 @@ impl Observer for Progress {
 /// Run the episode.
 pub fn run(args: &RunArgs) -> Result<String, Failure> {
     let mut scenario = match &args.scenario {
-        Some(p) => world::Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
+        Some(p) => world::Scenario::load(p)?,
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
     if let Some(s) = args.seed {

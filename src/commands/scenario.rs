@@ -18,8 +18,7 @@ pub fn load(path: &Path) -> Result<Scenario, Failure> {
             model_error = Some(e);
             Ok(())
         }
-    })
-    .map_err(|e| Failure::Input(e.to_string()))?;
+    })?;
     match model_error {
         Some(e) => Err(e),
         None => Ok(scenario),
@@ -102,7 +101,7 @@ pub fn show(path: &Path, resolved: bool) -> Result<String, Failure> {
     if resolved {
         out_text.push_str(&toml_text(load(path)?.to_toml())?);
     } else {
-        let file = ScenarioFile::read(path).map_err(|e| Failure::Input(e.to_string()))?;
+        let file = ScenarioFile::read(path)?;
         out_text.push_str(&toml_text(file.to_toml())?);
     }
     Ok(out_text)

@@ -100,7 +100,7 @@ pub fn report(twin: &Twin, stats: LoopStats) -> ServeReport {
 /// Serve until stopped.
 pub fn serve(args: &ServeArgs) -> Result<String, Failure> {
     let mut scenario = match &args.scenario {
-        Some(p) => world::Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
+        Some(p) => world::Scenario::load(p)?,
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
     if let Some(s) = args.seed {

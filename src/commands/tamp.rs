@@ -102,7 +102,7 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
             args.time_limit
         )));
     }
-    let problem = TampProblem::load(&args.scenario).map_err(|e| Failure::Input(e.to_string()))?;
+    let problem = TampProblem::load(&args.scenario)?;
     let mut domain = Domain::new(&problem, DomainOptions::default(), !args.unlimited)
         .map_err(|e| Failure::Job(e.to_string()))?;
     if args.task_nodes == 0 {

@@ -63,6 +63,31 @@ pub enum ScenarioError {
     },
 }
 
+impl ScenarioError {
+    /// The file the error is about.
+    pub fn file(&self) -> &std::path::Path {
+        match self {
+            ScenarioError::Io { path, .. }
+            | ScenarioError::NotText { path, .. }
+            | ScenarioError::WrongKind { path, .. }
+            | ScenarioError::Empty { path } => path,
+            ScenarioError::Parse { location, .. } | ScenarioError::Invalid { location, .. } => {
+                &location.path
+            }
+        }
+    }
+
+    /// The dotted field it is about, when known.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            ScenarioError::Parse { location, .. } | ScenarioError::Invalid { location, .. } => {
+                location.field.as_deref()
+            }
+            _ => None,
+        }
+    }
+}
+
 /// A place in a scenario file: path, 1-based line and column when known, field path when known.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Location {
