@@ -111,3 +111,33 @@ fn a_client_for_another_arm_is_refused_by_name() {
     assert!(e.to_string().contains("e-Series"), "{e}");
     let _ = server.shutdown();
 }
+
+#[test]
+fn a_client_planning_for_another_cell_is_refused() {
+    let scenario = scenario();
+    let config = ServeConfig {
+        cell: Some("default cart".into()),
+        ..ServeConfig::ephemeral()
+    };
+    let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
+    let target = UrTarget {
+        host: "127.0.0.1".into(),
+        rtde_port: server.rtde_addr().port(),
+        dashboard_port: server.dashboard_addr().port(),
+        script_port: server.script_addrs()[0].port(),
+    };
+    let cell = Cell::new(&scenario).unwrap();
+    let options = |c: &str| UrOptions {
+        cell: Some(c.into()),
+        ..UrOptions::default()
+    };
+    let e = UrRobot::connect(cell.model(), &target, options("rack-medium rack"))
+        .err()
+        .unwrap();
+    assert!(matches!(e, robots::RobotError::Mismatch(_)), "{e}");
+    assert!(e.to_string().contains("default cart"), "{e}");
+    let robot = UrRobot::connect(cell.model(), &target, options("default cart"));
+    assert!(robot.is_ok(), "{:?}", robot.err());
+    drop(robot);
+    let _ = server.shutdown();
+}

@@ -300,13 +300,23 @@ fn run_remote(
             cell.model().id
         )));
     }
-    let mut robot =
-        robots::ur::UrRobot::connect(cell.model(), &ur_target, robots::ur::UrOptions::default())
-            .map_err(|e| match e {
-                // The arm behind the address is not the scenario's: bad input, not a failed job.
-                robots::RobotError::Mismatch(_) => Failure::Input(format!("--robot {url}: {e}")),
-                _ => Failure::Job(e.to_string()),
-            })?;
+    let mut robot = robots::ur::UrRobot::connect(
+        cell.model(),
+        &ur_target,
+        robots::ur::UrOptions {
+            cell: Some(format!(
+                "{} {}",
+                cell.scenario().name,
+                cell.scenario().cell.kind()
+            )),
+            ..robots::ur::UrOptions::default()
+        },
+    )
+    .map_err(|e| match e {
+        // The arm behind the address is not the scenario's: bad input, not a failed job.
+        robots::RobotError::Mismatch(_) => Failure::Input(format!("--robot {url}: {e}")),
+        _ => Failure::Job(e.to_string()),
+    })?;
     let bar = progress_bar(max_time, &format!("{} over {url}", cell.scenario().name));
     let mut progress = Progress {
         bar,

@@ -151,6 +151,7 @@ pub fn serve(args: &ServeArgs) -> Result<String, Failure> {
         dashboard_port,
         script_ports,
         speedup: args.speedup,
+        cell: Some(format!("{} {}", scenario.name, scenario.cell.kind())),
         // What the real controller reports: ur_rtde picks 125 Hz for a CB3 (major 3), 500 Hz
         // for an e-Series.
         version: if scenario.robot.model == world::RobotModelId::Ur10 {

@@ -134,6 +134,10 @@ pub struct UrOptions {
     pub data_timeout: Duration,
     /// Power on and release the brakes from the dashboard if the arm is not RUNNING.
     pub power_up: bool,
+    /// The cell this client planned for, `<scenario name> <cart|rack>`: refused with
+    /// `RobotError::Mismatch` when a `palletwin serve` behind the address serves another (a
+    /// real controller does not say, and is not checked). None: not checked.
+    pub cell: Option<String>,
 }
 
 impl Default for UrOptions {
@@ -141,6 +145,7 @@ impl Default for UrOptions {
         UrOptions {
             data_timeout: Duration::from_millis(100),
             power_up: true,
+            cell: None,
         }
     }
 }
@@ -235,6 +240,18 @@ impl UrRobot {
                 reported.trim(),
                 model.id
             )));
+        }
+        if let Some(expected) = robot.options.cell.clone() {
+            let reply = dashboard.command("palletwin cell")?;
+            if let Some(served) = reply.trim().strip_prefix("palletwin cell ")
+                && served != expected
+            {
+                return Err(RobotError::Mismatch(format!(
+                    "{}:{}: the twin behind this controller holds `{served}`, this run is \
+                     `{expected}`: serve the same scenario (`palletwin serve FILE`)",
+                    target.host, target.dashboard_port
+                )));
+            }
         }
         if robot.options.power_up {
             dashboard.power_up(Duration::from_secs(10))?;

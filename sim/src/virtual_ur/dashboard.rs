@@ -49,7 +49,13 @@ fn safety_name(m: SafetyMode) -> &'static str {
 }
 
 /// Answer one command line (without its newline).
-pub fn handle(line: &str, c: &mut Controller, version: [u32; 4], model: &str) -> (String, After) {
+pub fn handle(
+    line: &str,
+    c: &mut Controller,
+    version: [u32; 4],
+    model: &str,
+    cell: Option<&str>,
+) -> (String, After) {
     let line = line.trim();
     let (word, rest) = match line.split_once(' ') {
         Some((w, r)) => (w, r.trim()),
@@ -65,6 +71,8 @@ pub fn handle(line: &str, c: &mut Controller, version: [u32; 4], model: &str) ->
         ("version", "") => v,
         ("get", "serial number") => "20265500001".into(),
         ("get", "robot model") => model.into(),
+        // palletwin's own: which cell the twin behind this controller holds.
+        ("palletwin", "cell") if cell.is_some() => format!("palletwin cell {}", cell.unwrap_or("")),
         ("get", "loaded program") => match &c.loaded_program {
             Some(p) => format!("Loaded program: {p}"),
             None => "No program loaded".into(),

@@ -77,6 +77,10 @@ pub struct ServeConfig {
     /// Cycles per period of wall-clock time: 1 is a real arm; more runs the cell faster than
     /// real time (tests, CI) while the clients still see one package per cycle.
     pub speedup: f64,
+    /// The cell the served twin holds, `<scenario name> <cart|rack>`, answered to the
+    /// dashboard's palletwin-only `palletwin cell` so a palletwin client can check it drives
+    /// the cell it planned for (a real UR answers "could not understand"); None: not told.
+    pub cell: Option<String>,
 }
 
 impl Default for ServeConfig {
@@ -89,6 +93,7 @@ impl Default for ServeConfig {
             version: [5, 15, 0, 1234],
             verbose: true,
             speedup: 1.0,
+            cell: None,
         }
     }
 }
@@ -718,7 +723,13 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
         }
         let (answer, after) = {
             let mut c = shared.controller();
-            dashboard::handle(&line, &mut c, shared.config.version, &shared.robot_model)
+            dashboard::handle(
+                &line,
+                &mut c,
+                shared.config.version,
+                &shared.robot_model,
+                shared.config.cell.as_deref(),
+            )
         };
         line.clear();
         if writeln!(writer, "{answer}").is_err() {
