@@ -24,6 +24,16 @@ fn controller(cell: &Cell) -> (Controller, episode::CycleTargets) {
     episode::palletize_controller(cell, points, [0.0015, 0.0023]).unwrap()
 }
 
+/// The addresses a client connects to for `server`.
+fn target_of(server: &VirtualUr<Twin>) -> UrTarget {
+    UrTarget {
+        host: "127.0.0.1".into(),
+        rtde_port: server.rtde_addr().port(),
+        dashboard_port: server.dashboard_addr().port(),
+        script_port: server.script_addrs()[0].port(),
+    }
+}
+
 #[test]
 fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
     let scenario = scenario();
@@ -41,12 +51,7 @@ fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
         ..ServeConfig::ephemeral()
     };
     let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
-    let target = UrTarget {
-        host: "127.0.0.1".into(),
-        rtde_port: server.rtde_addr().port(),
-        dashboard_port: server.dashboard_addr().port(),
-        script_port: server.script_addrs()[0].port(),
-    };
+    let target = target_of(&server);
     // Built before connecting: the program's watchdog stops an arm that waits 100 ms for its
     // first command.
     let (mut remote, _) = controller(&cell);
@@ -96,12 +101,7 @@ fn a_client_for_another_arm_is_refused_by_name() {
     let scenario = scenario();
     let server =
         VirtualUr::start(Twin::build(&scenario).unwrap(), ServeConfig::ephemeral()).unwrap();
-    let target = UrTarget {
-        host: "127.0.0.1".into(),
-        rtde_port: server.rtde_addr().port(),
-        dashboard_port: server.dashboard_addr().port(),
-        script_port: server.script_addrs()[0].port(),
-    };
+    let target = target_of(&server);
     // A UR10 (CB3, 125 Hz) client against the UR10e (e-Series) being served.
     let ur10 = robots::RobotModel::load(world::RobotModelId::Ur10).unwrap();
     let e = UrRobot::connect(&ur10, &target, UrOptions::default())
@@ -120,12 +120,7 @@ fn a_client_planning_for_another_cell_is_refused() {
         ..ServeConfig::ephemeral()
     };
     let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
-    let target = UrTarget {
-        host: "127.0.0.1".into(),
-        rtde_port: server.rtde_addr().port(),
-        dashboard_port: server.dashboard_addr().port(),
-        script_port: server.script_addrs()[0].port(),
-    };
+    let target = target_of(&server);
     let cell = Cell::new(&scenario).unwrap();
     let options = |c: &str| UrOptions {
         cell: Some(c.into()),

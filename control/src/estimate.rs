@@ -119,7 +119,8 @@ fn line(vk: &Vector2<f64>, vl: &Vector2<f64>) -> Vector3<f64> {
     )
 }
 
-fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+/// Distance from `p` to the segment `a`-`b` (m).
+pub fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
     let ab = b - a;
     let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
     (a + ab * t - p).norm()

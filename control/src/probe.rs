@@ -784,8 +784,7 @@ impl PickAndProbe {
                         let then = [self.flange_for_tcp(&(low * tcp))];
                         match self.transfer("to the place", &obs.q, &goal, &then, true, CARRY_SPEED)
                         {
-                            Ok(m) => self
-                                .enter(Phase::ToPlace(m.requiring_input(io::DI_PART_PRESENT)), t),
+                            Ok(m) => self.enter(Phase::ToPlace(m), t),
                             Err(why) => return Step::Failed(why),
                         }
                     }

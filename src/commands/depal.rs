@@ -801,16 +801,13 @@ fn plan_cart(args: &PlanArgs, scenario: &world::Scenario) -> Result<String, Fail
             .first()
             .ok_or_else(|| Failure::Job(format!("{}: the cell has no box", scenario.name)))?,
     };
-    let mut planner = palletwin::episode::transfer_planner(&cell);
-    if let Some(seed) = args.seed {
-        planner = control::TransferPlanner::new(
-            cell.model(),
-            cell.gripper(),
-            cell.scene(),
-            scenario.robot.home(),
-            seed,
-        );
-    }
+    let mut planner = control::TransferPlanner::new(
+        cell.model(),
+        cell.gripper(),
+        cell.scene(),
+        scenario.robot.home(),
+        args.seed.unwrap_or(scenario.seed),
+    );
     planner.ignore(&target.name);
     let base_from_box = cell.world_from_base().inverse() * target.world_from_box;
     let tcp = base_from_box * robots::top_grasp_tcp_from_box(&target.size).inverse();
@@ -818,10 +815,13 @@ fn plan_cart(args: &PlanArgs, scenario: &world::Scenario) -> Result<String, Fail
     let flange =
         |h: f64| tcp * nalgebra::Isometry3::translation(0.0, 0.0, -h) * flange_from_tcp.inverse();
     let home = scenario.robot.home();
+    let t0 = Instant::now();
     let result = planner.plan(&home, &flange(0.15), &[flange(0.001)], false);
-    let (path, planning_time_s, failure) = match result {
-        Ok(t) => (Some(t.path), t.planning_s, None),
-        Err(e) => (None, 0.0, Some(e)),
+    // Timed here, so a failed query reports what it cost too.
+    let planning_time_s = t0.elapsed().as_secs_f64();
+    let (path, failure) = match result {
+        Ok(t) => (Some(t.path), None),
+        Err(e) => (None, Some(e)),
     };
     if let (Some(file), Some(p)) = (&args.trajectory, &path) {
         write_trajectory(file, cell.model(), &p.waypoints)?;

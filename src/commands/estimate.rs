@@ -5,7 +5,7 @@ use std::path::Path;
 use nalgebra::Vector2;
 use serde::Deserialize;
 
-use control::estimate::{DEFAULT_REGULARIZATION, EstimateInput, estimate};
+use control::estimate::{DEFAULT_REGULARIZATION, EstimateInput, estimate, point_segment_distance};
 
 use crate::Failure;
 
@@ -25,12 +25,6 @@ const FORMAT: &str = "expected {\"vertices\":[[x,y],[x,y],[x,y],[x,y]], \"contac
 /// 50 mm and 20 deg (`world::GRASP_OFFSET_MAX_TRANSLATION`, `_ROTATION`), which moves a
 /// corner of a 0.315 x 0.23 m box by less than this.
 const OUTLIER_DISTANCE: f64 = 0.1;
-
-fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
-    let ab = b - a;
-    let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-18)).clamp(0.0, 1.0);
-    (a + ab * t - p).norm()
-}
 
 /// Run the estimator on `path`.
 pub fn run(path: &Path, json: bool) -> Result<String, Failure> {
