@@ -221,6 +221,138 @@ pub struct EpisodeReport {
     pub phases: Vec<(f64, String)>,
     /// Palletization cycle: each box's time split as in thesis Fig. 4.11.
     pub cycle_timing: Vec<BoxTiming>,
+    /// TAMP: whether every goal holds in the twin's final state (ground truth; None over RTDE
+    /// and for other episodes).
+    pub goal_satisfied: Option<bool>,
+    /// TAMP: each goal against the final state.
+    pub goals: Vec<GoalCheck>,
+    /// TAMP: the plan's actions and whether each ran to its end.
+    pub actions: Vec<ActionOutcome>,
+    /// TAMP: how the plan was made.
+    pub tamp: Option<TampPlanning>,
+}
+
+/// How the executed TAMP plan was made.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TampPlanning {
+    /// The planner (`protamp`, `tm-rrt`, `planet`).
+    pub planner: String,
+    /// Planning wall time (s); the twin does not run meanwhile.
+    pub planning_time_s: f64,
+    /// `finite` (the predefined poses) or `unlimited` (sampled poses).
+    pub symbolic_space: String,
+}
+
+/// One action of an executed TAMP plan.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ActionOutcome {
+    /// Its name (`pick(O1, top, start)`).
+    pub name: String,
+    /// Whether it ran to its end (a pick sealed on its object, a place released it).
+    pub executed: bool,
+}
+
+/// How far a goal object may end from its goal pose (m): the planner places to the
+/// millimetre; the object drops 4 mm (`PLACE_CLEARANCE`) when it is blown off.
+pub const GOAL_POSITION_TOLERANCE: f64 = 0.01;
+/// How far it may sit above or below resting on its region's surface (m).
+pub const GOAL_HEIGHT_TOLERANCE: f64 = 0.005;
+/// How far it may be turned from its goal yaw, or tilted (rad; 5 deg).
+pub const GOAL_ANGLE_TOLERANCE: f64 = 0.0873;
+
+/// One goal condition against the twin's final state.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct GoalCheck {
+    /// The object.
+    pub object: String,
+    /// What it must satisfy: `pose g1` or `region placetable`.
+    pub target: String,
+    /// Whether it does.
+    pub satisfied: bool,
+    /// Horizontal distance from the goal pose (m); None for a region goal.
+    pub position_error_m: Option<f64>,
+    /// Height above resting on the region's surface (m).
+    pub height_error_m: f64,
+    /// Tilt from upright (rad).
+    pub tilt_rad: f64,
+    /// Yaw from the goal pose's, modulo a half turn (a cuboid's symmetry; rad); None for a
+    /// region goal.
+    pub yaw_error_rad: Option<f64>,
+}
+
+/// Check the goals of `problem` against the twin's ground truth: a pose goal holds when the
+/// object rests on its region (height and tilt within tolerance) within
+/// [`GOAL_POSITION_TOLERANCE`] and [`GOAL_ANGLE_TOLERANCE`] of the pose; a region goal when it
+/// rests on the region with its footprint inside. `finite`: the symbolic space the plan was
+/// made in (pose goals there, region goals in the unlimited one).
+pub fn check_goals(
+    twin: &Twin,
+    problem: &world::tamp::TampProblem,
+    finite: bool,
+) -> Vec<GoalCheck> {
+    use world::tamp::GoalTarget;
+    problem
+        .goals
+        .iter()
+        .map(|g| {
+            let object = &problem.objects[g.object];
+            let pose = twin.box_pose(&object.name);
+            let (target, region) = match g.target(finite) {
+                GoalTarget::Pose(p) => (
+                    format!("pose {}", problem.pose_name(p)),
+                    problem.poses[p].region,
+                ),
+                GoalTarget::Region(r) => (format!("region {}", problem.regions[r].name), r),
+            };
+            let Some(pose) = pose else {
+                return GoalCheck {
+                    object: object.name.clone(),
+                    target,
+                    satisfied: false,
+                    position_error_m: None,
+                    height_error_m: f64::NAN,
+                    tilt_rad: f64::NAN,
+                    yaw_error_rad: None,
+                };
+            };
+            let surface = &problem.regions[region];
+            let p = pose.translation.vector;
+            let height = p.z - (surface.center.z + object.size.z / 2.0);
+            let up = pose.rotation * Vector3::z();
+            let tilt = up.z.clamp(-1.0, 1.0).acos();
+            let x_axis = pose.rotation * Vector3::x();
+            let yaw = x_axis.y.atan2(x_axis.x);
+            let resting = height.abs() <= GOAL_HEIGHT_TOLERANCE && tilt <= GOAL_ANGLE_TOLERANCE;
+            let (position_error, yaw_error, placed) = match g.target(finite) {
+                GoalTarget::Pose(k) => {
+                    let goal = &problem.poses[k];
+                    let d = Vector2::new(p.x - goal.xy[0], p.y - goal.xy[1]).norm();
+                    let turn = std::f64::consts::PI;
+                    let dyaw = ((yaw - goal.yaw).rem_euclid(turn) + turn / 2.0).rem_euclid(turn)
+                        - turn / 2.0;
+                    (
+                        Some(d),
+                        Some(dyaw.abs()),
+                        d <= GOAL_POSITION_TOLERANCE && dyaw.abs() <= GOAL_ANGLE_TOLERANCE,
+                    )
+                }
+                GoalTarget::Region(r) => (
+                    None,
+                    None,
+                    problem.regions[r].holds(&object.size, [p.x, p.y], yaw),
+                ),
+            };
+            GoalCheck {
+                object: object.name.clone(),
+                target,
+                satisfied: resting && placed,
+                position_error_m: position_error,
+                height_error_m: height,
+                tilt_rad: tilt,
+                yaw_error_rad: yaw_error,
+            }
+        })
+        .collect()
 }
 
 /// Where one box's cycle time went, split as in thesis Fig. 4.11.
@@ -366,6 +498,8 @@ pub enum Controller {
     /// place on the destination pallet corrected by the estimate. A box that fails is given
     /// up (vacuum off) and the cycle goes on with the next.
     Cycle(Vec<PickAndProbe>, usize, Vec<(usize, String)>),
+    /// Table cell: execute a TAMP solution (thesis ch. 2) with suction.
+    Tamp(Box<control::ExecuteTampPlan>),
 }
 
 impl Routine for Controller {
@@ -373,6 +507,7 @@ impl Routine for Controller {
         match self {
             Controller::Probe(r) => r.update(obs),
             Controller::Depal(r) => r.update(obs),
+            Controller::Tamp(r) => r.update(obs),
             Controller::Cycle(routines, k, failures) => loop {
                 let Some(r) = routines.get_mut(*k) else {
                     return if failures.len() == routines.len() {
@@ -406,6 +541,7 @@ impl Routine for Controller {
             Controller::Probe(r) => Routine::name(r),
             Controller::Depal(r) => Routine::name(r.as_ref()),
             Controller::Cycle(..) => "palletization-cycle",
+            Controller::Tamp(r) => Routine::name(r.as_ref()),
         }
     }
 }
@@ -416,6 +552,7 @@ impl Controller {
         match self {
             Controller::Probe(r) => r.take_plans(),
             Controller::Depal(r) => r.take_plans(),
+            Controller::Tamp(r) => r.take_plans(),
             Controller::Cycle(routines, _, _) => {
                 routines.iter_mut().flat_map(|r| r.take_plans()).collect()
             }
@@ -426,6 +563,7 @@ impl Controller {
         match self {
             Controller::Probe(r) => r.log().to_vec(),
             Controller::Depal(r) => r.log(),
+            Controller::Tamp(r) => r.log().to_vec(),
             Controller::Cycle(routines, _, _) => routines
                 .iter()
                 .enumerate()
@@ -437,6 +575,18 @@ impl Controller {
                 .collect(),
         }
     }
+}
+
+/// The executor of a TAMP `solution` planned in `domain`, for the table cell `cell` of the
+/// same problem (`TampProblem::scenario`).
+pub fn tamp_controller(
+    domain: &plan::tamp::Domain,
+    solution: &[plan::tamp::SolvedAction],
+    cell: &Cell,
+) -> Result<Controller, String> {
+    let period = robots::robot_spec(cell.model()).period;
+    let executor = control::ExecuteTampPlan::new(domain, solution, period, DepalSpeeds::default())?;
+    Ok(Controller::Tamp(Box::new(executor)))
 }
 
 /// The controller of a scenario: the peg probe where there is a peg, else the depalletization
@@ -941,6 +1091,23 @@ pub fn run<R: EpisodeRobot>(
         ground_truth: twin.is_some(),
         phases: routine.log(),
         cycle_timing: cycle_timing(routine),
+        goal_satisfied: None,
+        goals: Vec::new(),
+        tamp: None,
+        actions: match routine {
+            Controller::Tamp(r) => {
+                let done = r.actions_done();
+                r.actions()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| ActionOutcome {
+                        name: a.name.clone(),
+                        executed: i < done,
+                    })
+                    .collect()
+            }
+            _ => Vec::new(),
+        },
     };
     let mut report = report;
     if let Controller::Depal(d) = routine {

@@ -81,6 +81,16 @@ enum Command {
         /// whole pallet).
         #[arg(long, value_name = "N")]
         max_boxes: Option<usize>,
+        /// TAMP problems (scenarios/tamp/): the planner whose plan is executed.
+        #[arg(long, value_enum, default_value_t = commands::tamp::Planner::Protamp)]
+        planner: commands::tamp::Planner,
+        /// TAMP problems: the planner's wall-time limit (s).
+        #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
+        plan_time: f64,
+        /// TAMP problems: plan in the unlimited symbolic space (PROTAMP-RRT samples poses)
+        /// instead of over the file's predefined poses.
+        #[arg(long)]
+        unlimited: bool,
     },
     /// Serve the twin as a virtual UR controller (RTDE 30004, dashboard 29999, script
     /// 30002/30003) paced to wall-clock time, until Ctrl-C or the dashboard's `shutdown`.
@@ -395,6 +405,9 @@ fn main() -> ExitCode {
             palletize,
             robot,
             max_boxes,
+            planner,
+            plan_time,
+            unlimited,
         }) => commands::run::run(&commands::run::RunArgs {
             scenario,
             seed,
@@ -407,6 +420,9 @@ fn main() -> ExitCode {
             palletize,
             robot,
             max_boxes,
+            planner,
+            plan_time,
+            unlimited,
         }),
         Some(Command::Serve {
             scenario,

@@ -64,6 +64,7 @@ fn role_color(role: Role) -> Color {
         Role::Cart => Color::from_rgb(90, 90, 100),
         Role::Peg => Color::from_rgb(200, 200, 210),
         Role::DepositFixture => Color::from_rgb(80, 160, 80),
+        Role::Obstacle => Color::from_rgb(150, 150, 160),
     }
 }
 

@@ -116,7 +116,7 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
     );
     // A file of the other kind names the command that reads it.
     let tamp = repo("scenarios/tamp/transfer1.toml");
-    bad_input(&["run", &tamp, "--json"], "tamp solve");
+    bad_input(&["plan", &tamp, "--json"], "tamp solve");
     let cell = repo("scenarios/default.toml");
     bad_input(&["tamp", "solve", &cell, "--json"], "palletwin run");
 
@@ -331,4 +331,74 @@ fn plan_plans_in_a_scenario_and_writes_a_timed_trajectory() {
         "--robot",
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_executes_a_tamp_problem_and_says_whether_its_goal_holds() {
+    let culprit = repo("scenarios/tamp/culprit.toml");
+    let v = json_run(&["run", &culprit, "--json"], 0);
+    assert_eq!(v["outcome"], "completed", "{v}");
+    assert_eq!(v["goal_satisfied"], true, "{v}");
+    assert_eq!(v["tamp"]["planner"], "protamp", "{v}");
+    let actions = v["actions"].as_array().unwrap();
+    assert!(!actions.is_empty(), "{v}");
+    assert!(actions.iter().all(|a| a["executed"] == true), "{v}");
+    assert!(
+        v["goals"]
+            .as_array()
+            .is_some_and(|g| !g.is_empty() && g.iter().all(|g| g["satisfied"] == true)),
+        "{v}"
+    );
+    // Options of the other kind of file are refused, naming the option.
+    bad_input(
+        &["run", &culprit, "--robot", "rtde://127.0.0.1", "--json"],
+        "--robot",
+    );
+    bad_input(&["run", &culprit, "--palletize", "--json"], "--palletize");
+    bad_input(
+        &[
+            "run",
+            &culprit,
+            "--planner",
+            "planet",
+            "--unlimited",
+            "--json",
+        ],
+        "--unlimited",
+    );
+    bad_input(
+        &[
+            "run",
+            &repo("scenarios/default.toml"),
+            "--planner",
+            "tm-rrt",
+            "--json",
+        ],
+        "--planner",
+    );
+    // A goal naming no object, and a file without goals: exit 2 naming the file and field.
+    let dir = std::env::temp_dir().join(format!("palletwin-tamp-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = std::fs::read_to_string(&culprit).unwrap();
+    let unknown = dir.join("unknown-object.toml");
+    std::fs::write(&unknown, src.replace("object = \"O1\"", "object = \"O9\"")).unwrap();
+    let v = json_run(&["run", unknown.to_str().unwrap(), "--json"], 2);
+    assert_eq!(v["error"]["file"], unknown.to_str().unwrap(), "{v}");
+    assert!(
+        v["error"]["field"]
+            .as_str()
+            .is_some_and(|f| f.starts_with("goal")),
+        "{v}"
+    );
+    let no_goal = dir.join("no-goal.toml");
+    let cut = src.find("[[goal]]").unwrap();
+    std::fs::write(&no_goal, &src[..cut]).unwrap();
+    let v = json_run(&["run", no_goal.to_str().unwrap(), "--json"], 2);
+    assert!(
+        v["error"]["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("goal")),
+        "{v}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -11,10 +11,12 @@ pub mod follow;
 pub mod motion;
 pub mod probe;
 pub mod skill;
+pub mod tamp;
 pub mod transfer;
 
 pub use depal::{AttemptOutcome, BoxAttempt, DepalSpeeds, Depalletize, PlannedTcp};
 pub use follow::FollowTrajectory;
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
 pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};
+pub use tamp::{ExecuteTampPlan, ExecutedAction};
 pub use transfer::{Transfer, TransferPlanner};

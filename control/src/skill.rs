@@ -261,6 +261,21 @@ impl Sequence {
         self.skills.get(self.next).map(|(l, s)| (l.as_str(), s))
     }
 
+    /// How many skills have finished (the index of the running one).
+    pub fn finished(&self) -> usize {
+        self.next
+    }
+
+    /// How many skills it holds.
+    pub fn len(&self) -> usize {
+        self.skills.len()
+    }
+
+    /// Whether it holds no skill.
+    pub fn is_empty(&self) -> bool {
+        self.skills.is_empty()
+    }
+
     /// Skill starts with their times (s).
     pub fn log(&self) -> &[(f64, String)] {
         &self.log

@@ -599,7 +599,7 @@ impl DepalCell {
     fn rack(&self) -> &world::RackCellConfig {
         match &self.scenario.cell {
             CellConfig::Rack(r) => r,
-            CellConfig::Cart(_) => unreachable!("DepalSpec::scenario builds a rack cell"),
+            _ => unreachable!("DepalSpec::scenario builds a rack cell"),
         }
     }
 

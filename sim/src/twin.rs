@@ -283,10 +283,7 @@ impl Twin {
         let mut fixed_colliders = vec![(floor_collider, "floor".to_string(), Role::Cart)];
         let fixed_body = world.insert_body(RigidBodyBuilder::fixed());
         // The mobile base starts parked behind its placement (`world::cell`), and drives.
-        let rack = match &scenario.cell {
-            world::CellConfig::Rack(r) => Some(r),
-            world::CellConfig::Cart(_) => None,
-        };
+        let rack = scenario.rack();
         let mobile_base = rack.map(|r| {
             let parked = r.world_from_parking();
             let body = world
@@ -305,7 +302,8 @@ impl Twin {
         for object in &scene.objects {
             let friction = match object.role {
                 Role::Peg => STEEL_FRICTION,
-                Role::Pallet => WOOD_FRICTION,
+                // Tables and pallets are wood.
+                Role::Pallet | Role::Obstacle => WOOD_FRICTION,
                 _ => STEEL_FRICTION,
             };
             let builder = match object.shape {
@@ -507,9 +505,27 @@ impl Twin {
             };
             gripper.cups.len()
         ];
+        // A table cell's robot stands on one of its solids (a pedestal): the one whose top is
+        // just under the base, around it.
+        let base_origin = scene.world_from_robot_base.translation.vector;
+        let stands_on = |name: &str| {
+            scene.object(name).is_some_and(|o| match o.shape {
+                Shape::Cuboid { half_extents: h } => {
+                    let p = o
+                        .world_from_object
+                        .inverse_transform_point(&base_origin.into());
+                    p.x.abs() <= h.x && p.y.abs() <= h.y && (0.0..=0.05).contains(&(p.z - h.z))
+                }
+                Shape::Cylinder { .. } => false,
+            })
+        };
         let mount_colliders = fixed_colliders
             .iter()
-            .filter(|(_, _, role)| matches!(role, Role::Cart | Role::MobileBase))
+            .filter(|(_, name, role)| match role {
+                Role::Cart | Role::MobileBase => true,
+                Role::Obstacle => stands_on(name),
+                _ => false,
+            })
             .map(|(h, _, _)| *h)
             .collect();
         let mut twin = Twin {

@@ -36,6 +36,12 @@ pub struct RunArgs {
     pub robot: Option<String>,
     /// Rack cells: stop after the planner has extracted this many boxes.
     pub max_boxes: Option<usize>,
+    /// TAMP problems: the planner.
+    pub planner: super::tamp::Planner,
+    /// TAMP problems: the planner's wall-time limit (s).
+    pub plan_time: f64,
+    /// TAMP problems: plan in the unlimited symbolic space (PROTAMP-RRT samples poses).
+    pub unlimited: bool,
 }
 
 /// Progress over simulated time on stderr (hidden when stderr is not a terminal).
@@ -89,9 +95,23 @@ impl Observer for Progress {
 /// Run the episode.
 pub fn run(args: &RunArgs) -> Result<String, Failure> {
     let mut scenario = match &args.scenario {
-        Some(p) => world::Scenario::load(p)?,
+        Some(p) => match world::Scenario::load(p) {
+            Err(world::ScenarioError::WrongKind { .. }) => return run_tamp(args, p),
+            other => other?,
+        },
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
+    let tamp_only = [
+        (args.planner != super::tamp::Planner::Protamp, "--planner"),
+        (args.unlimited, "--unlimited"),
+    ];
+    if let Some((_, flag)) = tamp_only.iter().find(|(given, _)| *given) {
+        return Err(Failure::Input(format!(
+            "{flag}: scenario `{}` is a cell, not a TAMP problem; {flag} applies to \
+             `palletwin run scenarios/tamp/TASK.toml`",
+            scenario.name
+        )));
+    }
     if let Some(s) = args.seed {
         scenario.seed = s;
     }
@@ -217,6 +237,119 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     finish(args, &report)
 }
 
+/// Solve a TAMP problem and execute the plan on the twin with suction (thesis ch. 2 in
+/// physics); the report says whether the goal holds in the twin's final state.
+fn run_tamp(args: &RunArgs, path: &Path) -> Result<String, Failure> {
+    let flags = [
+        (args.contacts.is_some(), "--contacts"),
+        (args.palletize, "--palletize"),
+        (args.max_boxes.is_some(), "--max-boxes"),
+        (args.robot.is_some(), "--robot"),
+    ];
+    if let Some((_, flag)) = flags.iter().find(|(given, _)| *given) {
+        let why = if *flag == "--robot" {
+            "a TAMP plan runs on the twin in-process; `palletwin serve` does not serve a TAMP \
+             table cell"
+        } else {
+            "it applies to cell scenarios"
+        };
+        return Err(Failure::Input(format!(
+            "{flag}: {} is a TAMP problem and {why}; leave {flag} out",
+            path.display()
+        )));
+    }
+    if !(args.plan_time.is_finite() && args.plan_time > 0.0) {
+        return Err(Failure::Input(format!(
+            "--plan-time: {} is not a positive number of seconds",
+            args.plan_time
+        )));
+    }
+    if args.unlimited && !args.planner.kind().samples_poses() {
+        return Err(Failure::Input(format!(
+            "--unlimited: {} plans in the finite symbolic space only; leave --unlimited out",
+            args.planner.kind().as_str()
+        )));
+    }
+    let problem = world::tamp::TampProblem::load(path)?;
+    let seed = args.seed.unwrap_or(1);
+    let finite = !args.unlimited;
+    let mut domain =
+        plan::tamp::Domain::new(&problem, plan::tamp::DomainOptions::default(), finite)
+            .map_err(|e| Failure::Job(e.to_string()))?;
+    eprintln!(
+        "{}: planning with {} (at most {} s)",
+        problem.name,
+        args.planner.kind().as_str(),
+        args.plan_time
+    );
+    let result = args.planner.kind().solve(
+        &mut domain,
+        seed,
+        std::time::Duration::from_secs_f64(args.plan_time),
+        plan::tamp::ProtampConfig {
+            sample_poses: args.unlimited,
+            ..plan::tamp::ProtampConfig::default()
+        },
+    );
+    let Some(solution) = result.solution.as_ref() else {
+        return Err(Failure::Job(format!(
+            "{}: no plan within {} s: {}",
+            problem.name,
+            args.plan_time,
+            result.failure.as_deref().unwrap_or("the planner gave up")
+        )));
+    };
+    let scenario = problem.scenario(seed);
+    let cell = episode::Cell::new(&scenario).map_err(Failure::Job)?;
+    let mut routine = episode::tamp_controller(&domain, solution, &cell).map_err(Failure::Job)?;
+    // 20 s of simulated time per action is several times what one takes.
+    let max_time = args.max_time.unwrap_or(30.0 + 20.0 * solution.len() as f64);
+    if !(max_time.is_finite() && max_time > 0.0) {
+        return Err(Failure::Input(format!(
+            "--max-time: {max_time} is not a positive number of seconds"
+        )));
+    }
+    let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
+    let recording_id = format!("{}-seed{}", scenario.name, seed);
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    if let Some(path) = &args.record {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::Input(format!("--record {}: {e}", path.display())))?;
+        }
+        observers.push(Box::new(
+            Recorder::to_file(path, &recording_id).map_err(Failure::Input)?,
+        ));
+    }
+    if let Some(url) = &args.viewer {
+        observers.push(Box::new(
+            Recorder::live(url.as_deref(), &recording_id).map_err(Failure::Input)?,
+        ));
+    }
+    let mut progress = Progress {
+        bar: progress_bar(max_time, &scenario.name),
+        name: scenario.name.clone(),
+        inner: observers,
+    };
+    let mut report = episode::run(
+        &mut twin,
+        &cell,
+        &mut routine,
+        "",
+        max_time,
+        Some(&mut progress),
+    )
+    .map_err(Failure::Job)?;
+    report.goals = episode::check_goals(&twin, &problem, finite);
+    report.goal_satisfied = Some(report.goals.iter().all(|g| g.satisfied));
+    report.tamp = Some(episode::TampPlanning {
+        planner: args.planner.kind().as_str().to_string(),
+        planning_time_s: result.planning_time_s,
+        symbolic_space: if finite { "finite" } else { "unlimited" }.to_string(),
+    });
+    finish(args, &report)
+}
+
 /// Report an episode: JSON to `--report`, a summary (or the JSON) on stdout; a failed episode
 /// is a failed job.
 fn finish(args: &RunArgs, report: &EpisodeReport) -> Result<String, Failure> {
@@ -242,6 +375,18 @@ fn finish(args: &RunArgs, report: &EpisodeReport) -> Result<String, Failure> {
         stop_cause(report)
     );
     match report.outcome {
+        Outcome::Completed if report.goal_satisfied == Some(false) => {
+            let failed =
+                "episode Completed, but the TAMP goal does not hold in the twin's final state";
+            if args.json {
+                Err(Failure::Report {
+                    document: summary,
+                    message: failed.into(),
+                })
+            } else {
+                Err(Failure::Job(format!("{summary}{failed}")))
+            }
+        }
         Outcome::Completed => Ok(summary),
         // The report on stdout, the reason on stderr.
         _ if args.json => Err(Failure::Report {
@@ -450,6 +595,37 @@ fn summarize(r: &EpisodeReport) -> String {
                 .map(|f| format!(" (given up: {f})"))
                 .unwrap_or_default()
         );
+    }
+    if let Some(t) = &r.tamp {
+        let done = r.actions.iter().filter(|a| a.executed).count();
+        s += &format!(
+            "tamp: {} planned {} actions in {:.2} s ({} symbolic space); {done} of them executed\n",
+            t.planner,
+            r.actions.len(),
+            t.planning_time_s,
+            t.symbolic_space
+        );
+    }
+    for g in &r.goals {
+        let off = match (g.position_error_m, g.yaw_error_rad) {
+            (Some(d), Some(y)) => format!("{:.1} mm, {:.1} deg from it, ", d * 1e3, y.to_degrees()),
+            _ => String::new(),
+        };
+        s += &format!(
+            "goal {} at {}: {} ({off}{:.1} mm above its surface, tilted {:.1} deg)\n",
+            g.object,
+            g.target,
+            if g.satisfied {
+                "holds"
+            } else {
+                "does not hold"
+            },
+            g.height_error_m * 1e3,
+            g.tilt_rad.to_degrees()
+        );
+    }
+    if let Some(ok) = r.goal_satisfied {
+        s += &format!("goal satisfied: {ok}\n");
     }
     let seconds = |v: Option<f64>| v.map_or("not modelled".to_string(), |v| format!("{v:.1} s"));
     for b in &r.cycle_timing {

@@ -40,7 +40,7 @@ fn check_start(path: &Path, scenario: &Scenario) -> Result<String, Failure> {
             .collect::<Vec<_>>()
     };
     match &scenario.cell {
-        CellConfig::Cart(_) => {
+        CellConfig::Cart(_) | CellConfig::Table(_) => {
             let pairs = touching(&scene);
             if !pairs.is_empty() {
                 return Err(Failure::Input(format!(
@@ -142,6 +142,14 @@ pub fn summary(s: &Scenario) -> String {
         }
         CellConfig::Cart(c) => {
             let _ = writeln!(out, "  cell      cart, mount {:?}", c.mount);
+        }
+        CellConfig::Table(t) => {
+            let _ = writeln!(
+                out,
+                "  cell      table, {} static solids, {} loose boxes",
+                t.obstacles.len(),
+                t.boxes.len()
+            );
         }
     }
     for p in &s.pallets {

@@ -14,9 +14,10 @@ use palletwin::tamp_study::Experiment;
 use crate::Failure;
 
 /// The TAMP planners.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Planner {
     /// PROTAMP-RRT (thesis §2.2).
+    #[default]
     Protamp,
     /// TM-RRT (Caccavale & Finzi 2022; finite symbolic space only).
     TmRrt,

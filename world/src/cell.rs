@@ -1,5 +1,6 @@
-//! The two cells of the thesis: the storage-rack cell with a mobile base (ch. 1) and the wheeled
-//! cart cell (ch. 3-4); plus the fixtures (peg, deposit fixture).
+//! The cells of the thesis: the storage-rack cell with a mobile base (ch. 1), the wheeled cart
+//! cell (ch. 3-4) and the table cell of the TAMP tasks (ch. 2); plus the fixtures (peg, deposit
+//! fixture).
 //!
 //! Rack cell frame (`world`): origin on the floor at the centre of the rack's front opening, +x
 //! into the rack, +y to the left seen from the aisle, z up. Cart cell frame: origin on the floor
@@ -19,6 +20,9 @@ pub enum CellConfig {
     Rack(RackCellConfig),
     /// The wheeled cart with the robot on top, pallets beside it (thesis ch. 3-4).
     Cart(CartCellConfig),
+    /// A fixed robot among static solids (tables, a pedestal, walls) and loose boxes: the
+    /// TAMP tasks of thesis ch. 2, built from a TAMP file (`TampProblem::scenario`).
+    Table(TableCellConfig),
 }
 
 impl CellConfig {
@@ -27,6 +31,7 @@ impl CellConfig {
         match self {
             CellConfig::Rack(_) => "rack",
             CellConfig::Cart(_) => "cart",
+            CellConfig::Table(_) => "table",
         }
     }
 }
@@ -280,6 +285,46 @@ pub enum CartMount {
 pub const CART_SIZE: [f64; 3] = [1.05, 0.61, 1.05];
 /// Offset of mount B from the cart centre along the long axis (m).
 pub const CART_MOUNT_B_OFFSET: f64 = 0.41;
+
+/// The chapter 2 cell: a robot on a fixed base among static solids, boxes standing loose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableCellConfig {
+    /// `world_from_robot_base`.
+    pub robot_base: PoseConfig,
+    /// Static solids.
+    #[serde(default)]
+    pub obstacles: Vec<SolidConfig>,
+    /// Loose boxes (no pallet under them).
+    #[serde(default)]
+    pub boxes: Vec<LooseBoxConfig>,
+}
+
+/// A static cuboid of a table cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidConfig {
+    /// Unique name.
+    pub name: String,
+    /// `world_from_solid`: its centre.
+    pub pose: PoseConfig,
+    /// Full size (m).
+    pub size: [f64; 3],
+}
+
+/// A box standing loose in a table cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LooseBoxConfig {
+    /// Unique name.
+    pub name: String,
+    /// `world_from_box`: its centre.
+    pub pose: PoseConfig,
+    /// Full size (m).
+    pub size: [f64; 3],
+    /// Mass (kg).
+    pub mass: f64,
+}
 
 /// The chapter 4 cell: the robot on the wheeled cart.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -30,6 +30,16 @@ impl PoseConfig {
         }
     }
 
+    /// The pose of an isometry (its rotation as roll, pitch, yaw).
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        let t = iso.translation.vector;
+        let (r, p, y) = iso.rotation.euler_angles();
+        PoseConfig {
+            xyz: [t.x, t.y, t.z],
+            rpy: [r, p, y],
+        }
+    }
+
     /// The isometry `parent_from_child` this pose describes.
     pub fn isometry(&self) -> Isometry3<f64> {
         let [x, y, z] = self.xyz;

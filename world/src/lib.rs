@@ -20,8 +20,8 @@ pub mod tamp;
 mod validate;
 
 pub use cell::{
-    BasePolicy, CartCellConfig, CartMount, CellConfig, DepositFixtureConfig, MobileMount,
-    PegConfig, RackCellConfig, RackSize,
+    BasePolicy, CartCellConfig, CartMount, CellConfig, DepositFixtureConfig, LooseBoxConfig,
+    MobileMount, PegConfig, RackCellConfig, RackSize, SolidConfig, TableCellConfig,
 };
 pub use error::{Location, ScenarioError};
 pub use geometry::{OrientedBox, PoseConfig, Shape};

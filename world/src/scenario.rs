@@ -437,7 +437,7 @@ impl ScenarioFile {
                 path: path.to_path_buf(),
                 what: "a TAMP problem ([[object]], [[goal]])",
                 expected: "a cell scenario",
-                fix: "solve it with `palletwin tamp solve FILE`",
+                fix: "run it in physics with `palletwin run FILE`, or solve it with `palletwin tamp solve FILE`",
             });
         }
         parse_toml(src, path, SCENARIO_NEEDS)
@@ -452,7 +452,7 @@ impl ScenarioFile {
     /// Fill in every default. Does not validate.
     pub fn resolve(self) -> Scenario {
         let gripper = self.gripper.unwrap_or(match self.cell {
-            CellConfig::Rack(_) => GripperConfig {
+            CellConfig::Rack(_) | CellConfig::Table(_) => GripperConfig {
                 model: GripperId::VacuumBlock,
                 cup: None,
             },
@@ -480,7 +480,7 @@ impl ScenarioFile {
                     ..rack
                 })
             }
-            cart @ CellConfig::Cart(_) => cart,
+            other => other,
         };
         let pegs = self.pegs.unwrap_or_else(|| default_pegs(&cell));
         let deposits = self.deposits.unwrap_or_else(|| default_deposits(&cell));
@@ -542,7 +542,7 @@ impl Scenario {
     pub fn rack(&self) -> Option<&RackCellConfig> {
         match &self.cell {
             CellConfig::Rack(r) => Some(r),
-            CellConfig::Cart(_) => None,
+            _ => None,
         }
     }
 
@@ -550,7 +550,7 @@ impl Scenario {
     pub fn cart(&self) -> Option<&CartCellConfig> {
         match &self.cell {
             CellConfig::Cart(c) => Some(c),
-            CellConfig::Rack(_) => None,
+            _ => None,
         }
     }
 }
@@ -722,12 +722,13 @@ fn default_pallets(cell: &CellConfig) -> Vec<PalletConfig> {
                 ),
             ]
         }
+        CellConfig::Table(_) => Vec::new(),
     }
 }
 
 fn default_pegs(cell: &CellConfig) -> Vec<PegConfig> {
     match cell {
-        CellConfig::Rack(_) => Vec::new(),
+        CellConfig::Rack(_) | CellConfig::Table(_) => Vec::new(),
         CellConfig::Cart(cart) => {
             let [x, y] = cart_layout::PEG;
             vec![PegConfig {
@@ -742,7 +743,7 @@ fn default_pegs(cell: &CellConfig) -> Vec<PegConfig> {
 
 fn default_deposits(cell: &CellConfig) -> Vec<DepositFixtureConfig> {
     match cell {
-        CellConfig::Rack(_) => Vec::new(),
+        CellConfig::Rack(_) | CellConfig::Table(_) => Vec::new(),
         CellConfig::Cart(cart) => {
             let [x, y] = cart_layout::DEPOSIT;
             let c = 2.0 * cart_layout::DEPOSIT_CLEARANCE;

@@ -23,6 +23,8 @@ pub enum Role {
     Peg,
     /// A deposit fixture's wall.
     DepositFixture,
+    /// A static solid of a table cell: a table, a pedestal, a wall.
+    Obstacle,
 }
 
 /// A static solid of the cell.
@@ -47,7 +49,7 @@ pub struct SceneObject {
 pub struct SceneBox {
     /// Unique name (`source/0`, `rack/27`).
     pub name: String,
-    /// The pallet it stands on.
+    /// The pallet it stands on (empty for a loose box of a table cell).
     pub pallet: String,
     /// Length, width, height (m).
     pub size: Vector3<f64>,
@@ -111,9 +113,34 @@ impl Scene {
                 });
                 (world_from_cart * cart.cart_from_robot(), None)
             }
+            CellConfig::Table(table) => {
+                for (i, solid) in table.obstacles.iter().enumerate() {
+                    objects.push(SceneObject {
+                        name: solid.name.clone(),
+                        role: Role::Obstacle,
+                        assembly: solid.name.clone(),
+                        shape: Shape::cuboid(size_vector(solid.size)),
+                        world_from_object: solid.pose.isometry(),
+                        source: format!("cell.table.obstacles[{i}]"),
+                    });
+                }
+                (table.robot_base.isometry(), None)
+            }
         };
 
         let mut boxes = Vec::new();
+        if let CellConfig::Table(table) = &scenario.cell {
+            for (i, b) in table.boxes.iter().enumerate() {
+                boxes.push(SceneBox {
+                    name: b.name.clone(),
+                    pallet: String::new(),
+                    size: size_vector(b.size),
+                    mass: b.mass,
+                    world_from_box: b.pose.isometry(),
+                    source: format!("cell.table.boxes[{i}]"),
+                });
+            }
+        }
         for (i, pallet) in scenario.pallets.iter().enumerate() {
             let world_from_pallet = pallet.pose.isometry();
             objects.push(SceneObject {

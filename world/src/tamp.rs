@@ -17,6 +17,10 @@ use crate::ids::RobotModelId;
 /// object standing on a table and the gripper holding it are not counted as colliding with it.
 pub const PLACE_CLEARANCE: f64 = 0.004;
 
+/// Mass of an object whose file gives none (kg). The thesis' ch. 2 tasks disregard dynamics
+/// and give no masses; 0.5 kg is a full 8 x 8 x 12 cm carton of small goods (~650 kg/m^3).
+pub const DEFAULT_OBJECT_MASS: f64 = 0.5;
+
 /// What a TAMP file must hold (appended to a missing-field error).
 const NEEDS: &str = "a TAMP problem needs `name`, [robot] with `model`, at least one [[object]] and one [[goal]] (see scenarios/tamp/README.md)";
 
@@ -141,6 +145,9 @@ pub struct ObjectConfig {
     /// Display colour (`red`, `blue`); no effect on planning.
     #[serde(default)]
     pub color: Option<String>,
+    /// Mass (kg) in physics; no effect on planning. Default [`DEFAULT_OBJECT_MASS`].
+    #[serde(default)]
+    pub mass: Option<f64>,
 }
 
 /// A predefined significant pose: an object centre over a region point.
@@ -194,6 +201,8 @@ pub struct TampProblem {
     pub objects: Vec<TampObject>,
     /// Predefined poses on regions.
     pub poses: Vec<RegionPose>,
+    /// The predefined poses' names, in order.
+    pub pose_names: Vec<String>,
     /// Goal conditions.
     pub goals: Vec<Goal>,
 }
@@ -247,6 +256,8 @@ pub struct TampObject {
     pub world_from_start: Isometry3<f64>,
     /// Display colour.
     pub color: Option<String>,
+    /// Mass (kg).
+    pub mass: f64,
 }
 
 /// A significant pose on a region (object-independent: the centre height follows the object).
@@ -293,6 +304,56 @@ impl Goal {
 }
 
 impl TampProblem {
+    /// The cell this problem describes, as a scenario the twin builds: the robot on its base,
+    /// the obstacles as static solids, the objects as loose boxes at their start poses, the
+    /// simulated vacuum block of thesis ch. 2 (0.1 x 0.1 x 0.11 m) as the gripper.
+    pub fn scenario(&self, seed: u64) -> crate::Scenario {
+        use crate::cell::{CellConfig, LooseBoxConfig, SolidConfig, TableCellConfig};
+        use crate::scenario::{Backend, GripperConfig, RobotConfig, SimConfig};
+        let table = TableCellConfig {
+            robot_base: PoseConfig::from_isometry(&self.world_from_base),
+            obstacles: self
+                .obstacles
+                .iter()
+                .map(|o| SolidConfig {
+                    name: o.name.clone(),
+                    pose: PoseConfig::from_isometry(&o.world_from_box),
+                    size: o.size.into(),
+                })
+                .collect(),
+            boxes: self
+                .objects
+                .iter()
+                .map(|o| LooseBoxConfig {
+                    name: o.name.clone(),
+                    pose: PoseConfig::from_isometry(&o.world_from_start),
+                    size: o.size.into(),
+                    mass: o.mass,
+                })
+                .collect(),
+        };
+        crate::Scenario {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            seed,
+            backend: Backend::Sim,
+            robot: RobotConfig {
+                model: self.robot,
+                home: Some(self.home),
+            },
+            gripper: GripperConfig {
+                model: crate::GripperId::VacuumBlock,
+                cup: None,
+            },
+            grasp_offset: None,
+            sim: SimConfig::default(),
+            cell: CellConfig::Table(table),
+            pallets: Vec::new(),
+            pegs: Vec::new(),
+            deposits: Vec::new(),
+        }
+    }
+
     /// Read, parse and validate a TAMP problem file.
     pub fn load(path: &Path) -> Result<TampProblem, ScenarioError> {
         let src = crate::scenario::read_text(path)?;
@@ -325,7 +386,10 @@ impl TampProblem {
 
     /// Name of the predefined pose `i`.
     pub fn pose_name(&self, i: usize) -> String {
-        format!("{}/{}", self.regions[self.poses[i].region].name, i)
+        match self.pose_names.get(i) {
+            Some(name) => name.clone(),
+            None => format!("{}/{}", self.regions[self.poses[i].region].name, i),
+        }
     }
 }
 
@@ -427,6 +491,14 @@ impl TampFile {
                     "write three positive `size` values (m) and a finite `start`",
                 ));
             }
+            let mass = o.mass.unwrap_or(DEFAULT_OBJECT_MASS);
+            if !(mass.is_finite() && mass > 0.0) {
+                return Err(invalid(
+                    format!("object[{i}].mass"),
+                    format!("`{}`: mass {mass} is not a positive number", o.name),
+                    "give the mass in kg, or leave `mass` out for 0.5 kg",
+                ));
+            }
             if o.grasps.is_empty() {
                 return Err(invalid(
                     format!("object[{i}].grasps"),
@@ -447,6 +519,7 @@ impl TampFile {
                 regions: object_regions,
                 world_from_start: o.start.isometry(),
                 color: o.color.clone(),
+                mass,
             });
         }
         let mut poses = Vec::new();
@@ -568,6 +641,7 @@ impl TampFile {
             obstacles,
             regions,
             objects,
+            pose_names: self.pose.iter().map(|p| p.name.clone()).collect(),
             poses,
             goals,
         })

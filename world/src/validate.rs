@@ -124,6 +124,27 @@ impl<'a> Validator<'a> {
                     ));
                 }
             }
+            CellConfig::Table(table) => {
+                self.finite_pose("cell.table.robot_base", &table.robot_base)?;
+                let mut names = HashSet::new();
+                for (i, o) in table.obstacles.iter().enumerate() {
+                    let f = format!("cell.table.obstacles[{i}]");
+                    self.unique(&mut names, "solid", &o.name, &format!("{f}.name"))?;
+                    self.finite_pose(&format!("{f}.pose"), &o.pose)?;
+                    for (k, v) in o.size.iter().enumerate() {
+                        self.positive(&format!("{f}.size[{k}]"), *v)?;
+                    }
+                }
+                for (i, b) in table.boxes.iter().enumerate() {
+                    let f = format!("cell.table.boxes[{i}]");
+                    self.unique(&mut names, "box", &b.name, &format!("{f}.name"))?;
+                    self.finite_pose(&format!("{f}.pose"), &b.pose)?;
+                    for (k, v) in b.size.iter().enumerate() {
+                        self.positive(&format!("{f}.size[{k}]"), *v)?;
+                    }
+                    self.positive(&format!("{f}.mass"), b.mass)?;
+                }
+            }
         }
         let mut names = HashSet::new();
         for (i, pallet) in s.pallets.iter().enumerate() {
