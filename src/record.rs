@@ -146,6 +146,7 @@ impl Recorder {
             Role::MobileBase,
             Role::Cart,
             Role::DepositFixture,
+            Role::Obstacle,
         ] {
             // A mobile base that drives is logged in its own frame (below).
             if role == Role::MobileBase && twin.world_from_mobile_base().is_some() {

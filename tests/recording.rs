@@ -166,3 +166,35 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
     );
     let _ = std::fs::remove_dir_all(a.parent().unwrap());
 }
+
+#[test]
+fn a_tamp_execution_recording_shows_every_planned_action_beside_the_arm() {
+    let dir = std::env::temp_dir().join(format!("palletwin-rec-tamp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("culprit.rrd");
+    let o = Command::new(env!("CARGO_BIN_EXE_palletwin"))
+        .args(["run", "scenarios/tamp/culprit.toml", "--record"])
+        .arg(&path)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let entities: BTreeSet<String> = chunks(&path)
+        .iter()
+        .map(|c| c.entity_path().to_string())
+        .collect();
+    // Culprit's plan: pick and place the panel, pick and place the object (four actions).
+    for k in 1..=4 {
+        let plan = format!("/world/plan/action{k}");
+        assert!(entities.contains(&plan), "{plan} not in {entities:?}");
+    }
+    assert!(!entities.contains("/world/plan/action5"), "{entities:?}");
+    for entity in ["/world/boxes", "/world/robot/links", "/report"] {
+        assert!(entities.contains(entity), "{entity} not in {entities:?}");
+    }
+    assert!(
+        entities.iter().any(|e| e.starts_with("/world/cell/")),
+        "no cell in {entities:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -89,8 +89,10 @@ impl ExecuteTampPlan {
             let object = domain.problem.objects[action.object].name.clone();
             let name = solved.name.clone();
             let (transit, line) = split_approach(&solved.path, &action.approach.line);
+            // The last word names the viewer's entity: one per action, so the whole plan
+            // shows at once.
             plans.push(PlannedTcp {
-                label: name.clone(),
+                label: format!("{name} action{}", actions.len() + 1),
                 points: tcp_polyline(&solved.path),
             });
             let pick = matches!(action.kind, ActionKind::Pick);
