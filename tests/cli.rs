@@ -605,17 +605,25 @@ fn the_palletization_cycle_places_boxes_corrected_by_the_estimate_with_planned_t
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn run_drives_palletwin_serve_over_rtde() {
+/// Start `palletwin serve [scenario] --speedup S` on free ports with a report and a
+/// recording, run `palletwin run [scenario] --robot ... --json` against it, shut the server
+/// down by its dashboard; the client's output, the server's report and its recording's size.
+fn serve_and_run(scenario: Option<&str>, speedup: &str) -> (Output, serde_json::Value, u64) {
     use std::io::{BufRead, BufReader, Read, Write};
-    let report = std::env::temp_dir().join(format!("palletwin-serve-{}.json", std::process::id()));
-    let rrd = std::env::temp_dir().join(format!("palletwin-serve-{}.rrd", std::process::id()));
+    let tag = format!(
+        "{}-{}",
+        std::process::id(),
+        scenario.map_or("default", |s| { s.rsplit('/').next().unwrap_or(s) })
+    );
+    let report = std::env::temp_dir().join(format!("palletwin-serve-{tag}.json"));
+    let rrd = std::env::temp_dir().join(format!("palletwin-serve-{tag}.rrd"));
+    let mut args = vec!["serve"];
+    args.extend(scenario);
+    args.extend(["--rtde-port", "0", "--speedup", speedup, "--report"]);
     // Free ports picked by the OS (several test runs may share the machine), read back from
-    // the server's banner line. Real time (speedup 1): the planned transfers are followed with
-    // speedj, and at 2x a client late by a period under the parallel tests' load drifted past
-    // the follower's 0.02 rad tracking limit (twice in four runs).
+    // the server's banner line.
     let mut server = Command::new(env!("CARGO_BIN_EXE_palletwin"))
-        .args(["serve", "--rtde-port", "0", "--speedup", "1", "--report"])
+        .args(&args)
         .arg(&report)
         .arg("--record")
         .arg(&rrd)
@@ -644,7 +652,10 @@ fn run_drives_palletwin_serve_over_rtde() {
         port_after("script"),
     );
     let url = format!("rtde://127.0.0.1:{rtde}?dashboard={dashboard}&script={script}");
-    let o = palletwin(&["run", "--robot", &url, "--json"]);
+    let mut run = vec!["run"];
+    run.extend(scenario);
+    run.extend(["--robot", &url, "--json"]);
+    let o = palletwin(&run);
     // Stop the server whatever happened, the way an operator would: the dashboard's shutdown.
     let mut d = std::net::TcpStream::connect(("127.0.0.1", dashboard)).unwrap();
     let mut r = BufReader::new(d.try_clone().unwrap());
@@ -659,20 +670,46 @@ fn run_drives_palletwin_serve_over_rtde() {
     let _ = log.read_to_string(&mut rest);
     let served = server.wait().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    assert_eq!(j["outcome"], "completed");
-    assert!(j["probe"]["torque"].as_f64().unwrap() >= 1.0);
     assert!(served.success(), "{banner}{rest}");
     let truth: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let _ = std::fs::remove_file(&report);
-    // The server side recorded the ground truth of the whole session.
     let recorded = std::fs::metadata(&rrd).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&rrd);
+    (o, truth, recorded)
+}
+
+#[test]
+fn run_drives_palletwin_serve_over_rtde() {
+    // Real time (speedup 1): the planned transfers are followed with speedj, and at 2x a
+    // client late by a period under the parallel tests' load drifted past the follower's
+    // 0.02 rad tracking limit (twice in four runs).
+    let (o, truth, recorded) = serve_and_run(None, "1");
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["outcome"], "completed");
+    assert!(j["probe"]["torque"].as_f64().unwrap() >= 1.0);
+    // The server side recorded the ground truth of the whole session.
     assert!(recorded > 100_000, "{recorded} bytes recorded");
     let events = truth["events"].as_array().unwrap();
     assert!(events.iter().any(|e| e["kind"] == "grasp"), "{events:?}");
     assert_eq!(truth["boxes"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn a_tamp_plan_runs_over_rtde_and_the_server_judges_its_goal() {
+    let (o, truth, _) = serve_and_run(Some("scenarios/tamp/culprit.toml"), "1");
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["outcome"], "completed", "{j}");
+    // The client has no ground truth: the goal is the server's to judge.
+    assert!(j["goal_satisfied"].is_null(), "{j}");
+    assert!(
+        j["actions"]
+            .as_array()
+            .is_some_and(|a| a.len() == 4 && a.iter().all(|a| a["executed"] == true)),
+        "{j}"
+    );
+    assert_eq!(truth["goal_satisfied"], true, "{truth}");
+    assert_eq!(truth["goals"][0]["object"], "O1", "{truth}");
 }
 
 #[test]

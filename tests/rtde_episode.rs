@@ -136,3 +136,70 @@ fn a_client_planning_for_another_cell_is_refused() {
     drop(robot);
     let _ = server.shutdown();
 }
+
+/// A TAMP plan (Transfer 1, PROTAMP-RRT, seed 1) executed in-process and over RTDE by the
+/// same controller: the goal holds in both twins, every object within 2 mm of each other.
+#[test]
+fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
+    use plan::tamp::{Domain, DomainOptions, PlannerKind, ProtampConfig};
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/tamp/transfer1.toml");
+    let problem = world::tamp::TampProblem::load(&path).unwrap();
+    let mut domain = Domain::new(&problem, DomainOptions::default(), true).unwrap();
+    let solution = PlannerKind::Protamp
+        .solve(
+            &mut domain,
+            1,
+            std::time::Duration::from_secs(60),
+            ProtampConfig::default(),
+        )
+        .solution
+        .unwrap();
+    let scenario = problem.scenario(1);
+    let cell = Cell::new(&scenario).unwrap();
+
+    let mut twin = Twin::build(&scenario).unwrap();
+    let mut local = episode::tamp_controller(&domain, &solution, &cell).unwrap();
+    let report = episode::run(&mut twin, &cell, &mut local, "", 200.0, None).unwrap();
+    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+
+    // The thesis' tasks use a UR10: a CB3 controller (125 Hz), as `palletwin serve` reports.
+    let config = ServeConfig {
+        speedup: 4.0,
+        version: [3, 15, 8, 0],
+        ..ServeConfig::ephemeral()
+    };
+    let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
+    let target = target_of(&server);
+    let mut remote = episode::tamp_controller(&domain, &solution, &cell).unwrap();
+    let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
+    let report_rtde = episode::run(&mut robot, &cell, &mut remote, "", 200.0, None).unwrap();
+    drop(robot);
+    let served = server.shutdown();
+    assert_eq!(
+        report_rtde.outcome,
+        Outcome::Completed,
+        "{:?}",
+        report_rtde.failure
+    );
+    assert!(
+        report_rtde.actions.iter().all(|a| a.executed),
+        "{:?}",
+        report_rtde.actions
+    );
+    for (name, twin) in [("in-process", &twin), ("over RTDE", &served)] {
+        for g in episode::check_goals(twin, &problem, true) {
+            assert!(g.satisfied, "{name}: {g:?}");
+        }
+    }
+    for o in &problem.objects {
+        let a = twin.box_pose(&o.name).unwrap().translation.vector;
+        let b = served.box_pose(&o.name).unwrap().translation.vector;
+        assert!(
+            (a - b).norm() < 0.002,
+            "{}: {:.2} mm apart",
+            o.name,
+            (a - b).norm() * 1e3
+        );
+    }
+}

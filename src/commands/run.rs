@@ -189,7 +189,8 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         }
     };
     if let Some(url) = remote {
-        return run_remote(args, &url, &cell, &mut routine, &target, max_time, &plan);
+        let report = run_remote(args, &url, &cell, &mut routine, &target, max_time, &plan)?;
+        return finish(args, &report);
     }
     let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
     let recording_id = format!("{}-seed{}", scenario.name, scenario.seed);
@@ -244,17 +245,10 @@ fn run_tamp(args: &RunArgs, path: &Path) -> Result<String, Failure> {
         (args.contacts.is_some(), "--contacts"),
         (args.palletize, "--palletize"),
         (args.max_boxes.is_some(), "--max-boxes"),
-        (args.robot.is_some(), "--robot"),
     ];
     if let Some((_, flag)) = flags.iter().find(|(given, _)| *given) {
-        let why = if *flag == "--robot" {
-            "a TAMP plan runs on the twin in-process; `palletwin serve` does not serve a TAMP \
-             table cell"
-        } else {
-            "it applies to cell scenarios"
-        };
         return Err(Failure::Input(format!(
-            "{flag}: {} is a TAMP problem and {why}; leave {flag} out",
+            "{flag}: {} is a TAMP problem and {flag} applies to cell scenarios; leave {flag} out",
             path.display()
         )));
     }
@@ -302,12 +296,24 @@ fn run_tamp(args: &RunArgs, path: &Path) -> Result<String, Failure> {
     let scenario = problem.scenario(seed);
     let cell = episode::Cell::new(&scenario).map_err(Failure::Job)?;
     let mut routine = episode::tamp_controller(&domain, solution, &cell).map_err(Failure::Job)?;
+    let planning = episode::TampPlanning {
+        planner: args.planner.kind().as_str().to_string(),
+        planning_time_s: result.planning_time_s,
+        symbolic_space: if finite { "finite" } else { "unlimited" }.to_string(),
+    };
     // 20 s of simulated time per action is several times what one takes.
     let max_time = args.max_time.unwrap_or(30.0 + 20.0 * solution.len() as f64);
     if !(max_time.is_finite() && max_time > 0.0) {
         return Err(Failure::Input(format!(
             "--max-time: {max_time} is not a positive number of seconds"
         )));
+    }
+    if let Some(url) = &args.robot {
+        // The same plan and controller over RTDE: the goal is the server's to judge (its
+        // ground truth, `palletwin serve --report`), not known here.
+        let mut report = run_remote(args, url, &cell, &mut routine, "", max_time, &None)?;
+        report.tamp = Some(planning);
+        return finish(args, &report);
     }
     let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
     let recording_id = format!("{}-seed{}", scenario.name, seed);
@@ -342,11 +348,7 @@ fn run_tamp(args: &RunArgs, path: &Path) -> Result<String, Failure> {
     .map_err(Failure::Job)?;
     report.goals = episode::check_goals(&twin, &problem, finite);
     report.goal_satisfied = Some(report.goals.iter().all(|g| g.satisfied));
-    report.tamp = Some(episode::TampPlanning {
-        planner: args.planner.kind().as_str().to_string(),
-        planning_time_s: result.planning_time_s,
-        symbolic_space: if finite { "finite" } else { "unlimited" }.to_string(),
-    });
+    report.tamp = Some(planning);
     finish(args, &report)
 }
 
@@ -428,7 +430,7 @@ fn run_remote(
     target: &str,
     max_time: f64,
     plan: &Option<(String, Vec<usize>)>,
-) -> Result<String, Failure> {
+) -> Result<EpisodeReport, Failure> {
     if args.record.is_some() || args.viewer.is_some() {
         return Err(Failure::Input(format!(
             "--record and --viewer need the twin's ground truth, which a run over RTDE ({url}) \
@@ -490,7 +492,7 @@ fn run_remote(
         )?);
     }
     drop(robot);
-    finish(args, &report)
+    Ok(report)
 }
 
 fn progress_bar(max_time: f64, message: &str) -> indicatif::ProgressBar {
@@ -624,8 +626,12 @@ fn summarize(r: &EpisodeReport) -> String {
             g.tilt_rad.to_degrees()
         );
     }
-    if let Some(ok) = r.goal_satisfied {
-        s += &format!("goal satisfied: {ok}\n");
+    match (r.goal_satisfied, &r.tamp) {
+        (Some(ok), _) => s += &format!("goal satisfied: {ok}\n"),
+        (None, Some(_)) => {
+            s += "goal satisfied: not known over RTDE (the twin's ground truth: `palletwin serve --report`)\n"
+        }
+        (None, None) => {}
     }
     let seconds = |v: Option<f64>| v.map_or("not modelled".to_string(), |v| format!("{v:.1} s"));
     for b in &r.cycle_timing {

@@ -57,6 +57,13 @@ pub struct ServeReport {
     pub events: Vec<sim::Event>,
     /// Every box: name, centre (m), yaw (rad).
     pub boxes: Vec<BoxPose>,
+    /// Serving a TAMP problem: whether its goal holds at shutdown, read as the finite
+    /// symbolic space reads it (a goal's pose where it names one, else its region).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub goal_satisfied: Option<bool>,
+    /// Serving a TAMP problem: each goal at shutdown.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub goals: Vec<palletwin::episode::GoalCheck>,
 }
 
 /// A box at shutdown.
@@ -94,13 +101,25 @@ pub fn report(twin: &Twin, stats: LoopStats) -> ServeReport {
                 })
             })
             .collect(),
+        goal_satisfied: None,
+        goals: Vec::new(),
     }
 }
 
 /// Serve until stopped.
 pub fn serve(args: &ServeArgs) -> Result<String, Failure> {
+    let mut problem = None;
     let mut scenario = match &args.scenario {
-        Some(p) => world::Scenario::load(p)?,
+        // A TAMP problem serves its table cell: the client plans and executes the plan.
+        Some(p) => match world::Scenario::load(p) {
+            Err(world::ScenarioError::WrongKind { .. }) => {
+                let tamp = world::tamp::TampProblem::load(p)?;
+                let scenario = tamp.scenario(args.seed.unwrap_or(1));
+                problem = Some(tamp);
+                scenario
+            }
+            other => other?,
+        },
         None => world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?,
     };
     if let Some(s) = args.seed {
@@ -209,7 +228,11 @@ pub fn serve(args: &ServeArgs) -> Result<String, Failure> {
         ports.join("/")
     );
     let (twin, stats) = server.wait();
-    let r = report(&twin, stats);
+    let mut r = report(&twin, stats);
+    if let Some(problem) = &problem {
+        r.goals = palletwin::episode::check_goals(&twin, problem, true);
+        r.goal_satisfied = Some(r.goals.iter().all(|g| g.satisfied));
+    }
     let text = serde_json::to_string_pretty(&r).map_err(|e| Failure::Job(e.to_string()))?;
     if let Some(rec) = recorder {
         let mut rec = rec.lock().map_err(|e| Failure::Job(e.to_string()))?;
