@@ -121,9 +121,9 @@ pub trait EpisodeRobot: Robot {
         Err("this robot has no mobile base the episode can drive".into())
     }
 
-    /// Whether the mobile base is still on its way.
-    fn base_moving(&self) -> bool {
-        false
+    /// Whether the mobile base is still on its way; an error where that cannot be known.
+    fn base_moving(&mut self) -> Result<bool, String> {
+        Ok(false)
     }
 }
 
@@ -140,12 +140,48 @@ impl EpisodeRobot for Twin {
         Twin::drive_base_to(self, world_from_mobile_base).map_err(|e| e.to_string())
     }
 
-    fn base_moving(&self) -> bool {
-        Twin::base_moving(self)
+    fn base_moving(&mut self) -> Result<bool, String> {
+        Ok(Twin::base_moving(self))
     }
 }
 
-impl EpisodeRobot for robots::ur::UrRobot {}
+/// Over RTDE the mobile base is driven through palletwin's own dashboard commands, which
+/// `palletwin serve` of a rack cell answers (`palletwin base goto X Y Z`, `palletwin base`);
+/// a real UR does not know them, and its answer is reported.
+impl EpisodeRobot for robots::ur::UrRobot {
+    fn drive_base_to(&mut self, world_from_mobile_base: Isometry3<f64>) -> Result<(), String> {
+        let p = world_from_mobile_base.translation.vector;
+        let reply = self
+            .dashboard_command(&format!("palletwin base goto {} {} {}", p.x, p.y, p.z))
+            .map_err(|e| e.to_string())?;
+        match reply.trim() {
+            "palletwin base moving" => Ok(()),
+            "palletwin base none" => Err(
+                "the cell behind this controller has no mobile base: serve a rack scenario \
+                 (`palletwin serve FILE`)"
+                    .into(),
+            ),
+            other => Err(format!(
+                "the controller cannot drive a mobile base (it answered `{other}`): the rack \
+                 episode over RTDE needs `palletwin serve` of the same scenario"
+            )),
+        }
+    }
+
+    fn base_moving(&mut self) -> Result<bool, String> {
+        let reply = self
+            .dashboard_command("palletwin base")
+            .map_err(|e| e.to_string())?;
+        let reply = reply.trim();
+        if reply == "palletwin base moving" {
+            Ok(true)
+        } else if reply.starts_with("palletwin base stopped") {
+            Ok(false)
+        } else {
+            Err(format!("mobile base: {reply}"))
+        }
+    }
+}
 
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -984,7 +1020,14 @@ pub fn run<R: EpisodeRobot>(
                 Some(format!("not done after {max_time} s of simulated time")),
             );
         }
-        let command = if driving && robot.base_moving() {
+        let moving = match driving {
+            true => match robot.base_moving() {
+                Ok(m) => m,
+                Err(e) => break (Outcome::Failed, Some(e)),
+            },
+            false => false,
+        };
+        let command = if moving {
             // The arm holds still while the base drives.
             Command::stop(obs.digital_outputs)
         } else {

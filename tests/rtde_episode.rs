@@ -203,3 +203,85 @@ fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
         );
     }
 }
+
+/// The rack depalletization over RTDE (the planning benchmark cell, 2 kg cartons, its first
+/// two boxes): the mobile base is driven through `palletwin serve`'s dashboard, the same
+/// controller delivers the same boxes as in-process, each taken off the deposit spot within
+/// 2 mm of where the in-process one was.
+#[test]
+fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
+    use plan::depal::{DepalOptions, DepalSpec};
+    use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
+    let spec = DepalSpec {
+        robot: RobotModelId::Ur10,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpCentered,
+        pallet: RackSize::Medium,
+        h: 0.5,
+        d: 0.3,
+    };
+    let mut scenario = spec.scenario().unwrap();
+    for p in &mut scenario.pallets {
+        if let Some(l) = p.load.as_mut() {
+            l.box_mass = 2.0;
+        }
+    }
+    let cell = Cell::new(&scenario).unwrap();
+    let opts = DepalOptions {
+        max_boxes: Some(2),
+        ..episode::physical_depal_options()
+    };
+
+    let mut twin = Twin::build(&scenario).unwrap();
+    let (mut local, first) = episode::depal_controller(&cell, &opts).unwrap();
+    let report = episode::run(&mut twin, &cell, &mut local, &first, 200.0, None).unwrap();
+    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+    assert_eq!(report.boxes_delivered, Some(2), "{:?}", report.boxes);
+
+    let config = ServeConfig {
+        speedup: 4.0,
+        version: [3, 15, 8, 0],
+        ..ServeConfig::ephemeral()
+    };
+    let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
+    let target = target_of(&server);
+    let (mut remote, _) = episode::depal_controller(&cell, &opts).unwrap();
+    let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
+    let report_rtde = episode::run(&mut robot, &cell, &mut remote, &first, 200.0, None).unwrap();
+    drop(robot);
+    let served = server.shutdown();
+    assert_eq!(
+        report_rtde.outcome,
+        Outcome::Completed,
+        "{:?}",
+        report_rtde.failure
+    );
+    // Over RTDE the client has no ground truth; the served twin does.
+    assert_eq!(report_rtde.boxes_delivered, None);
+    let taken = |t: &Twin| -> Vec<(String, nalgebra::Vector3<f64>)> {
+        t.boxes()
+            .into_iter()
+            .filter(|b| b.taken)
+            .map(|b| (b.name, b.world_from_box.translation.vector))
+            .collect()
+    };
+    let (a, b) = (taken(&twin), taken(&served));
+    assert_eq!(a.len(), 2, "{a:?}");
+    assert_eq!(
+        a.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        b.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    for ((name, pa), (_, pb)) in a.iter().zip(&b) {
+        assert!(
+            (pa - pb).norm() < 0.002,
+            "{name}: delivered {:.2} mm apart",
+            (pa - pb).norm() * 1e3
+        );
+    }
+    // The base drove to the cell through the dashboard, as in-process.
+    let (pa, pb) = (
+        twin.world_from_mobile_base().unwrap().translation.vector,
+        served.world_from_mobile_base().unwrap().translation.vector,
+    );
+    assert!((pa - pb).norm() < 1e-6, "{pa:?} {pb:?}");
+}

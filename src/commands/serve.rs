@@ -57,6 +57,9 @@ pub struct ServeReport {
     pub events: Vec<sim::Event>,
     /// Every box: name, centre (m), yaw (rad).
     pub boxes: Vec<BoxPose>,
+    /// Rack cells: the boxes delivered on the mobile base's deposit spot and taken off it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub delivered: Vec<String>,
     /// Serving a TAMP problem: whether its goal holds at shutdown, read as the finite
     /// symbolic space reads it (a goal's pose where it names one, else its region).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -100,6 +103,12 @@ pub fn report(twin: &Twin, stats: LoopStats) -> ServeReport {
                     yaw: p.rotation.euler_angles().2,
                 })
             })
+            .collect(),
+        delivered: twin
+            .boxes()
+            .into_iter()
+            .filter(|b| b.taken)
+            .map(|b| b.name)
             .collect(),
         goal_satisfied: None,
         goals: Vec::new(),

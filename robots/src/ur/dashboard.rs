@@ -32,6 +32,11 @@ impl Dashboard {
         stream
             .set_read_timeout(Some(timeout))
             .map_err(|e| link(addr, "socket", e))?;
+        // One command, one reply: without this, Nagle's algorithm holds a command's tail
+        // until the server's delayed ACK (~40 ms a round trip).
+        stream
+            .set_nodelay(true)
+            .map_err(|e| link(addr, "socket", e))?;
         let writer = stream.try_clone().map_err(|e| link(addr, "socket", e))?;
         let mut d = Dashboard {
             reader: BufReader::new(stream),
@@ -56,7 +61,10 @@ impl Dashboard {
 
     /// Send one command, return the reply line.
     pub fn command(&mut self, line: &str) -> Result<String, RobotError> {
-        writeln!(self.writer, "{line}").map_err(|e| link(self.addr, "write", e))?;
+        // One write per command line.
+        self.writer
+            .write_all(format!("{line}\n").as_bytes())
+            .map_err(|e| link(self.addr, "write", e))?;
         self.read_line()
     }
 

@@ -181,6 +181,8 @@ pub struct UrRobot {
     link: LinkStats,
     /// Kept open for the program's lifetime: some controllers end a program whose socket closes.
     _script: Option<TcpStream>,
+    /// The dashboard connection, kept for commands during the run.
+    dashboard: Option<Dashboard>,
 }
 
 fn link(addr: impl std::fmt::Display, what: impl std::fmt::Display) -> RobotError {
@@ -224,6 +226,7 @@ impl UrRobot {
             failure: None,
             options,
             link: LinkStats::default(),
+            dashboard: None,
         };
         robot.handshake(&input_names)?;
         let mut dashboard = Dashboard::connect(&target.host, target.dashboard_port)?;
@@ -303,7 +306,16 @@ impl UrRobot {
             .stream
             .set_read_timeout(Some(robot.options.data_timeout))
             .map_err(|e| link(addr, e))?;
+        robot.dashboard = Some(dashboard);
         Ok(robot)
+    }
+
+    /// Send one dashboard command line and return the reply line.
+    pub fn dashboard_command(&mut self, line: &str) -> Result<String, RobotError> {
+        match self.dashboard.as_mut() {
+            Some(d) => d.command(line),
+            None => Err(RobotError::Link("no dashboard connection".into())),
+        }
     }
 
     fn handshake(&mut self, input_names: &[String]) -> Result<(), RobotError> {

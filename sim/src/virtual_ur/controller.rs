@@ -118,6 +118,13 @@ pub struct Controller {
     pub pending_zero_ft: bool,
     /// See `pending_zero_ft`.
     pub pending_unlock: bool,
+    /// A mobile base goal from the dashboard (`palletwin base goto`), for the robot thread.
+    pub pending_base_goal: Option<Isometry3<f64>>,
+    /// The mobile base after the last cycle: `world_from_mobile_base` and whether it moves;
+    /// None where the served cell has none.
+    pub base: Option<(Isometry3<f64>, bool)>,
+    /// Why the robot thread refused the last base goal.
+    pub base_refused: Option<String>,
     /// Messages for the log (program starts and stops, faults), drained by the server.
     pub log: Vec<String>,
 }
@@ -146,6 +153,9 @@ impl Controller {
             loaded_program: None,
             pending_zero_ft: false,
             pending_unlock: false,
+            pending_base_goal: None,
+            base: None,
+            base_refused: None,
             log: Vec::new(),
         }
     }

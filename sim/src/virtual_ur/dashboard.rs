@@ -1,5 +1,6 @@
 //! The dashboard server's command language (port 29999): one line in, one line out.
 
+use nalgebra::Isometry3;
 use robots::{RobotMode, SafetyMode};
 
 use super::controller::{Controller, runtime};
@@ -48,6 +49,43 @@ fn safety_name(m: SafetyMode) -> &'static str {
     }
 }
 
+/// `palletwin base`: `palletwin base moving`, `palletwin base stopped X Y Z` (m, world), or
+/// `palletwin base none`; a refused goal is reported once.
+fn base_status(c: &mut Controller) -> String {
+    if let Some(why) = c.base_refused.take() {
+        return format!("palletwin base refused: {why}");
+    }
+    match c.base {
+        None if c.pending_base_goal.is_none() => "palletwin base none".into(),
+        // A goal the robot thread has not taken yet: the base is about to move.
+        _ if c.pending_base_goal.is_some() => "palletwin base moving".into(),
+        Some((_, true)) => "palletwin base moving".into(),
+        Some((pose, false)) => {
+            let p = pose.translation.vector;
+            format!("palletwin base stopped {} {} {}", p.x, p.y, p.z)
+        }
+        None => "palletwin base none".into(),
+    }
+}
+
+/// `palletwin base goto X Y Z`: drive the base's origin there (m, world), heading kept.
+fn base_goto(c: &mut Controller, line: &str) -> String {
+    let numbers: Result<Vec<f64>, _> = line["base goto".len()..]
+        .split_whitespace()
+        .map(str::parse::<f64>)
+        .collect();
+    match numbers {
+        Ok(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+            if c.base.is_none() {
+                return "palletwin base none".into();
+            }
+            c.pending_base_goal = Some(Isometry3::translation(v[0], v[1], v[2]));
+            "palletwin base moving".into()
+        }
+        _ => "palletwin base refused: give `palletwin base goto X Y Z` in m".into(),
+    }
+}
+
 /// Answer one command line (without its newline).
 pub fn handle(
     line: &str,
@@ -73,6 +111,10 @@ pub fn handle(
         ("get", "robot model") => model.into(),
         // palletwin's own: which cell the twin behind this controller holds.
         ("palletwin", "cell") if cell.is_some() => format!("palletwin cell {}", cell.unwrap_or("")),
+        // palletwin's own: the mobile base of a rack cell (a real UR has none; an AMR has its
+        // own interface). `palletwin base` answers where it is and whether it moves.
+        ("palletwin", "base") => base_status(c),
+        ("palletwin", goto) if goto.starts_with("base goto") => base_goto(c, goto),
         ("get", "loaded program") => match &c.loaded_program {
             Some(p) => format!("Loaded program: {p}"),
             None => "No program loaded".into(),

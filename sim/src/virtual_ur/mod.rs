@@ -27,6 +27,7 @@ use std::time::{Duration, Instant};
 
 use rtde::{ClientPackage, DecodeError, Framer, Recipe, ServerPackage};
 
+use nalgebra::Isometry3;
 use robots::{KinematicRobot, Robot, RobotModel};
 
 pub use controller::{Controller, pose_from_vector, pose_vector, runtime};
@@ -40,6 +41,17 @@ pub trait Backend: Robot + Send + 'static {
     fn model(&self) -> &RobotModel;
     /// Clear a protective stop (dashboard `unlock protective stop`).
     fn unlock_protective_stop(&mut self);
+    /// Start driving the mobile base to `world_from_mobile_base` (palletwin's dashboard
+    /// command `palletwin base goto`); an error where the cell has none.
+    fn drive_base_to(&mut self, _world_from_mobile_base: Isometry3<f64>) -> Result<(), String> {
+        Err("the served cell has no mobile base".into())
+    }
+    /// `world_from_mobile_base` and whether the base moves; None where the cell has none.
+    fn base_state(&self) -> Option<(Isometry3<f64>, bool)> {
+        None
+    }
+    /// The cell's own rules after every cycle's step.
+    fn after_step(&mut self) {}
 }
 
 impl Backend for crate::Twin {
@@ -48,6 +60,18 @@ impl Backend for crate::Twin {
     }
     fn unlock_protective_stop(&mut self) {
         crate::Twin::unlock_protective_stop(self);
+    }
+    fn drive_base_to(&mut self, world_from_mobile_base: Isometry3<f64>) -> Result<(), String> {
+        crate::Twin::drive_base_to(self, world_from_mobile_base).map_err(|e| e.to_string())
+    }
+    fn base_state(&self) -> Option<(Isometry3<f64>, bool)> {
+        self.world_from_mobile_base()
+            .map(|pose| (pose, self.base_moving()))
+    }
+    /// A box at rest on the mobile base's deposit spot is delivered and taken off, as in an
+    /// episode in-process (`Twin::take_delivered`).
+    fn after_step(&mut self) {
+        self.take_delivered();
     }
 }
 
@@ -363,15 +387,22 @@ fn robot_loop<B: Backend>(mut robot: B, shared: &Shared, mut hook: Option<CycleH
     let period = Duration::from_secs_f64(robot.spec().period / shared.config.speedup.max(1e-3));
     let mut deadline = Instant::now();
     while !shared.stop.load(Ordering::SeqCst) {
-        let (command, zero, unlock) = {
+        let (command, zero, unlock, base_goal) = {
             let mut c = shared.controller();
             let command = c.plan_cycle();
             let zero = std::mem::take(&mut c.pending_zero_ft);
             let unlock = std::mem::take(&mut c.pending_unlock);
-            (command, zero, unlock)
+            (command, zero, unlock, c.pending_base_goal.take())
         };
         if unlock {
             robot.unlock_protective_stop();
+        }
+        if let Some(goal) = base_goal {
+            let refused = robot.drive_base_to(goal).err();
+            if let Some(why) = &refused {
+                shared.log(&format!("mobile base goal refused: {why}"));
+            }
+            shared.controller().base_refused = refused;
         }
         if zero && let Err(e) = robot.zero_ft_sensor() {
             shared.log(&format!("zeroing the F/T sensor failed: {e}"));
@@ -386,8 +417,11 @@ fn robot_loop<B: Backend>(mut robot: B, shared: &Shared, mut hook: Option<CycleH
             }
         };
         let step_s = t0.elapsed().as_secs_f64();
+        robot.after_step();
+        let base = robot.base_state();
         let cycle = {
             let mut c = shared.controller();
+            c.base = base;
             c.finish_cycle(obs.clone(), step_s);
             for line in c.log.drain(..) {
                 shared.log(&line);
