@@ -237,13 +237,19 @@ impl Depalletize {
     ) -> Result<Sequence, String> {
         let seed = self.seed ^ (self.attempts.len() as u64).wrapping_mul(0x5851_f42d_4c95_7f2d);
         let base = self.world_from_mobile_base;
+        // A box the gripper failed to seal on is still under it: the back-off leaves it.
+        let touching = self
+            .attempts
+            .last()
+            .filter(|a| a.outcome == AttemptOutcome::SealNotFormed)
+            .and_then(|a| self.cell.box_index(&a.name));
         let path = self
             .cell
-            .free_path(&self.state, &base, q, &self.home, leave, seed)
+            .free_path(&self.state, &base, q, &self.home, leave, touching, seed)
             .or_else(|first| {
                 if leave > 0.0 {
                     self.cell
-                        .free_path(&self.state, &base, q, &self.home, 0.0, seed)
+                        .free_path(&self.state, &base, q, &self.home, 0.0, None, seed)
                 } else {
                     Err(first)
                 }

@@ -862,7 +862,10 @@ impl DepalCell {
     /// `world_from_mobile_base` and the boxes `state` has removed gone: first a straight move
     /// of the TCP by `leave` along its own -z (the gripper backing off the face it let go of;
     /// 0 for none), then RRT-Connect to `to`. The move to the ready pose before the first box,
-    /// and back to it after each delivery.
+    /// and back to it after each delivery. `touching`: a box the gripper may be on at `from`
+    /// (one it failed to seal on): the back-off leaves it and is checked without it, as the
+    /// approach onto it was; everything after is checked with it.
+    #[allow(clippy::too_many_arguments)]
     pub fn free_path(
         &self,
         state: &DepalState,
@@ -870,6 +873,7 @@ impl DepalCell {
         from: &Joints,
         to: &Joints,
         leave: f64,
+        touching: Option<usize>,
         seed: u64,
     ) -> Result<JointPath, PlanError> {
         let scene = self.scene_with_base(world_from_mobile_base);
@@ -884,7 +888,15 @@ impl DepalCell {
                 ..LineConfig::default()
             };
             let states = line_states(&self.robot, from, &back, &line)?;
-            check_line(&checker, &states, line.edge_resolution)?;
+            match touching.and_then(|i| scene.boxes.get(i)) {
+                Some(b) => {
+                    let mut leaving = self.collision_model(&scene, &state.removed);
+                    leaving.set_enabled(&b.name, false);
+                    let leaving = RrtConnect::new(&leaving, self.robot.chain.limits());
+                    check_line(&leaving, &states, line.edge_resolution)?;
+                }
+                None => check_line(&checker, &states, line.edge_resolution)?,
+            }
             waypoints = states;
         }
         let start = *waypoints.last().expect("starts with `from`");

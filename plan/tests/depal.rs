@@ -409,3 +409,30 @@ fn a_candidate_whose_searches_keep_failing_is_given_up() {
         always.collision_checks
     );
 }
+
+#[test]
+fn the_way_back_from_a_face_the_gripper_failed_to_seal_on_leaves_that_box() {
+    // The controller restores a box it could not seal on and plans back from the face, where
+    // the gripper (pressed on it) is in collision with it: the back-off along the tool leaves
+    // it, everything after must be free of it.
+    let cell = DepalCell::new(&spec(RackSize::Medium, 0.5, 0.3), &opts(1)).unwrap();
+    let mut state = cell.start();
+    let record = cell.next_extraction(&mut state).unwrap().clone();
+    let e = &record.extraction;
+    let target = cell.box_index(&record.name).unwrap();
+    state.restore(target);
+    let on_face = *e.approach.waypoints.last().unwrap();
+    let base = cell.world_from_mobile_base(&e.world_from_base);
+    let home = cell.home().unwrap();
+    let standoff = cell.options().standoff;
+    let blocked = cell.free_path(&state, &base, &on_face, &home, standoff, None, 7);
+    assert!(
+        blocked.is_err(),
+        "the face itself is in the box: {blocked:?}"
+    );
+    let path = cell
+        .free_path(&state, &base, &on_face, &home, standoff, Some(target), 7)
+        .unwrap();
+    assert_eq!(path.waypoints.first(), Some(&on_face));
+    assert_eq!(path.waypoints.last(), Some(&home));
+}
