@@ -257,10 +257,14 @@ impl Twin {
         let params = &mut world.integration_parameters;
         params.dt = PHYSICS_DT as f32;
         params.num_solver_iterations = scenario.sim.substeps as usize;
-        // Recycled contacts kept stale normals while a box tilted on the peg (physics-model.md
-        // §1.5): recompute them in cells with a peg (small scenes). Elsewhere recycling saves a
-        // third of the step on a 168-box stack (narrow phase, measured with perf).
-        params.contact_recycling = scenario.pegs.is_empty();
+        // Contacts are recomputed every step, never recycled. Recycled contacts kept stale
+        // normals while a box tilted on the peg (physics-model.md §1.5), and in a rack the
+        // boxes thawed together after being frozen (`update_activity`) met on stale manifolds:
+        // in the planning benchmark cell a wave of 20-170 N contacts ran through 40 boxes at
+        // the 12th pick, with no arm near them, and pushed the stack 2-7 cm apart. Recycling
+        // saved a third of the step once; with freezing it saves 2 % (`bench twin`, 168 boxes:
+        // 10.2x against 10.0x, side by side).
+        params.contact_recycling = false;
         // The default 5 mm of allowed penetration per contact lets a 6-layer stack sink ~11 mm.
         params.normalized_allowed_linear_error = 0.0001;
         // Rapier's soft contacts (30 Hz, 60 Hz against fixed bodies, damping ratio 10) settle so
