@@ -644,7 +644,10 @@ pub const PULL_OUT_CLEARANCE: f64 = 0.10;
 /// The planner settings a depalletization in physics runs with: the study's, but a box that
 /// carries another is not picked before the boxes on it (`DepalOptions::respect_support`:
 /// pulled out from under them, it drags them along), and a box pulled out of its row is taken
-/// [`PULL_OUT_CLEARANCE`] past the load's front before it is carried off.
+/// [`PULL_OUT_CLEARANCE`] past the load's front before it is carried off. Front grasps keep the
+/// thesis' retreats (`FrontRetreat::OutThenUp`): `LiftThenOut` delivered 27 instead of 14 boxes
+/// on the benchmark cell it was tried on, and 269 instead of 281 on the 76-cell sample
+/// (docs/results/chapter1-physics.md).
 pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,

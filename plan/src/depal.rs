@@ -154,6 +154,23 @@ pub struct DepalOptions {
     /// leave a box sagging on its cup a few millimetres from its neighbours when the transport
     /// starts (docs/results/chapter1-physics.md).
     pub pull_out_clearance: f64,
+    /// How a box held by its front face leaves its row.
+    pub front_retreat: FrontRetreat,
+}
+
+/// The retreats tried for a box held by its front face, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrontRetreat {
+    /// Pull it out; where that is blocked, lift it straight up (the thesis' pipeline: any
+    /// straight retreat).
+    #[default]
+    OutThenUp,
+    /// Lift it 2 cm off its support, then pull it out; where that is blocked, pull it out.
+    /// Never straight up. In physics a box pulled out over a lower box drags that one out of
+    /// the rack by friction, and a box lifted straight up while it hangs back on the compliant
+    /// cup jams against its support and the box behind until the cup peels
+    /// (docs/results/chapter1-physics.md).
+    LiftThenOut,
 }
 
 impl Default for DepalOptions {
@@ -172,6 +189,7 @@ impl Default for DepalOptions {
             ready_near: None,
             respect_support: false,
             pull_out_clearance: 0.02,
+            front_retreat: FrontRetreat::OutThenUp,
         }
     }
 }
@@ -1110,6 +1128,7 @@ impl DepalCell {
                 remaining,
                 grasp.side,
                 self.opts.pull_out_clearance,
+                self.opts.front_retreat,
             ) {
                 // One straight line per segment, each from where the last one ended.
                 let mut states: Vec<Joints> = Vec::new();
@@ -1410,6 +1429,7 @@ fn retreat_moves(
     remaining: &[&SceneBox],
     side: GraspSide,
     clearance: f64,
+    front: FrontRetreat,
 ) -> Vec<(u8, Vec<Vector3<f64>>)> {
     let (lo, hi) = bounds(target);
     let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
@@ -1465,7 +1485,10 @@ fn retreat_moves(
         .map(|dist| (3, vec![Vector3::z() * RETREAT_LIFT, -Vector3::x() * dist]));
     let order = match side {
         GraspSide::Top => [up, lift_out],
-        GraspSide::Front => [out, up],
+        GraspSide::Front => match front {
+            FrontRetreat::OutThenUp => [out, up],
+            FrontRetreat::LiftThenOut => [lift_out, out],
+        },
         GraspSide::Left | GraspSide::Right => [up, out],
     };
     order.into_iter().flatten().collect()
@@ -1474,4 +1497,48 @@ fn retreat_moves(
 /// Run one spec end to end.
 pub fn run(spec: &DepalSpec, opts: &DepalOptions) -> Result<DepalResult, DepalError> {
     Ok(DepalCell::new(spec, opts)?.run())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene_box(name: &str, x: f64, z: f64) -> SceneBox {
+        SceneBox {
+            name: name.into(),
+            pallet: "rack".into(),
+            size: Vector3::new(0.24, 0.4, 0.32),
+            mass: 2.0,
+            world_from_box: Isometry3::translation(x, 0.0, z),
+            source: "test".into(),
+        }
+    }
+
+    #[test]
+    fn a_front_grasp_lifts_then_pulls_out_or_pulls_out_never_straight_up_with_lift_then_out() {
+        // A second-row box with the box behind it and nothing in front or above: every move is
+        // open.
+        let target = scene_box("target", 0.38, 0.16);
+        let behind = scene_box("behind", 0.63, 0.16);
+        let remaining = [&behind];
+        let kinds = |front| -> Vec<u8> {
+            retreat_moves(&target, &remaining, GraspSide::Front, 0.1, front)
+                .into_iter()
+                .map(|(k, _)| k)
+                .collect()
+        };
+        assert_eq!(kinds(FrontRetreat::OutThenUp), vec![2, 1]);
+        assert_eq!(kinds(FrontRetreat::LiftThenOut), vec![3, 2]);
+        // The lift comes first, 2 cm up, then the pull-out past the load's front.
+        let moves = retreat_moves(
+            &target,
+            &remaining,
+            GraspSide::Front,
+            0.1,
+            FrontRetreat::LiftThenOut,
+        );
+        let (_, segments) = &moves[0];
+        assert!((segments[0] - Vector3::z() * RETREAT_LIFT).norm() < 1e-12);
+        assert!(segments[1].x < -0.3, "{:?}", segments[1]);
+    }
 }

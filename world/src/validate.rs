@@ -124,26 +124,15 @@ impl<'a> Validator<'a> {
                     ));
                 }
             }
-            CellConfig::Table(table) => {
-                self.finite_pose("cell.table.robot_base", &table.robot_base)?;
-                let mut names = HashSet::new();
-                for (i, o) in table.obstacles.iter().enumerate() {
-                    let f = format!("cell.table.obstacles[{i}]");
-                    self.unique(&mut names, "solid", &o.name, &format!("{f}.name"))?;
-                    self.finite_pose(&format!("{f}.pose"), &o.pose)?;
-                    for (k, v) in o.size.iter().enumerate() {
-                        self.positive(&format!("{f}.size[{k}]"), *v)?;
-                    }
-                }
-                for (i, b) in table.boxes.iter().enumerate() {
-                    let f = format!("cell.table.boxes[{i}]");
-                    self.unique(&mut names, "box", &b.name, &format!("{f}.name"))?;
-                    self.finite_pose(&format!("{f}.pose"), &b.pose)?;
-                    for (k, v) in b.size.iter().enumerate() {
-                        self.positive(&format!("{f}.size[{k}]"), *v)?;
-                    }
-                    self.positive(&format!("{f}.mass"), b.mass)?;
-                }
+            CellConfig::Table(_) => {
+                return Err(self.invalid(
+                    "cell.table",
+                    "a table cell is built from a TAMP problem file, not written in a cell \
+                     scenario"
+                        .into(),
+                    "write the task as a TAMP problem (scenarios/tamp/README.md) and run it \
+                     with `palletwin run FILE`",
+                ));
             }
         }
         let mut names = HashSet::new();
