@@ -350,10 +350,18 @@ fn run_executes_a_tamp_problem_and_says_whether_its_goal_holds() {
         "{v}"
     );
     // Options of the other kind of file are refused, naming the option.
-    bad_input(
-        &["run", &culprit, "--robot", "rtde://127.0.0.1", "--json"],
-        "--robot",
+    // Over RTDE with nothing listening: the job fails (exit 1), one document.
+    let v = json_run(
+        &[
+            "run",
+            &culprit,
+            "--robot",
+            "rtde://127.0.0.1:43104",
+            "--json",
+        ],
+        1,
     );
+    assert_eq!(v["error"]["kind"], "job", "{v}");
     bad_input(&["run", &culprit, "--palletize", "--json"], "--palletize");
     bad_input(
         &[

@@ -1529,7 +1529,8 @@ mod tests {
         };
         assert_eq!(kinds(FrontRetreat::OutThenUp), vec![2, 1]);
         assert_eq!(kinds(FrontRetreat::LiftThenOut), vec![3, 2]);
-        // The lift comes first, 2 cm up, then the pull-out past the load's front.
+        // The lift comes first, 2 cm up, then the pull-out: clear of the box behind by the
+        // 10 cm clearance.
         let moves = retreat_moves(
             &target,
             &remaining,
@@ -1539,6 +1540,10 @@ mod tests {
         );
         let (_, segments) = &moves[0];
         assert!((segments[0] - Vector3::z() * RETREAT_LIFT).norm() < 1e-12);
-        assert!(segments[1].x < -0.3, "{:?}", segments[1]);
+        assert!(
+            (segments[1] + Vector3::x() * 0.1).norm() < 1e-9,
+            "{:?}",
+            segments[1]
+        );
     }
 }
