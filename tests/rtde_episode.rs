@@ -285,3 +285,75 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
     );
     assert!((pa - pb).norm() < 1e-6, "{pa:?} {pb:?}");
 }
+
+/// The whole benchmark cell (2 kg), in-process and over RTDE: the same boxes delivered, each
+/// within 2 mm. About 2 min in a release build, so not in CI:
+/// `cargo test --release --test rtde_episode -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn the_whole_benchmark_cell_delivers_the_same_boxes_over_rtde() {
+    use plan::depal::DepalSpec;
+    use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
+    let spec = DepalSpec {
+        robot: RobotModelId::Ur10,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpCentered,
+        pallet: RackSize::Medium,
+        h: 0.5,
+        d: 0.3,
+    };
+    let mut scenario = spec.scenario().unwrap();
+    for p in &mut scenario.pallets {
+        if let Some(l) = p.load.as_mut() {
+            l.box_mass = 2.0;
+        }
+    }
+    let cell = Cell::new(&scenario).unwrap();
+    let opts = episode::physical_depal_options();
+    let mut twin = Twin::build(&scenario).unwrap();
+    let (mut local, first) = episode::depal_controller(&cell, &opts).unwrap();
+    let report = episode::run(&mut twin, &cell, &mut local, &first, 4000.0, None).unwrap();
+    let config = ServeConfig {
+        speedup: 4.0,
+        version: [3, 15, 8, 0],
+        ..ServeConfig::ephemeral()
+    };
+    let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
+    let target = target_of(&server);
+    let (mut remote, _) = episode::depal_controller(&cell, &opts).unwrap();
+    let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
+    let report_rtde = episode::run(&mut robot, &cell, &mut remote, &first, 4000.0, None).unwrap();
+    drop(robot);
+    let served = server.shutdown();
+    let taken = |t: &Twin| -> Vec<(String, nalgebra::Vector3<f64>)> {
+        t.boxes()
+            .into_iter()
+            .filter(|b| b.taken)
+            .map(|b| (b.name, b.world_from_box.translation.vector))
+            .collect()
+    };
+    let (a, b) = (taken(&twin), taken(&served));
+    eprintln!(
+        "in-process: {:?} ({:?}), {} delivered; over RTDE: {:?} ({:?}), {} delivered",
+        report.outcome,
+        report.failure,
+        a.len(),
+        report_rtde.outcome,
+        report_rtde.failure,
+        b.len()
+    );
+    assert_eq!(
+        a.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        b.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x.1 - y.1).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "largest distance between the two placements: {:.3} mm",
+        worst * 1e3
+    );
+    assert!(worst < 0.002, "{:.2} mm", worst * 1e3);
+}
