@@ -164,8 +164,10 @@ fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
 
     // The thesis' tasks use a UR10: a CB3 controller (125 Hz), as `palletwin serve` reports.
+    // Twice real time: at 4x, with the other RTDE tests' servers beside it on two cores, a
+    // late client drifted past the follower's tracking limit.
     let config = ServeConfig {
-        speedup: 4.0,
+        speedup: 2.0,
         version: [3, 15, 8, 0],
         ..ServeConfig::ephemeral()
     };
@@ -204,12 +206,11 @@ fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
     }
 }
 
-/// The rack depalletization over RTDE (the planning benchmark cell, 2 kg cartons, its first
-/// two boxes): the mobile base is driven through `palletwin serve`'s dashboard, the same
-/// controller delivers the same boxes as in-process, each taken off the deposit spot within
-/// 2 mm of where the in-process one was.
-#[test]
-fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
+/// The planning benchmark cell (UR10, HC, CP-centered, medium pallet, h 0.5, d 0.3) with 2 kg
+/// cartons, depalletized by the same controller in-process and over RTDE (the mobile base
+/// driven through `palletwin serve`'s dashboard), at most `max_boxes` boxes: both reports and
+/// both twins.
+fn benchmark_cell_both_ways(max_boxes: Option<usize>) -> [(episode::EpisodeReport, Twin); 2] {
     use plan::depal::{DepalOptions, DepalSpec};
     use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
     let spec = DepalSpec {
@@ -228,18 +229,20 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
     }
     let cell = Cell::new(&scenario).unwrap();
     let opts = DepalOptions {
-        max_boxes: Some(2),
+        max_boxes,
         ..episode::physical_depal_options()
     };
+    let max_time = if max_boxes.is_some() { 200.0 } else { 4000.0 };
 
     let mut twin = Twin::build(&scenario).unwrap();
     let (mut local, first) = episode::depal_controller(&cell, &opts).unwrap();
-    let report = episode::run(&mut twin, &cell, &mut local, &first, 200.0, None).unwrap();
-    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
-    assert_eq!(report.boxes_delivered, Some(2), "{:?}", report.boxes);
+    let report = episode::run(&mut twin, &cell, &mut local, &first, max_time, None).unwrap();
 
+    // The thesis' UR10: a CB3 controller (125 Hz), as `palletwin serve` reports.
+    // Twice real time: at 4x, with the other RTDE tests' servers beside it on two cores, a
+    // late client drifted past the follower's tracking limit.
     let config = ServeConfig {
-        speedup: 4.0,
+        speedup: 2.0,
         version: [3, 15, 8, 0],
         ..ServeConfig::ephemeral()
     };
@@ -247,9 +250,29 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
     let target = target_of(&server);
     let (mut remote, _) = episode::depal_controller(&cell, &opts).unwrap();
     let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
-    let report_rtde = episode::run(&mut robot, &cell, &mut remote, &first, 200.0, None).unwrap();
+    let report_rtde = episode::run(&mut robot, &cell, &mut remote, &first, max_time, None).unwrap();
     drop(robot);
     let served = server.shutdown();
+    [(report, twin), (report_rtde, served)]
+}
+
+/// The boxes taken off the deposit spot, in scene order, with where they were taken.
+fn delivered(t: &Twin) -> Vec<(String, nalgebra::Vector3<f64>)> {
+    t.boxes()
+        .into_iter()
+        .filter(|b| b.taken)
+        .map(|b| (b.name, b.world_from_box.translation.vector))
+        .collect()
+}
+
+/// The rack depalletization over RTDE (the benchmark cell's first two boxes): the same
+/// controller delivers the same boxes as in-process, each taken off the deposit spot within
+/// 2 mm of where the in-process one was.
+#[test]
+fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
+    let [(report, twin), (report_rtde, served)] = benchmark_cell_both_ways(Some(2));
+    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+    assert_eq!(report.boxes_delivered, Some(2), "{:?}", report.boxes);
     assert_eq!(
         report_rtde.outcome,
         Outcome::Completed,
@@ -258,14 +281,7 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
     );
     // Over RTDE the client has no ground truth; the served twin does.
     assert_eq!(report_rtde.boxes_delivered, None);
-    let taken = |t: &Twin| -> Vec<(String, nalgebra::Vector3<f64>)> {
-        t.boxes()
-            .into_iter()
-            .filter(|b| b.taken)
-            .map(|b| (b.name, b.world_from_box.translation.vector))
-            .collect()
-    };
-    let (a, b) = (taken(&twin), taken(&served));
+    let (a, b) = (delivered(&twin), delivered(&served));
     assert_eq!(a.len(), 2, "{a:?}");
     assert_eq!(
         a.iter().map(|x| &x.0).collect::<Vec<_>>(),
@@ -287,52 +303,13 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
 }
 
 /// The whole benchmark cell (2 kg), in-process and over RTDE: the same boxes delivered, each
-/// within 2 mm. About 2 min in a release build, so not in CI:
+/// within 2 mm. About 4 min in a release build, so not in CI:
 /// `cargo test --release --test rtde_episode -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn the_whole_benchmark_cell_delivers_the_same_boxes_over_rtde() {
-    use plan::depal::DepalSpec;
-    use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
-    let spec = DepalSpec {
-        robot: RobotModelId::Ur10,
-        mount: MobileMount::Hc,
-        policy: BasePolicy::CpCentered,
-        pallet: RackSize::Medium,
-        h: 0.5,
-        d: 0.3,
-    };
-    let mut scenario = spec.scenario().unwrap();
-    for p in &mut scenario.pallets {
-        if let Some(l) = p.load.as_mut() {
-            l.box_mass = 2.0;
-        }
-    }
-    let cell = Cell::new(&scenario).unwrap();
-    let opts = episode::physical_depal_options();
-    let mut twin = Twin::build(&scenario).unwrap();
-    let (mut local, first) = episode::depal_controller(&cell, &opts).unwrap();
-    let report = episode::run(&mut twin, &cell, &mut local, &first, 4000.0, None).unwrap();
-    let config = ServeConfig {
-        speedup: 4.0,
-        version: [3, 15, 8, 0],
-        ..ServeConfig::ephemeral()
-    };
-    let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
-    let target = target_of(&server);
-    let (mut remote, _) = episode::depal_controller(&cell, &opts).unwrap();
-    let mut robot = UrRobot::connect(cell.model(), &target, UrOptions::default()).unwrap();
-    let report_rtde = episode::run(&mut robot, &cell, &mut remote, &first, 4000.0, None).unwrap();
-    drop(robot);
-    let served = server.shutdown();
-    let taken = |t: &Twin| -> Vec<(String, nalgebra::Vector3<f64>)> {
-        t.boxes()
-            .into_iter()
-            .filter(|b| b.taken)
-            .map(|b| (b.name, b.world_from_box.translation.vector))
-            .collect()
-    };
-    let (a, b) = (taken(&twin), taken(&served));
+    let [(report, twin), (report_rtde, served)] = benchmark_cell_both_ways(None);
+    let (a, b) = (delivered(&twin), delivered(&served));
     eprintln!(
         "in-process: {:?} ({:?}), {} delivered; over RTDE: {:?} ({:?}), {} delivered",
         report.outcome,

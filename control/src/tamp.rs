@@ -32,7 +32,7 @@ pub struct ExecutedAction {
     pub pick: bool,
     /// The object it handles.
     pub object: String,
-    /// How many skills of the sequence end with this action's last.
+    /// The number of skills in the sequence up to and including this action's last.
     skills_through: usize,
 }
 
@@ -43,7 +43,6 @@ pub struct ExecuteTampPlan {
     period: f64,
     actions: Vec<ExecutedAction>,
     plans: Vec<PlannedTcp>,
-    failure: Option<(String, String)>,
 }
 
 impl ExecuteTampPlan {
@@ -194,7 +193,6 @@ impl ExecuteTampPlan {
             period,
             actions,
             plans,
-            failure: None,
         })
     }
 
@@ -212,11 +210,6 @@ impl ExecuteTampPlan {
             .count()
     }
 
-    /// The skill that failed and why, if one did.
-    pub fn failure(&self) -> Option<&(String, String)> {
-        self.failure.as_ref()
-    }
-
     /// Skill starts with their times (s).
     pub fn log(&self) -> &[(f64, String)] {
         self.sequence.log()
@@ -231,12 +224,7 @@ impl ExecuteTampPlan {
     pub fn update(&mut self, obs: &Observation) -> Step {
         let step = self.sequence.update(obs, self.period);
         if let Step::Failed(why) = &step {
-            let label = self
-                .sequence
-                .current()
-                .map(|(l, _)| l.to_string())
-                .unwrap_or_default();
-            self.failure = Some((label.clone(), why.clone()));
+            let label = self.sequence.current().map_or("", |(l, _)| l);
             return Step::Failed(format!("{label}: {why}"));
         }
         step

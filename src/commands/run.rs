@@ -193,22 +193,7 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         return finish(args, &report);
     }
     let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
-    let recording_id = format!("{}-seed{}", scenario.name, scenario.seed);
-    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
-    if let Some(path) = &args.record {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| Failure::Input(format!("--record {}: {e}", path.display())))?;
-        }
-        observers.push(Box::new(
-            Recorder::to_file(path, &recording_id).map_err(Failure::Input)?,
-        ));
-    }
-    if let Some(url) = &args.viewer {
-        observers.push(Box::new(
-            Recorder::live(url.as_deref(), &recording_id).map_err(Failure::Input)?,
-        ));
-    }
+    let observers = recorders(args, &scenario)?;
     let bar = progress_bar(max_time, &scenario.name);
     let mut progress = Progress {
         bar,
@@ -236,6 +221,30 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         )?);
     }
     finish(args, &report)
+}
+
+/// The recorders `--record` and `--viewer` ask for, named after the scenario and its seed.
+fn recorders(
+    args: &RunArgs,
+    scenario: &world::Scenario,
+) -> Result<Vec<Box<dyn Observer>>, Failure> {
+    let recording_id = format!("{}-seed{}", scenario.name, scenario.seed);
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    if let Some(path) = &args.record {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::Input(format!("--record {}: {e}", path.display())))?;
+        }
+        observers.push(Box::new(
+            Recorder::to_file(path, &recording_id).map_err(Failure::Input)?,
+        ));
+    }
+    if let Some(url) = &args.viewer {
+        observers.push(Box::new(
+            Recorder::live(url.as_deref(), &recording_id).map_err(Failure::Input)?,
+        ));
+    }
+    Ok(observers)
 }
 
 /// Solve a TAMP problem and execute the plan on the twin with suction (thesis ch. 2 in
@@ -316,22 +325,7 @@ fn run_tamp(args: &RunArgs, path: &Path) -> Result<String, Failure> {
         return finish(args, &report);
     }
     let mut twin = Twin::build(&scenario).map_err(|e| Failure::Job(e.to_string()))?;
-    let recording_id = format!("{}-seed{}", scenario.name, seed);
-    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
-    if let Some(path) = &args.record {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| Failure::Input(format!("--record {}: {e}", path.display())))?;
-        }
-        observers.push(Box::new(
-            Recorder::to_file(path, &recording_id).map_err(Failure::Input)?,
-        ));
-    }
-    if let Some(url) = &args.viewer {
-        observers.push(Box::new(
-            Recorder::live(url.as_deref(), &recording_id).map_err(Failure::Input)?,
-        ));
-    }
+    let observers = recorders(args, &scenario)?;
     let mut progress = Progress {
         bar: progress_bar(max_time, &scenario.name),
         name: scenario.name.clone(),
