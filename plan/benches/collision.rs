@@ -1,49 +1,100 @@
-//! Collision checks per second (single thread): `scenarios/rack-medium.toml` (UR10 with the
-//! vacuum block on the mobile base before the medium rack, 112 boxes), random configurations
-//! within the joint limits, and around the arm's home (mostly free, so no early exit).
+//! The planner's hot path on the benchmark cell (UR10, HC mount, CP-centered base,
+//! medium rack, h 0.5 m, d 0.3 m, 112 boxes), in the collision model the planner extracts the
+//! first box in (`DepalCell::planning_model`), single thread:
+//! - `check/*`: one configuration per call, `in_collision` (fast stage, then parry for what it
+//!   cannot clear), `in_collision_exact` (parry behind a BVH, the checker before the fast
+//!   stage) and `in_collision_conservative` (the fast stage alone), on configurations
+//!   around the ready pose (mostly free, no early exit) and over the joint limits;
+//! - `motion_validation`: one edge of 1 rad (about 40 checked states) from the ready pose;
+//! - `extraction_query`: planning the first box's whole extraction (grasp IK, approach, pick,
+//!   retreat, transport), fresh memo.
+//!
 //! `cargo bench -p palletwin-plan --bench collision`
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use plan::depal::{DepalCell, DepalOptions, DepalSpec, Memo, SearchTimes};
+use plan::{RrtConfig, RrtConnect};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
+use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
+
+fn cell() -> DepalCell {
+    let spec = DepalSpec {
+        robot: RobotModelId::Ur10,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpCentered,
+        pallet: RackSize::Medium,
+        h: 0.5,
+        d: 0.3,
+    };
+    DepalCell::new(&spec, &DepalOptions::default()).unwrap()
+}
 
 fn bench(c: &mut Criterion) {
-    let (model, limits) = plan_bench_model();
+    let cell = cell();
+    let target = cell.first_target().unwrap();
+    let home = cell.home().unwrap();
+    let model = cell.planning_model(target).unwrap();
+    let robot = robots::RobotModel::load(RobotModelId::Ur10).unwrap();
+    let limits = robot.chain.limits();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let qs: Vec<robots::Joints> = (0..1024)
+    let random: Vec<robots::Joints> = (0..1024)
         .map(|_| std::array::from_fn(|i| rng.random_range(limits[i].lower..=limits[i].upper)))
         .collect();
-    let home = world::RobotModelId::Ur10.default_home();
     let near: Vec<robots::Joints> = (0..1024)
         .map(|_| std::array::from_fn(|i| home[i] + rng.random_range(-0.5..=0.5)))
         .collect();
-    for (name, set) in [
-        ("in_collision_random", &qs),
-        ("in_collision_near_home", &near),
-    ] {
+    for (name, set) in [("near_ready", &near), ("random", &random)] {
+        let colliding = set.iter().filter(|q| model.in_collision(q)).count();
+        eprintln!("{name}: {colliding} of {} colliding", set.len());
         let mut k = 0;
-        c.bench_function(name, |b| {
+        c.bench_function(&format!("check/{name}"), |b| {
             b.iter(|| {
                 k = (k + 1) % set.len();
                 black_box(model.in_collision(black_box(&set[k])))
             })
         });
+        let mut k = 0;
+        c.bench_function(&format!("check_exact/{name}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % set.len();
+                black_box(model.in_collision_exact(black_box(&set[k])))
+            })
+        });
+        let mut k = 0;
+        c.bench_function(&format!("check_conservative/{name}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % set.len();
+                black_box(model.in_collision_conservative(black_box(&set[k])))
+            })
+        });
     }
-}
-
-fn plan_bench_model() -> (plan::CollisionModel, [robots::JointLimit; 6]) {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/rack-medium.toml");
-    let scenario = world::Scenario::load(&path).unwrap();
-    let robot = robots::RobotModel::load(scenario.robot.model).unwrap();
-    let gripper = robots::EndEffector::new(world::GripperId::VacuumBlock, None);
-    let scene = world::Scene::build(&scenario);
-    let limits = robot.chain.limits();
-    (
-        plan::CollisionModel::new(&robot, Some(&gripper), &scene, 0.01),
-        limits,
-    )
+    let checker = RrtConnect::new(&model, limits);
+    let resolution = RrtConfig::default().edge_resolution;
+    let far = near
+        .iter()
+        .map(|q| std::array::from_fn(|i| home[i] + (q[i] - home[i]) * 2.0))
+        .find(|q: &robots::Joints| checker.segment_valid(&home, q, resolution))
+        .expect("a free edge from the ready pose");
+    eprintln!(
+        "motion_validation: {} checked states",
+        checker.edge_steps(&home, &far, resolution)
+    );
+    c.bench_function("motion_validation", |b| {
+        b.iter(|| black_box(checker.segment_valid(&home, black_box(&far), resolution)))
+    });
+    let removed = vec![false; 112];
+    let mut group = c.benchmark_group("extraction_query");
+    group.sample_size(10);
+    group.bench_function("first_box", |b| {
+        b.iter(|| {
+            let mut memo = Memo::default();
+            let mut times = SearchTimes::default();
+            black_box(cell.extract(target, &removed, &home, 1, &mut memo, &mut times))
+        })
+    });
+    group.finish();
 }
 
 criterion_group!(benches, bench);

@@ -17,6 +17,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use robots::{CollisionShape, DOF, EndEffector, Joints, KinematicChain, RobotModel};
+
+use crate::spheres::{self, FLANGE_FRAME, Frame, Frames, Grid, Kinematics, Obb, Sphere};
 use world::{Scene, Shape};
 
 /// The name collisions report for the held box.
@@ -152,8 +154,28 @@ impl RobotShape {
         };
     }
 
-    /// Whether this shape at `p` is within `margin` of `other` at `q`.
+    /// Whether this shape at `p` is within `margin` of `other` at `q`: a capsule or ball
+    /// against a cuboid in closed form, the rest by parry.
     fn within(&self, p: &Pose, other: &SharedShape, q: &Pose, margin: f64) -> bool {
+        if let Some(c) = other.as_cuboid() {
+            let cuboid_from_shape = q.inv_mul(p);
+            let h = c.half_extents;
+            if let Some(cap) = self.shape.as_capsule() {
+                let reach = cap.radius + margin;
+                let d2 = segment_box_distance_squared(
+                    cuboid_from_shape.transform_point(cap.segment.a),
+                    cuboid_from_shape.transform_point(cap.segment.b),
+                    h,
+                );
+                return d2 <= reach * reach;
+            }
+            if let Some(ball) = self.shape.as_ball() {
+                let reach = ball.radius + margin;
+                let c = cuboid_from_shape.translation;
+                let d = (c.abs() - h).max(Vector::ZERO);
+                return d.length_squared() <= reach * reach;
+            }
+        }
         match &self.inflated {
             Some(inflated) => query::intersection_test(p, inflated.as_ref(), q, other.as_ref())
                 .map_or(true, |i| i.intersecting),
@@ -281,6 +303,65 @@ fn segment_distance_squared(p1: Vector, q1: Vector, p2: Vector, q2: Vector) -> f
     (c1 - c2).length_squared()
 }
 
+/// Squared distance between the segment `a`-`b` and the box of half extents `h` about the
+/// origin (axes the frame's), exactly: the squared distance along the segment is a convex
+/// piecewise quadratic whose pieces end where the segment crosses a face plane; each piece's
+/// minimum is in closed form.
+fn segment_box_distance_squared(a: Vector, b: Vector, h: Vector) -> f64 {
+    let d = b - a;
+    // Breakpoints: where a coordinate crosses -h or +h, within (0, 1).
+    let mut ts = [0.0f64; 8];
+    let mut n = 0;
+    ts[n] = 0.0;
+    n += 1;
+    for i in 0..3 {
+        if d[i].abs() > 1e-15 {
+            for plane in [-h[i], h[i]] {
+                let t = (plane - a[i]) / d[i];
+                if t > 0.0 && t < 1.0 {
+                    ts[n] = t;
+                    n += 1;
+                }
+            }
+        }
+    }
+    ts[n] = 1.0;
+    n += 1;
+    ts[..n].sort_unstable_by(f64::total_cmp);
+    let at = |t: f64| {
+        let p = a + d * t;
+        (p.abs() - h).max(Vector::ZERO).length_squared()
+    };
+    let mut best = at(0.0).min(at(1.0));
+    for w in ts[..n].windows(2) {
+        let (t0, t1) = (w[0], w[1]);
+        if t1 - t0 <= 0.0 {
+            continue;
+        }
+        // On this piece each axis is below, inside or above the box throughout: the squared
+        // distance is the sum over the outside axes of (a_i + t d_i - face_i)^2.
+        let mid = a + d * ((t0 + t1) / 2.0);
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..3 {
+            let face = if mid[i] > h[i] {
+                h[i]
+            } else if mid[i] < -h[i] {
+                -h[i]
+            } else {
+                continue;
+            };
+            num -= (a[i] - face) * d[i];
+            den += d[i] * d[i];
+        }
+        if den > 0.0 {
+            best = best.min(at((num / den).clamp(t0, t1)));
+        } else {
+            best = best.min(at((t0 + t1) / 2.0));
+        }
+    }
+    best
+}
+
 /// Whether robot shapes `si` at `pi` and `sj` at `pj` are within `margin`: capsule pairs in
 /// closed form, a cuboid against the other's outline first, GJK for the rest.
 fn robot_pair_within(si: &RobotShape, pi: &Pose, sj: &RobotShape, pj: &Pose, margin: f64) -> bool {
@@ -304,7 +385,11 @@ fn robot_pair_within(si: &RobotShape, pi: &Pose, sj: &RobotShape, pj: &Pose, mar
     {
         return false;
     }
-    si.within(pi, &sj.shape, pj, margin)
+    if si.shape.as_cuboid().is_some() {
+        sj.within(pj, &si.shape, pi, margin)
+    } else {
+        si.within(pi, &sj.shape, pj, margin)
+    }
 }
 
 /// The non-adjacent link pairs (by body name) that can collide, found once per robot and end
@@ -422,6 +507,174 @@ pub struct CollisionModel {
     /// `environment_index` order): what a caller needs to know when a failed search would
     /// fail again once some solids are gone.
     hits: std::cell::RefCell<Option<Vec<usize>>>,
+    /// The fast, conservative stage in front of parry (`spheres`).
+    fast: Fast,
+}
+
+/// The fast stage's data: matrix kinematics, each robot primitive's spheres, each
+/// environment solid's oriented box and the grid over them.
+#[derive(Debug, Clone)]
+struct Fast {
+    kinematics: Kinematics,
+    /// Per robot primitive (parallel to `CollisionModel::shapes`).
+    prims: Vec<FastPrim>,
+    spheres: Vec<Sphere>,
+    /// Per environment solid (parallel to `CollisionModel::env`).
+    obbs: Vec<Obb>,
+    /// Built from the enabled solids by the first query after the solids changed; disabling
+    /// a solid keeps it (its entries are skipped), enabling one it lacks drops it.
+    grid: std::cell::OnceCell<Grid>,
+    /// The largest sphere radius any primitive gets.
+    max_radius: f64,
+    /// The largest bounding radius of an arm primitive's spheres (the held box's left out):
+    /// the grid's reach is it plus the margin, so each primitive is first tested whole.
+    max_bound: f64,
+}
+
+/// Most robot primitives whose centres a check keeps on the stack (more are placed per pair).
+const MAX_PRIMS: usize = 48;
+
+/// A robot primitive as the fast stage places it.
+#[derive(Debug, Clone)]
+struct FastPrim {
+    /// Index into [`Frames`].
+    frame: usize,
+    /// `frame_from_shape`.
+    frame_from_shape: Frame,
+    /// Range of its spheres in `Fast::spheres` (in the frame's coordinates).
+    spheres: std::ops::Range<usize>,
+    /// Radius about `frame_from_shape.t` of a ball holding its spheres.
+    bound: f64,
+    /// A capsule's segment ends (frame coordinates) and radius: capsule pairs are decided in
+    /// closed form.
+    capsule: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+}
+
+impl Fast {
+    fn new(chain: &KinematicChain, world_from_base: &Isometry3<f64>) -> Fast {
+        Fast {
+            kinematics: Kinematics::new(chain, world_from_base),
+            prims: Vec::new(),
+            spheres: Vec::new(),
+            obbs: Vec::new(),
+            grid: std::cell::OnceCell::new(),
+            max_radius: 0.0,
+            max_bound: 0.0,
+        }
+    }
+
+    /// Place the robot primitives' spheres; boxes get spheres no larger than the largest
+    /// capsule's or ball's (at least `MIN_BOX_SPHERE`).
+    fn set_robot(&mut self, shapes: &[RobotShape], held_body: Option<usize>) {
+        const MIN_BOX_SPHERE: f64 = 0.06;
+        let round = shapes
+            .iter()
+            .filter_map(|s| {
+                s.shape
+                    .as_capsule()
+                    .map(|c| c.radius)
+                    .or_else(|| s.shape.as_ball().map(|b| b.radius))
+            })
+            .fold(0.0f64, f64::max);
+        let box_limit = (round * spheres::CAPSULE_OVERSHOOT).max(MIN_BOX_SPHERE);
+        self.prims.clear();
+        self.spheres.clear();
+        for s in shapes {
+            let frame_from_shape = Frame::from_isometry(&s.mount_from_shape);
+            let start = self.spheres.len();
+            let mut capsule = None;
+            if let Some(c) = s.shape.as_capsule() {
+                let a = frame_from_shape.point(&vec3(c.segment.a));
+                let b = frame_from_shape.point(&vec3(c.segment.b));
+                self.spheres
+                    .extend(spheres::capsule_spheres(a, b, c.radius));
+                capsule = Some((a, b, c.radius));
+            } else if let Some(b) = s.shape.as_ball() {
+                self.spheres.push(Sphere {
+                    centre: frame_from_shape.t,
+                    radius: b.radius,
+                });
+            } else {
+                let h = box_half_extents(&s.shape);
+                self.spheres
+                    .extend(spheres::box_spheres(&frame_from_shape, h, box_limit));
+            }
+            let bound = self.spheres[start..]
+                .iter()
+                .map(|b| (b.centre - frame_from_shape.t).norm() + b.radius)
+                .fold(0.0, f64::max);
+            self.prims.push(FastPrim {
+                frame: match s.mount {
+                    Mount::Frame(k) => k,
+                    Mount::Flange => FLANGE_FRAME,
+                },
+                frame_from_shape,
+                spheres: start..self.spheres.len(),
+                bound,
+                capsule,
+            });
+        }
+        self.max_radius = self.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        self.max_bound = shapes
+            .iter()
+            .zip(&self.prims)
+            .filter(|(s, _)| Some(s.body) != held_body)
+            .map(|(_, p)| p.bound)
+            .fold(self.max_radius, f64::max);
+    }
+
+    /// Rebuild the boxes of the environment and drop the grid (after `set_robot`).
+    fn set_environment(&mut self, env: &[EnvShape]) {
+        self.obbs = env
+            .iter()
+            .map(|e| {
+                let world_from_shape = Frame::from_isometry(&pose_to_isometry(&e.pose));
+                Obb {
+                    box_from_world: world_from_shape.r.transpose(),
+                    centre: world_from_shape.t,
+                    half: box_half_extents(&e.shape),
+                }
+            })
+            .collect();
+        self.grid = std::cell::OnceCell::new();
+    }
+
+    /// The grid, built now if the solids changed since the last query.
+    fn grid(&self, env: &[EnvShape], margin: f64) -> &Grid {
+        self.grid.get_or_init(|| {
+            Grid::build(
+                &self.obbs,
+                |k| env[k].enabled,
+                self.max_radius.max(self.max_bound) + margin,
+            )
+        })
+    }
+}
+
+/// Half extents of the box that holds `shape` in its own frame (a cuboid's own; a cylinder's
+/// square prism, parry's axis y; anything else its local AABB about the origin).
+fn box_half_extents(shape: &SharedShape) -> Vector3<f64> {
+    if let Some(c) = shape.as_cuboid() {
+        vec3(c.half_extents)
+    } else if let Some(c) = shape.as_cylinder() {
+        Vector3::new(c.radius, c.half_height, c.radius)
+    } else {
+        let aabb = shape.compute_local_aabb();
+        vec3(aabb.mins.abs().max(aabb.maxs.abs()))
+    }
+}
+
+fn vec3(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// parry's pose to a nalgebra isometry.
+fn pose_to_isometry(p: &Pose) -> Isometry3<f64> {
+    let (t, r) = (p.translation, p.rotation);
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(t.x, t.y, t.z),
+        nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
 }
 
 impl CollisionModel {
@@ -472,7 +725,9 @@ impl CollisionModel {
             body_shapes: Vec::new(),
             body_self_shapes: Vec::new(),
             hits: std::cell::RefCell::new(None),
+            fast: Fast::new(&robot.chain, &scene.world_from_robot_base),
         };
+        model.fast.set_robot(&model.shapes, None);
         model.push_env(
             FLOOR,
             Isometry3::translation(0.0, 0.0, -FLOOR_HALF[2]),
@@ -508,6 +763,7 @@ impl CollisionModel {
                 self.body_self_shapes[s.body].push(i);
             }
         }
+        self.fast.set_environment(&self.env);
     }
 
     fn push_env(&mut self, name: &str, world_from_shape: Isometry3<f64>, shape: SharedShape) {
@@ -538,9 +794,17 @@ impl CollisionModel {
     /// grasped. Returns whether such a solid exists.
     pub fn set_enabled(&mut self, name: &str, enabled: bool) -> bool {
         let mut found = false;
-        for e in self.env.iter_mut().filter(|e| e.name == name) {
+        for (k, e) in self
+            .env
+            .iter_mut()
+            .enumerate()
+            .filter(|(_, e)| e.name == name)
+        {
             e.enabled = enabled;
             found = true;
+            if enabled && self.fast.grid.get().is_some_and(|g| !g.included[k]) {
+                self.fast.grid = std::cell::OnceCell::new();
+            }
         }
         found
     }
@@ -589,6 +853,17 @@ impl CollisionModel {
         self.held_body = Some(body);
         self.body_shapes.push(vec![self.shapes.len() - 1]);
         self.body_self_shapes.push(vec![self.shapes.len() - 1]);
+        self.refresh_robot();
+    }
+
+    /// Re-place the fast stage's robot spheres after the primitives changed; the grid is
+    /// rebuilt only when a sphere outgrew its reach.
+    fn refresh_robot(&mut self) {
+        let before = (self.fast.max_radius, self.fast.max_bound);
+        self.fast.set_robot(&self.shapes, self.held_body);
+        if (self.fast.max_radius, self.fast.max_bound) != before {
+            self.fast.grid = std::cell::OnceCell::new();
+        }
     }
 
     /// Drop the held box, if any.
@@ -599,6 +874,7 @@ impl CollisionModel {
             self.bodies.truncate(body);
             self.body_shapes.truncate(body);
             self.body_self_shapes.truncate(body);
+            self.refresh_robot();
         }
     }
 
@@ -690,13 +966,193 @@ impl CollisionModel {
 
     /// Whether any checked pair is within the margin at `q`. Early exit on the first hit;
     /// a non-finite `q` counts as colliding.
+    ///
+    /// The fast stage (spheres against oriented boxes, see `spheres`) clears most pairs; parry
+    /// decides the rest, so the answer is the exact model's.
     pub fn in_collision(&self, q: &Joints) -> bool {
+        self.check::<true>(q)
+    }
+
+    /// `in_collision` without the fast stage: parry on every pair the AABB broad phase (a
+    /// BVH over the environment) and the bounding-sphere pretests leave, as before the fast
+    /// stage existed. The same answer, slower; the reference the fast stage is measured
+    /// against (`cargo bench -p palletwin-plan --bench collision`).
+    pub fn in_collision_exact(&self, q: &Joints) -> bool {
         let mut hit = false;
         self.visit(q, &mut |_, _| {
             hit = true;
             false
         });
         hit
+    }
+
+    /// The fast stage alone: false means no checked pair is within the margin (the exact check
+    /// agrees); true means some pair may be (the exact check may still find it free). For
+    /// measuring the fast stage; planners use [`CollisionModel::in_collision`].
+    pub fn in_collision_conservative(&self, q: &Joints) -> bool {
+        self.check::<false>(q)
+    }
+
+    /// The check behind `in_collision` (`EXACT`: parry confirms what the spheres cannot clear)
+    /// and `in_collision_conservative`. Bodies in order, each primitive's spheres against the
+    /// solids of their grid cell, then the self pairs; the first hit ends it.
+    fn check<const EXACT: bool>(&self, q: &Joints) -> bool {
+        if !q.iter().all(|v| v.is_finite()) {
+            return true;
+        }
+        let fast = &self.fast;
+        let frames = fast.kinematics.frames(q);
+        let margin = self.margin;
+        let grid = fast.grid(&self.env, margin);
+        for (body_index, body) in self.bodies.iter().enumerate() {
+            if body.frame == 0 {
+                continue;
+            }
+            for &i in &self.body_shapes[body_index] {
+                let prim = &fast.prims[i];
+                let frame = &frames[prim.frame];
+                // The primitive whole first (VAMP's coarse sphere): most are far from all.
+                let whole = prim.bound + margin;
+                if whole <= grid.reach() {
+                    let centre = frame.point(&prim.frame_from_shape.t);
+                    if grid.clear(&centre, (whole as f32).next_up())
+                        && grid.global().iter().all(|e| {
+                            let k = e.solid as usize;
+                            !self.env[k].enabled
+                                || !fast.obbs[k].near_sphere(&centre, prim.bound, margin)
+                        })
+                    {
+                        continue;
+                    }
+                }
+                // Solids already handed to parry for this primitive (a few at most).
+                let mut tried = [u32::MAX; 8];
+                let mut n_tried = 0;
+                for sphere in &fast.spheres[prim.spheres.clone()] {
+                    let c = frame.point(&sphere.centre);
+                    // f32 rounded up: the bounds are rounded down, so nothing near is skipped.
+                    let reach = ((sphere.radius + margin) as f32).next_up();
+                    let (cell, global) = grid.near(&c, reach);
+                    // Cell entries come nearest first: the rest are out of reach.
+                    let in_reach = cell.iter().take_while(|e| e.distance <= reach);
+                    for entry in in_reach.chain(global) {
+                        let k = entry.solid;
+                        if !self.env[k as usize].enabled
+                            || !fast.obbs[k as usize].near_sphere(&c, sphere.radius, margin)
+                            || tried[..n_tried].contains(&k)
+                        {
+                            continue;
+                        }
+                        if !EXACT {
+                            return true;
+                        }
+                        if n_tried < tried.len() {
+                            tried[n_tried] = k;
+                            n_tried += 1;
+                        }
+                        if self.exact_env(i, &frames, k as usize) {
+                            if let Some(h) = self.hits.borrow_mut().as_mut() {
+                                h.push(k as usize);
+                            }
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        // World centres of the primitives' bounding spheres, for the self pairs' pretest.
+        let mut centres = [Vector3::zeros(); MAX_PRIMS];
+        let placed = fast.prims.len() <= MAX_PRIMS;
+        if placed {
+            for (c, p) in centres.iter_mut().zip(&fast.prims) {
+                *c = frames[p.frame].point(&p.frame_from_shape.t);
+            }
+        }
+        self.self_pairs.iter().any(|&(a, b)| {
+            let (la, lb) = self.pair_shapes(a, b);
+            la.iter().any(|&i| {
+                lb.iter().any(|&j| {
+                    let r = self.shapes[i].bound + self.shapes[j].bound + margin;
+                    let (ci, cj) = if placed {
+                        (centres[i], centres[j])
+                    } else {
+                        let (pi, pj) = (&fast.prims[i], &fast.prims[j]);
+                        (
+                            frames[pi.frame].point(&pi.frame_from_shape.t),
+                            frames[pj.frame].point(&pj.frame_from_shape.t),
+                        )
+                    };
+                    (ci - cj).norm_squared() <= r * r && self.self_pair::<EXACT>(i, j, &frames)
+                })
+            })
+        })
+    }
+
+    /// World pose of robot primitive `i` (parry's), from the fast stage's frames.
+    fn prim_pose(&self, i: usize, frames: &Frames) -> Pose {
+        let p = &self.fast.prims[i];
+        to_pose(&frames[p.frame].mul(&p.frame_from_shape).to_isometry())
+    }
+
+    /// The exact test of robot primitive `i` against environment solid `k`.
+    fn exact_env(&self, i: usize, frames: &Frames, k: usize) -> bool {
+        let (s, e) = (&self.shapes[i], &self.env[k]);
+        let pose = self.prim_pose(i, frames);
+        let centre = Vector3::new(pose.translation.x, pose.translation.y, pose.translation.z);
+        !(e.sphere_clear(&centre, s.bound, self.margin) || e.outline_clear(s, &pose, self.margin))
+            && s.within(&pose, &e.shape, &e.pose, self.margin)
+    }
+
+    /// Whether robot primitives `i` and `j` (bounding spheres overlapping) are within the
+    /// margin: capsules in closed form, others sphere against sphere, then (`EXACT`) parry.
+    fn self_pair<const EXACT: bool>(&self, i: usize, j: usize, frames: &Frames) -> bool {
+        let margin = self.margin;
+        let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
+        let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
+        if let (Some((ai, bi, ri)), Some((aj, bj, rj))) = (pi.capsule, pj.capsule) {
+            let r = ri + rj + margin;
+            let d2 = segment_distance_squared(
+                vector(fi.point(&ai)),
+                vector(fi.point(&bi)),
+                vector(fj.point(&aj)),
+                vector(fj.point(&bj)),
+            );
+            return d2 <= r * r;
+        }
+        let (si, sj) = (&self.shapes[i], &self.shapes[j]);
+        // A capsule against a cuboid (a link against the gripper or the held box): closed form.
+        for (cap, cap_frame, cuboid, cuboid_prim, cuboid_frame) in
+            [(pi, fi, sj, pj, fj), (pj, fj, si, pi, fi)]
+        {
+            if let (Some((a, b, r)), Some(c)) = (cap.capsule, cuboid.shape.as_cuboid()) {
+                let world_from_box = cuboid_frame.mul(&cuboid_prim.frame_from_shape);
+                let box_from_world = world_from_box.r.transpose();
+                let to_box = |v: &Vector3<f64>| {
+                    vector(box_from_world * (cap_frame.point(v) - world_from_box.t))
+                };
+                let reach = r + margin;
+                return segment_box_distance_squared(to_box(&a), to_box(&b), c.half_extents)
+                    <= reach * reach;
+            }
+        }
+        let spheres = &self.fast.spheres;
+        let near = spheres[pi.spheres.clone()].iter().any(|a| {
+            let ca = fi.point(&a.centre);
+            spheres[pj.spheres.clone()].iter().any(|b| {
+                let reach = a.radius + b.radius + margin;
+                (ca - fj.point(&b.centre)).norm_squared() <= reach * reach
+            })
+        });
+        if !near || !EXACT {
+            return near;
+        }
+        robot_pair_within(
+            si,
+            &self.prim_pose(i, frames),
+            sj,
+            &self.prim_pose(j, frames),
+            margin,
+        )
     }
 
     /// Every colliding pair at `q`: (robot body, environment solid or robot body). A non-finite
@@ -840,6 +1296,10 @@ fn sanitize_margin(margin: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+fn vector(v: Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
 }
 
 /// Parry distance; a pair parry cannot measure counts as touching (conservative).
@@ -1010,6 +1470,27 @@ mod tests {
             objects: Vec::new(),
             boxes: Vec::new(),
             world_from_deposit: None,
+        }
+    }
+
+    #[test]
+    fn segment_to_box_distance_matches_parry() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let h = Vector::new(0.3, 0.1, 0.2);
+        let cuboid = SharedShape::cuboid(h.x, h.y, h.z);
+        for _ in 0..5000 {
+            let mut p = || {
+                Vector::new(
+                    rng.random_range(-0.8..0.8),
+                    rng.random_range(-0.8..0.8),
+                    rng.random_range(-0.8..0.8),
+                )
+            };
+            let (a, b) = (p(), p());
+            let segment = SharedShape::segment(a, b);
+            let want = pair_distance(&Pose::IDENTITY, &segment, &Pose::IDENTITY, &cuboid);
+            let got = segment_box_distance_squared(a, b, h).sqrt();
+            assert!((got - want).abs() < 1e-9, "{a:?} {b:?}: {got} vs {want}");
         }
     }
 

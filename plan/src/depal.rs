@@ -692,6 +692,19 @@ impl DepalCell {
         model
     }
 
+    /// The collision model `extract` plans box `target` in when nothing is removed yet: the
+    /// mobile base placed for it by the policy, the target left out (it is the one grasped).
+    pub fn planning_model(&self, target: usize) -> Option<CollisionModel> {
+        let target_box = self.scene.boxes.get(target)?;
+        let scene = match self.spec.policy {
+            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
+            _ => self.scene.clone(),
+        };
+        let mut model = self.collision_model(&scene, &vec![false; scene.boxes.len()]);
+        model.set_enabled(&target_box.name, false);
+        Some(model)
+    }
+
     /// The scene with the mobile base at lateral offset `y`.
     fn scene_at(&self, y: f64) -> Scene {
         let mut scenario = self.scenario.clone();

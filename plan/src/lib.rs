@@ -22,6 +22,7 @@ pub mod constraint;
 pub mod depal;
 mod error;
 pub mod rrt;
+mod spheres;
 pub mod tamp;
 pub mod timing;
 

@@ -167,6 +167,10 @@ fn agrees_on_random_configurations(id: RobotModelId) {
         let got: BTreeSet<(String, String)> = model.collisions(&q).into_iter().collect();
         assert_eq!(got, expected, "configuration {k}: {q:?}");
         assert_eq!(model.in_collision(&q), !expected.is_empty(), "{q:?}");
+        // The fast stage alone is conservative: what it clears is clear.
+        if !model.in_collision_conservative(&q) {
+            assert!(expected.is_empty(), "cleared but {expected:?} at {q:?}");
+        }
         let d = model.distance(&q);
         assert!((d - min).abs() < 1e-9, "distance {d} vs {min} at {q:?}");
         colliding += usize::from(!expected.is_empty());

@@ -1,0 +1,151 @@
+//! The collision model's fast stage (spheres against oriented boxes in a grid) is conservative
+//! on random configurations of every robot in every cell kind: whenever it clears a
+//! configuration, the exact model (parry behind its own AABB broad phase, `collisions`) finds
+//! no pair within the margin; and `in_collision`, the fast stage with parry behind it, gives
+//! the exact answer. The share of configurations the fast stage alone rejects but the exact
+//! model accepts is printed (`cargo test -p palletwin-plan --test fast_stage -- --nocapture`).
+
+use nalgebra::{Isometry3, Vector3};
+use plan::depal::{DepalCell, DepalOptions, DepalSpec};
+use plan::{CollisionModel, HeldBox};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robots::{EndEffector, Joints, RobotModel};
+use world::tamp::TampProblem;
+use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
+
+/// Configurations per cell (half over the joint limits, half near the ready pose; every other
+/// one holding a box).
+const SAMPLES: usize = 400;
+
+struct Tally {
+    configurations: usize,
+    exact_free: usize,
+    rejected_but_free: usize,
+}
+
+fn compare(
+    label: &str,
+    model: &mut CollisionModel,
+    robot: &RobotModel,
+    ready: Joints,
+    seed: u64,
+) -> Tally {
+    let limits = robot.chain.limits();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let held = HeldBox {
+        flange_from_box: Isometry3::translation(0.0, 0.0, 0.25),
+        size: Vector3::new(0.3, 0.2, 0.24),
+    };
+    let mut tally = Tally {
+        configurations: 0,
+        exact_free: 0,
+        rejected_but_free: 0,
+    };
+    for k in 0..SAMPLES {
+        if k % 2 == 1 {
+            model.hold_box(held);
+        } else {
+            model.release_box();
+        }
+        let q: Joints = std::array::from_fn(|i| {
+            if k % 4 < 2 {
+                rng.random_range(limits[i].lower..=limits[i].upper)
+            } else {
+                ready[i] + rng.random_range(-0.8..=0.8)
+            }
+        });
+        let exact_free = model.collisions(&q).is_empty();
+        let cleared = !model.in_collision_conservative(&q);
+        assert!(
+            !cleared || exact_free,
+            "{label}: the fast stage cleared {q:?}, but {:?} are within the margin",
+            model.collisions(&q)
+        );
+        assert_eq!(model.in_collision(&q), !exact_free, "{label}: {q:?}");
+        assert_eq!(model.in_collision_exact(&q), !exact_free, "{label}: {q:?}");
+        tally.configurations += 1;
+        tally.exact_free += usize::from(exact_free);
+        tally.rejected_but_free += usize::from(exact_free && !cleared);
+    }
+    model.release_box();
+    tally
+}
+
+fn report(label: &str, t: &Tally) {
+    println!(
+        "{label:<40} {:>4} configurations, {:>4} free, {:>4} of them rejected by the fast stage alone ({:.1} %)",
+        t.configurations,
+        t.exact_free,
+        t.rejected_but_free,
+        100.0 * t.rejected_but_free as f64 / t.exact_free.max(1) as f64
+    );
+}
+
+#[test]
+fn the_fast_stage_is_conservative_for_every_robot_in_every_rack_cell() {
+    let (mut free, mut rejected) = (0, 0);
+    for robot_id in RobotModelId::ALL {
+        let robot = RobotModel::load(robot_id).unwrap();
+        for (mount, policy) in [
+            (MobileMount::Hc, BasePolicy::CpCentered),
+            (MobileMount::Vc, BasePolicy::CpFixed),
+            (MobileMount::Vrc, BasePolicy::CpShifted),
+        ] {
+            if mount != MobileMount::Hc && !robot_id.supports_vertical_mount() {
+                continue;
+            }
+            for pallet in [RackSize::Low, RackSize::High] {
+                let spec = DepalSpec {
+                    robot: robot_id,
+                    mount,
+                    policy,
+                    pallet,
+                    h: 0.5,
+                    d: 0.3,
+                };
+                let cell = DepalCell::new(&spec, &DepalOptions::default()).unwrap();
+                let Some(ready) = cell.home() else { continue };
+                let mut model = cell.planning_model(cell.first_target().unwrap()).unwrap();
+                let t = compare(&spec.label(), &mut model, &robot, ready, 7);
+                report(&spec.label(), &t);
+                free += t.exact_free;
+                rejected += t.rejected_but_free;
+            }
+        }
+    }
+    println!(
+        "rack cells: {rejected} of {free} free configurations rejected by the fast stage alone ({:.1} %)",
+        100.0 * rejected as f64 / free.max(1) as f64
+    );
+    assert!(
+        free > 500,
+        "{free} free configurations: too few to say anything"
+    );
+}
+
+#[test]
+fn the_fast_stage_is_conservative_in_the_cart_and_table_cells() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut scenarios: Vec<(String, world::Scenario)> = ["default.toml", "cart-heavy.toml"]
+        .iter()
+        .map(|f| {
+            let s = world::Scenario::load(&root.join("scenarios").join(f)).unwrap();
+            (f.to_string(), s)
+        })
+        .collect();
+    for task in ["transfer1", "extraction", "culprit", "regrasping"] {
+        let path = root.join(format!("scenarios/tamp/{task}.toml"));
+        let problem = TampProblem::load(&path).unwrap();
+        scenarios.push((task.to_string(), problem.scenario(1)));
+    }
+    for (label, scenario) in scenarios {
+        let robot = RobotModel::load(scenario.robot.model).unwrap();
+        let gripper = EndEffector::new(scenario.gripper.model, scenario.gripper.cup());
+        let scene = world::Scene::build(&scenario);
+        let mut model = CollisionModel::new(&robot, Some(&gripper), &scene, 0.01);
+        let t = compare(&label, &mut model, &robot, robot.id.default_home(), 8);
+        report(&label, &t);
+        assert!(t.exact_free > 10, "{label}: {} free", t.exact_free);
+    }
+}
