@@ -516,6 +516,10 @@ pub struct CollisionModel {
 #[derive(Debug, Clone)]
 struct Fast {
     kinematics: Kinematics,
+    /// Distance of each joint's origin from the previous frame's (m).
+    joint_lengths: [f64; DOF],
+    /// Distance of the flange from the last frame (m).
+    flange_length: f64,
     /// Per robot primitive (parallel to `CollisionModel::shapes`).
     prims: Vec<FastPrim>,
     spheres: Vec<Sphere>,
@@ -545,6 +549,10 @@ struct FastPrim {
     spheres: std::ops::Range<usize>,
     /// Radius about `frame_from_shape.t` of a ball holding its spheres.
     bound: f64,
+    /// Per joint, a bound on the distance of any point of its spheres from the joint's axis,
+    /// whatever the configuration (0 for joints it does not move with): moving the joints by
+    /// dq moves it by at most `sum(radii[i] * |dq[i]|)`.
+    radii: [f64; DOF],
     /// A capsule's segment ends (frame coordinates) and radius: capsule pairs are decided in
     /// closed form.
     capsule: Option<(Vector3<f64>, Vector3<f64>, f64)>,
@@ -554,6 +562,10 @@ impl Fast {
     fn new(chain: &KinematicChain, world_from_base: &Isometry3<f64>) -> Fast {
         Fast {
             kinematics: Kinematics::new(chain, world_from_base),
+            joint_lengths: std::array::from_fn(|i| {
+                chain.joints[i].origin.translation.vector.norm()
+            }),
+            flange_length: chain.flange_offset.translation.vector.norm(),
             prims: Vec::new(),
             spheres: Vec::new(),
             obbs: Vec::new(),
@@ -566,6 +578,8 @@ impl Fast {
     /// Place the robot primitives' spheres; boxes get spheres no larger than the largest
     /// capsule's or ball's (at least `MIN_BOX_SPHERE`).
     fn set_robot(&mut self, shapes: &[RobotShape], held_body: Option<usize>) {
+        let lengths = self.joint_lengths;
+        let flange = self.flange_length;
         const MIN_BOX_SPHERE: f64 = 0.06;
         let round = shapes
             .iter()
@@ -603,14 +617,25 @@ impl Fast {
                 .iter()
                 .map(|b| (b.centre - frame_from_shape.t).norm() + b.radius)
                 .fold(0.0, f64::max);
+            let (frame, local) = match s.mount {
+                Mount::Frame(k) => (k, frame_from_shape.t.norm() + bound),
+                Mount::Flange => (FLANGE_FRAME, frame_from_shape.t.norm() + bound + flange),
+            };
+            let last = frame.min(DOF);
+            // Joint i turns frame i + 1 about an axis through its origin.
+            let radii = std::array::from_fn(|i| {
+                if i < last {
+                    lengths[i + 1..last].iter().sum::<f64>() + local
+                } else {
+                    0.0
+                }
+            });
             self.prims.push(FastPrim {
-                frame: match s.mount {
-                    Mount::Frame(k) => k,
-                    Mount::Flange => FLANGE_FRAME,
-                },
+                frame,
                 frame_from_shape,
                 spheres: start..self.spheres.len(),
                 bound,
+                radii,
                 capsule,
             });
         }
@@ -1086,6 +1111,172 @@ impl CollisionModel {
                 })
             })
         })
+    }
+
+    /// How many states on each side of `q` along a straight joint-space edge are certainly
+    /// collision-free, the states being `step` apart (per joint, rad): the fast stage's lower
+    /// bound on each primitive's distance beyond the margin, against how far the primitive
+    /// can travel per step (its own joint radii; two primitives of a self pair approach by at
+    /// most the sum). 0 says nothing (`in_collision` decides); not finite `q`: 0.
+    pub fn certified_steps(&self, q: &Joints, step: &Joints) -> usize {
+        // Rounding slack on every bound (m).
+        const SLACK: f64 = 1e-9;
+        const UNBOUNDED: usize = usize::MAX / 4;
+        if !q.iter().all(|v| v.is_finite()) {
+            return 0;
+        }
+        let fast = &self.fast;
+        let frames = fast.kinematics.frames(q);
+        let margin = self.margin;
+        let grid = fast.grid(&self.env, margin);
+        let travel = |i: usize| -> f64 {
+            fast.prims[i]
+                .radii
+                .iter()
+                .zip(step)
+                .map(|(r, d)| r * d.abs())
+                .sum()
+        };
+        // States certified by a distance bound `d` for primitives travelling `t` per step.
+        let steps = |d: f64, t: f64| -> usize {
+            let room = d - margin - SLACK;
+            if room <= 0.0 {
+                0
+            } else if t <= 0.0 {
+                UNBOUNDED
+            } else {
+                (room / t).floor().min(UNBOUNDED as f64) as usize
+            }
+        };
+        // Solids not listed in a point's cell (or outside the grid) are farther than this.
+        let unlisted = grid.reach();
+        let global_distance = |c: &Vector3<f64>| {
+            grid.global()
+                .iter()
+                .filter(|e| self.env[e.solid as usize].enabled)
+                .map(|e| fast.obbs[e.solid as usize].distance_to_point(c))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut certified = UNBOUNDED;
+        for (body_index, body) in self.bodies.iter().enumerate() {
+            if body.frame == 0 {
+                continue;
+            }
+            for &i in &self.body_shapes[body_index] {
+                let t = travel(i);
+                // A distance at or above `enough` does not lower `certified`.
+                let enough = margin + SLACK + t * (certified as f64 + 1.0);
+                let prim = &fast.prims[i];
+                let frame = &frames[prim.frame];
+                let centre = frame.point(&prim.frame_from_shape.t);
+                // The primitive whole: its spheres lie within `bound` of its centre.
+                let cell_bound = f64::from(grid.nearest(&centre)).min(unlisted);
+                if cell_bound.min(global_distance(&centre)) - prim.bound >= enough {
+                    continue;
+                }
+                let mut lowest = f64::INFINITY;
+                for sphere in &fast.spheres[prim.spheres.clone()] {
+                    let c = frame.point(&sphere.centre);
+                    let mut best = unlisted.min(global_distance(&c)) - sphere.radius;
+                    let (cell, _) = grid.near(&c, f32::INFINITY);
+                    for entry in cell {
+                        if f64::from(entry.distance) - sphere.radius >= best.min(enough) {
+                            break;
+                        }
+                        let k = entry.solid as usize;
+                        if self.env[k].enabled {
+                            best = best.min(fast.obbs[k].distance_to_point(&c) - sphere.radius);
+                        }
+                    }
+                    lowest = lowest.min(best);
+                    if lowest <= margin {
+                        return 0;
+                    }
+                }
+                certified = certified.min(steps(lowest, t));
+            }
+        }
+        let mut centres = [Vector3::zeros(); MAX_PRIMS];
+        let placed = fast.prims.len() <= MAX_PRIMS;
+        if placed {
+            for (c, p) in centres.iter_mut().zip(&fast.prims) {
+                *c = frames[p.frame].point(&p.frame_from_shape.t);
+            }
+        }
+        for &(a, b) in &self.self_pairs {
+            let (la, lb) = self.pair_shapes(a, b);
+            for &i in la {
+                for &j in lb {
+                    // Joints before the lower primitive's frame carry both rigidly: only
+                    // those between the two frames move one relative to the other.
+                    let (pi, pj) = (&fast.prims[i], &fast.prims[j]);
+                    let (outer, inner) = if pi.frame >= pj.frame {
+                        (pi, pj)
+                    } else {
+                        (pj, pi)
+                    };
+                    let t: f64 = (inner.frame.min(DOF)..DOF)
+                        .map(|k| outer.radii[k] * step[k].abs())
+                        .sum();
+                    let enough = margin + SLACK + t * (certified as f64 + 1.0);
+                    let (ci, cj) = if placed {
+                        (centres[i], centres[j])
+                    } else {
+                        (
+                            frames[pi.frame].point(&pi.frame_from_shape.t),
+                            frames[pj.frame].point(&pj.frame_from_shape.t),
+                        )
+                    };
+                    if (ci - cj).norm() - self.shapes[i].bound - self.shapes[j].bound >= enough {
+                        continue;
+                    }
+                    certified = certified.min(steps(self.pair_distance_bound(i, j, &frames), t));
+                    if certified == 0 {
+                        return 0;
+                    }
+                }
+            }
+        }
+        certified
+    }
+
+    /// A lower bound on the distance between robot primitives `i` and `j`: capsule pairs and
+    /// capsule-cuboid pairs exactly, others by their spheres.
+    fn pair_distance_bound(&self, i: usize, j: usize, frames: &Frames) -> f64 {
+        let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
+        let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
+        if let (Some((ai, bi, ri)), Some((aj, bj, rj))) = (pi.capsule, pj.capsule) {
+            let d2 = segment_distance_squared(
+                vector(fi.point(&ai)),
+                vector(fi.point(&bi)),
+                vector(fj.point(&aj)),
+                vector(fj.point(&bj)),
+            );
+            return d2.sqrt() - ri - rj;
+        }
+        let (si, sj) = (&self.shapes[i], &self.shapes[j]);
+        for (cap, cap_frame, cuboid, cuboid_prim, cuboid_frame) in
+            [(pi, fi, sj, pj, fj), (pj, fj, si, pi, fi)]
+        {
+            if let (Some((a, b, r)), Some(c)) = (cap.capsule, cuboid.shape.as_cuboid()) {
+                let world_from_box = cuboid_frame.mul(&cuboid_prim.frame_from_shape);
+                let box_from_world = world_from_box.r.transpose();
+                let to_box = |v: &Vector3<f64>| {
+                    vector(box_from_world * (cap_frame.point(v) - world_from_box.t))
+                };
+                return segment_box_distance_squared(to_box(&a), to_box(&b), c.half_extents).sqrt()
+                    - r;
+            }
+        }
+        let spheres = &self.fast.spheres;
+        let mut best = f64::INFINITY;
+        for a in &spheres[pi.spheres.clone()] {
+            let ca = fi.point(&a.centre);
+            for b in &spheres[pj.spheres.clone()] {
+                best = best.min((ca - fj.point(&b.centre)).norm() - a.radius - b.radius);
+            }
+        }
+        best
     }
 
     /// World pose of robot primitive `i` (parry's), from the fast stage's frames.

@@ -280,27 +280,68 @@ impl<'a> RrtConnect<'a> {
     }
 
     /// Whether the straight segment from `a` (known free) to `b` is free at `resolution`:
-    /// the end first (most extensions fail there), then the states in between by bisection
-    /// (the midpoint, then the quarters, ...). The states are the same as in order, so is the
-    /// answer, but an obstacle across a long edge is found after a few checks, not half of them.
+    /// whether each of its `edge_steps` states is valid. The end first (most extensions fail
+    /// there), then the states in between by bisection (the midpoint, then the quarters, ...),
+    /// so an obstacle across a long edge is found after a few checks. A checked state's
+    /// clearance (`CollisionModel::clearance`, and the tilt left to the constraint's
+    /// tolerance) certifies the neighbours the robot reaches without using it up: those are
+    /// valid without a check of their own. The answer is that of checking every state.
     fn edge_free(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
         let n = self.edge_steps(a, b, resolution);
-        if !self.free(b) {
+        // Per state step: each joint's change, and the largest turn of any body (each joint
+        // turns what it carries by its own angle at most).
+        let step: Joints = std::array::from_fn(|i| (b[i] - a[i]) / n as f64);
+        let turn: f64 = step.iter().map(|d| d.abs()).sum();
+        let Some(m) = self.probe(b, &step, turn) else {
             return false;
-        }
-        let mut intervals = std::collections::VecDeque::from([(0, n)]);
-        while let Some((lo, hi)) = intervals.pop_front() {
-            if hi - lo < 2 {
+        };
+        // (lo, hi, last state lo certifies, first state hi certifies).
+        let mut intervals = std::collections::VecDeque::from([(0, n, 0, n.saturating_sub(m))]);
+        while let Some((lo, hi, lo_reach, hi_reach)) = intervals.pop_front() {
+            let (first, last) = (
+                (lo + 1).max(lo_reach + 1),
+                (hi - 1).min(hi_reach.wrapping_sub(1)),
+            );
+            if hi_reach == 0 || first > last || hi - lo < 2 {
                 continue;
             }
-            let mid = (lo + hi) / 2;
-            if !self.free(&lerp(a, b, mid as f64 / n as f64)) {
+            let mid = (first + last) / 2;
+            let Some(m) = self.probe(&lerp(a, b, mid as f64 / n as f64), &step, turn) else {
                 return false;
-            }
-            intervals.push_back((lo, mid));
-            intervals.push_back((mid, hi));
+            };
+            intervals.push_back((lo, mid, lo_reach, mid.saturating_sub(m)));
+            intervals.push_back((mid, hi, mid + m, hi_reach));
         }
         true
+    }
+
+    /// Check state `q` of an edge whose states are `step` (per joint) and at most `turn` rad
+    /// of any body's rotation apart: `None` when it is not valid, else how many states on
+    /// each side it certifies.
+    fn probe(&self, q: &Joints, step: &Joints, turn: f64) -> Option<usize> {
+        // Rounding slack on the tilt bound (rad).
+        const SLACK: f64 = 1e-9;
+        let mut certified = usize::MAX / 4;
+        if let Some(c) = self.constraint {
+            let tilt = c.tilt(q);
+            if tilt > c.tolerance() {
+                return None;
+            }
+            let room = c.tolerance() - tilt - SLACK;
+            certified = if room <= 0.0 {
+                0
+            } else if turn > 0.0 {
+                (room / turn).floor().min(certified as f64) as usize
+            } else {
+                certified
+            };
+        }
+        self.checks.set(self.checks.get() + 1);
+        let own = self.model.certified_steps(q, step);
+        if own == 0 {
+            return (!self.model.in_collision(q)).then_some(0);
+        }
+        Some(certified.min(own))
     }
 
     fn extend(&self, tree: &mut Tree, target: &Joints, cfg: &RrtConfig) -> Extend {

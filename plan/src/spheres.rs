@@ -212,6 +212,16 @@ impl Obb {
         dx * dx + dy * dy + dz * dz <= reach * reach
     }
 
+    /// Distance from the world point `c` to the box (0 inside).
+    #[inline]
+    pub fn distance_to_point(&self, c: &Vector3<f64>) -> f64 {
+        let p = self.box_from_world * (c - self.centre);
+        let dx = (p.x.abs() - self.half.x).max(0.0);
+        let dy = (p.y.abs() - self.half.y).max(0.0);
+        let dz = (p.z.abs() - self.half.z).max(0.0);
+        (dx * dx + dy * dy + dz * dz).sqrt()
+    }
+
     /// A lower bound on the distance from any point of the world AABB `lo`-`hi` to the box:
     /// exact for a box whose axes are the world's (most racks, pallets and boxes), else the
     /// distance from the AABB's centre less its half diagonal.
@@ -439,6 +449,14 @@ impl Grid {
             _ => &[],
         };
         (cell, &self.global)
+    }
+
+    /// A lower bound on the distance from `p` to the nearest solid listed in its cell
+    /// (infinite outside the grid or for an empty cell: then every grid solid is farther than
+    /// [`Grid::reach`]).
+    #[inline]
+    pub fn nearest(&self, p: &Vector3<f64>) -> f32 {
+        self.cell_of(p).map_or(f32::INFINITY, |c| self.nearest[c])
     }
 
     /// The solids too large for the grid, which every query tests.

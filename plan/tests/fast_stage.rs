@@ -2,7 +2,8 @@
 //! on random configurations of every robot in every cell kind: whenever it clears a
 //! configuration, the exact model (parry behind its own AABB broad phase, `collisions`) finds
 //! no pair within the margin; and `in_collision`, the fast stage with parry behind it, gives
-//! the exact answer. The share of configurations the fast stage alone rejects but the exact
+//! the exact answer; and the states its clearance certifies along an edge
+//! (`certified_steps`) are free. The share of configurations the fast stage alone rejects but the exact
 //! model accepts is printed (`cargo test -p palletwin-plan --test fast_stage -- --nocapture`).
 
 use nalgebra::{Isometry3, Vector3};
@@ -22,6 +23,8 @@ struct Tally {
     configurations: usize,
     exact_free: usize,
     rejected_but_free: usize,
+    /// Configurations whose clearance certified at least one neighbouring edge state.
+    certified_states: usize,
 }
 
 fn compare(
@@ -41,6 +44,7 @@ fn compare(
         configurations: 0,
         exact_free: 0,
         rejected_but_free: 0,
+        certified_states: 0,
     };
     for k in 0..SAMPLES {
         if k % 2 == 1 {
@@ -64,6 +68,26 @@ fn compare(
         );
         assert_eq!(model.in_collision(&q), !exact_free, "{label}: {q:?}");
         assert_eq!(model.in_collision_exact(&q), !exact_free, "{label}: {q:?}");
+        // What the clearance certifies along a random edge through q is free.
+        let step: Joints = std::array::from_fn(|_| rng.random_range(-0.01..=0.01));
+        let m = model.certified_steps(&q, &step);
+        if m > 0 {
+            assert!(
+                exact_free,
+                "{label}: {m} steps certified around a colliding {q:?}"
+            );
+            tally.certified_states += 1;
+            for k in [1, m.div_ceil(2), m].map(|k| k.min(400) as f64) {
+                for sign in [-1.0, 1.0] {
+                    let p: Joints = std::array::from_fn(|i| q[i] + sign * k * step[i]);
+                    assert!(
+                        model.collisions(&p).is_empty(),
+                        "{label}: {m} steps certified from {q:?} along {step:?}, but {:?} at {k}",
+                        model.collisions(&p)
+                    );
+                }
+            }
+        }
         tally.configurations += 1;
         tally.exact_free += usize::from(exact_free);
         tally.rejected_but_free += usize::from(exact_free && !cleared);
@@ -74,11 +98,12 @@ fn compare(
 
 fn report(label: &str, t: &Tally) {
     println!(
-        "{label:<40} {:>4} configurations, {:>4} free, {:>4} of them rejected by the fast stage alone ({:.1} %)",
+        "{label:<40} {:>4} configurations, {:>4} free, {:>4} of them rejected by the fast stage alone ({:.1} %), {:>4} certifying neighbours",
         t.configurations,
         t.exact_free,
         t.rejected_but_free,
-        100.0 * t.rejected_but_free as f64 / t.exact_free.max(1) as f64
+        100.0 * t.rejected_but_free as f64 / t.exact_free.max(1) as f64,
+        t.certified_states
     );
 }
 
