@@ -1025,8 +1025,13 @@ impl CollisionModel {
         if !q.iter().all(|v| v.is_finite()) {
             return true;
         }
+        self.check_at::<EXACT>(&self.fast.kinematics.frames(q))
+    }
+
+    /// `check` with the frames of the configuration placed.
+    fn check_at<const EXACT: bool>(&self, frames: &Frames) -> bool {
+        let frames = *frames;
         let fast = &self.fast;
-        let frames = fast.kinematics.frames(q);
         let margin = self.margin;
         let grid = fast.grid(&self.env, margin);
         for (body_index, body) in self.bodies.iter().enumerate() {
@@ -1119,23 +1124,38 @@ impl CollisionModel {
     /// can travel per step (its own joint radii; two primitives of a self pair approach by at
     /// most the sum). 0 says nothing (`in_collision` decides); not finite `q`: 0.
     pub fn certified_steps(&self, q: &Joints, step: &Joints) -> usize {
-        // Rounding slack on every bound (m).
-        const SLACK: f64 = 1e-9;
-        const UNBOUNDED: usize = usize::MAX / 4;
         if !q.iter().all(|v| v.is_finite()) {
             return 0;
         }
+        self.certified_steps_at(&self.fast.kinematics.frames(q), step)
+    }
+
+    /// A state of an edge whose states are `step` apart: `None` when it is in collision
+    /// (`in_collision`), else how many states on each side its clearance certifies
+    /// (`certified_steps`). One forward kinematics for both.
+    pub fn edge_state(&self, q: &Joints, step: &Joints) -> Option<usize> {
+        if !q.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let frames = self.fast.kinematics.frames(q);
+        match self.certified_steps_at(&frames, step) {
+            0 => (!self.check_at::<true>(&frames)).then_some(0),
+            m => Some(m),
+        }
+    }
+
+    fn certified_steps_at(&self, frames: &Frames, step: &Joints) -> usize {
+        // Rounding slack on every bound (m).
+        const SLACK: f64 = 1e-9;
+        const UNBOUNDED: usize = usize::MAX / 4;
+        let frames = *frames;
         let fast = &self.fast;
-        let frames = fast.kinematics.frames(q);
         let margin = self.margin;
         let grid = fast.grid(&self.env, margin);
+        let step_abs = step.map(f64::abs);
         let travel = |i: usize| -> f64 {
-            fast.prims[i]
-                .radii
-                .iter()
-                .zip(step)
-                .map(|(r, d)| r * d.abs())
-                .sum()
+            let r = &fast.prims[i].radii;
+            (0..DOF).map(|k| r[k] * step_abs[k]).sum()
         };
         // States certified by a distance bound `d` for primitives travelling `t` per step.
         let steps = |d: f64, t: f64| -> usize {
@@ -1151,11 +1171,13 @@ impl CollisionModel {
         // Solids not listed in a point's cell (or outside the grid) are farther than this.
         let unlisted = grid.reach();
         let global_distance = |c: &Vector3<f64>| {
-            grid.global()
-                .iter()
-                .filter(|e| self.env[e.solid as usize].enabled)
-                .map(|e| fast.obbs[e.solid as usize].distance_to_point(c))
-                .fold(f64::INFINITY, f64::min)
+            let mut d = f64::INFINITY;
+            for e in grid.global() {
+                if self.env[e.solid as usize].enabled {
+                    d = d.min(fast.obbs[e.solid as usize].distance_to_point(c));
+                }
+            }
+            d
         };
         let mut certified = UNBOUNDED;
         for (body_index, body) in self.bodies.iter().enumerate() {
@@ -1171,13 +1193,21 @@ impl CollisionModel {
                 let centre = frame.point(&prim.frame_from_shape.t);
                 // The primitive whole: its spheres lie within `bound` of its centre.
                 let cell_bound = f64::from(grid.nearest(&centre)).min(unlisted);
-                if cell_bound.min(global_distance(&centre)) - prim.bound >= enough {
+                let global = global_distance(&centre);
+                if cell_bound.min(global) - prim.bound >= enough {
                     continue;
                 }
+                // Far enough from the global solids as a whole: the spheres need not ask.
+                let global_enough = global - prim.bound >= enough;
                 let mut lowest = f64::INFINITY;
                 for sphere in &fast.spheres[prim.spheres.clone()] {
                     let c = frame.point(&sphere.centre);
-                    let mut best = unlisted.min(global_distance(&c)) - sphere.radius;
+                    let global = if global_enough {
+                        global - prim.bound + sphere.radius
+                    } else {
+                        global_distance(&c)
+                    };
+                    let mut best = unlisted.min(global) - sphere.radius;
                     let (cell, _) = grid.near(&c, f32::INFINITY);
                     for entry in cell {
                         if f64::from(entry.distance) - sphere.radius >= best.min(enough) {
@@ -1216,7 +1246,7 @@ impl CollisionModel {
                         (pj, pi)
                     };
                     let t: f64 = (inner.frame.min(DOF)..DOF)
-                        .map(|k| outer.radii[k] * step[k].abs())
+                        .map(|k| outer.radii[k] * step_abs[k])
                         .sum();
                     let enough = margin + SLACK + t * (certified as f64 + 1.0);
                     let (ci, cj) = if placed {

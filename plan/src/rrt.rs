@@ -180,10 +180,21 @@ impl Tree {
         }
     }
 
+    /// The first node nearest `target` (linear scan; a node is dropped as soon as the first
+    /// three joints already put it no nearer than the best so far).
     fn nearest(&self, target: &Joints) -> usize {
         let mut best = (f64::INFINITY, 0);
         for (i, q) in self.q.iter().enumerate() {
-            let d = squared_distance(q, target);
+            let near = (q[0] - target[0]).powi(2)
+                + (q[1] - target[1]).powi(2)
+                + (q[2] - target[2]).powi(2);
+            if near >= best.0 {
+                continue;
+            }
+            let d = near
+                + (q[3] - target[3]).powi(2)
+                + (q[4] - target[4]).powi(2)
+                + (q[5] - target[5]).powi(2);
             if d < best.0 {
                 best = (d, i);
             }
@@ -337,11 +348,7 @@ impl<'a> RrtConnect<'a> {
             };
         }
         self.checks.set(self.checks.get() + 1);
-        let own = self.model.certified_steps(q, step);
-        if own == 0 {
-            return (!self.model.in_collision(q)).then_some(0);
-        }
-        Some(certified.min(own))
+        Some(certified.min(self.model.edge_state(q, step)?))
     }
 
     fn extend(&self, tree: &mut Tree, target: &Joints, cfg: &RrtConfig) -> Extend {
