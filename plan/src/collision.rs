@@ -528,12 +528,17 @@ struct Fast {
     /// Built from the enabled solids by the first query after the solids changed; disabling
     /// a solid keeps it (its entries are skipped), enabling one it lacks drops it.
     grid: std::cell::OnceCell<Grid>,
+    /// Disabled solids the next grid keeps anyway (they were enabled again once).
+    keep: std::cell::RefCell<Vec<bool>>,
     /// The largest sphere radius any primitive gets.
     max_radius: f64,
     /// The largest bounding radius of an arm primitive's spheres (the held box's left out):
     /// the grid's reach is it plus the margin, so each primitive is first tested whole.
     max_bound: f64,
 }
+
+/// Largest primitive bound (m) the grid's reach is stretched to for the whole-primitive test.
+const MAX_COARSE_BOUND: f64 = 0.3;
 
 /// Most robot primitives whose centres a check keeps on the stack (more are placed per pair).
 const MAX_PRIMS: usize = 48;
@@ -570,6 +575,7 @@ impl Fast {
             spheres: Vec::new(),
             obbs: Vec::new(),
             grid: std::cell::OnceCell::new(),
+            keep: std::cell::RefCell::new(Vec::new()),
             max_radius: 0.0,
             max_bound: 0.0,
         }
@@ -662,17 +668,36 @@ impl Fast {
             })
             .collect();
         self.grid = std::cell::OnceCell::new();
+        self.keep.borrow_mut().clear();
     }
 
     /// The grid, built now if the solids changed since the last query.
     fn grid(&self, env: &[EnvShape], margin: f64) -> &Grid {
         self.grid.get_or_init(|| {
+            let keep = self.keep.borrow();
             Grid::build(
                 &self.obbs,
-                |k| env[k].enabled,
-                self.max_radius.max(self.max_bound) + margin,
+                |k| env[k].enabled || keep.get(k).copied().unwrap_or(false),
+                self.reach(margin),
             )
         })
+    }
+
+    /// The grid's reach: the largest sphere plus the margin, and enough for the whole-primitive
+    /// test of primitives up to [`MAX_COARSE_BOUND`] (larger ones go straight to their
+    /// spheres): a longer reach lengthens every cell's list.
+    fn reach(&self, margin: f64) -> f64 {
+        self.max_radius.max(self.max_bound.min(MAX_COARSE_BOUND)) + margin
+    }
+
+    /// Drop the grid because solid `k` came back: the next one keeps it (a solid toggled, like
+    /// the box being grasped, costs one rebuild, not one per toggle).
+    fn readmit(&mut self, k: usize, solids: usize) {
+        let mut keep = self.keep.borrow_mut();
+        keep.resize(solids, false);
+        keep[k] = true;
+        drop(keep);
+        self.grid = std::cell::OnceCell::new();
     }
 }
 
@@ -819,6 +844,7 @@ impl CollisionModel {
     /// grasped. Returns whether such a solid exists.
     pub fn set_enabled(&mut self, name: &str, enabled: bool) -> bool {
         let mut found = false;
+        let mut readmit = Vec::new();
         for (k, e) in self
             .env
             .iter_mut()
@@ -828,8 +854,11 @@ impl CollisionModel {
             e.enabled = enabled;
             found = true;
             if enabled && self.fast.grid.get().is_some_and(|g| !g.included[k]) {
-                self.fast.grid = std::cell::OnceCell::new();
+                readmit.push(k);
             }
+        }
+        for k in readmit {
+            self.fast.readmit(k, self.env.len());
         }
         found
     }
@@ -882,11 +911,11 @@ impl CollisionModel {
     }
 
     /// Re-place the fast stage's robot spheres after the primitives changed; the grid is
-    /// rebuilt only when a sphere outgrew its reach.
+    /// rebuilt only when its reach changes.
     fn refresh_robot(&mut self) {
-        let before = (self.fast.max_radius, self.fast.max_bound);
+        let before = self.fast.reach(self.margin);
         self.fast.set_robot(&self.shapes, self.held_body);
-        if (self.fast.max_radius, self.fast.max_bound) != before {
+        if self.fast.reach(self.margin) != before {
             self.fast.grid = std::cell::OnceCell::new();
         }
     }
@@ -929,6 +958,12 @@ impl CollisionModel {
             }
         }
         r
+    }
+
+    /// Build the fast stage's grid now (the first query would), over every solid present, so
+    /// that clones share it and solids disabled later only have their entries skipped.
+    pub fn prepare(&self) {
+        self.fast.grid(&self.env, self.margin);
     }
 
     /// Start recording the environment solids that queries find colliding (clears any record).
@@ -1063,8 +1098,7 @@ impl CollisionModel {
                     // f32 rounded up: the bounds are rounded down, so nothing near is skipped.
                     let reach = ((sphere.radius + margin) as f32).next_up();
                     let (cell, global) = grid.near(&c, reach);
-                    // Cell entries come nearest first: the rest are out of reach.
-                    let in_reach = cell.iter().take_while(|e| e.distance <= reach);
+                    let in_reach = cell.iter().filter(|e| e.distance <= reach);
                     for entry in in_reach.chain(global) {
                         let k = entry.solid;
                         if !self.env[k as usize].enabled
@@ -1179,7 +1213,10 @@ impl CollisionModel {
             }
             d
         };
-        let mut certified = UNBOUNDED;
+        // Certifying more than this many states per side saves little and would make every
+        // sphere measure its distance to solids far away.
+        const MOST: usize = 32;
+        let mut certified = MOST;
         for (body_index, body) in self.bodies.iter().enumerate() {
             if body.frame == 0 {
                 continue;
@@ -1211,7 +1248,7 @@ impl CollisionModel {
                     let (cell, _) = grid.near(&c, f32::INFINITY);
                     for entry in cell {
                         if f64::from(entry.distance) - sphere.radius >= best.min(enough) {
-                            break;
+                            continue;
                         }
                         let k = entry.solid as usize;
                         if self.env[k].enabled {

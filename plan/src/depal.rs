@@ -484,7 +484,14 @@ pub struct Memo {
     /// an obstacle) always keeps its growth; a transport search (the target is held, its slot
     /// empty) only when the attempt succeeds and the target leaves.
     roads: HashMap<Vec<u64>, RoadTree>,
+    /// Collision models with every box present, by `world_from_robot_base` (the few most
+    /// recent): an extraction clones one and leaves the removed boxes out, instead of
+    /// building the model and its fast stage's grid again.
+    models: Vec<(Vec<u64>, CollisionModel)>,
 }
+
+/// Collision models [`Memo`] keeps (each holds its grid; a base pose serves a column of boxes).
+const MODELS_KEPT: usize = 4;
 
 /// The last failure of one grasp candidate.
 #[derive(Debug, Clone)]
@@ -676,6 +683,29 @@ impl DepalCell {
 
     fn ik_all(&self, base_from_flange: &Isometry3<f64>) -> Vec<Joints> {
         self.robot.ik_all(base_from_flange, &self.ik_options())
+    }
+
+    /// `collision_model`, from a copy of the scene's model kept in `memo` (built with its
+    /// fast stage's grid the first time).
+    fn cached_model(&self, scene: &Scene, removed: &[bool], memo: &mut Memo) -> CollisionModel {
+        let key = road_key(&scene.world_from_robot_base, None);
+        let position = memo.models.iter().position(|(k, _)| *k == key);
+        let mut model = match position {
+            Some(i) => memo.models[i].1.clone(),
+            None => {
+                let model = self.collision_model(scene, &[]);
+                model.prepare();
+                if memo.models.len() >= MODELS_KEPT {
+                    memo.models.remove(0);
+                }
+                memo.models.push((key, model.clone()));
+                model
+            }
+        };
+        for (b, _) in scene.boxes.iter().zip(removed).filter(|(_, r)| **r) {
+            model.set_enabled(&b.name, false);
+        }
+        model
     }
 
     fn collision_model(&self, scene: &Scene, removed: &[bool]) -> CollisionModel {
@@ -987,7 +1017,7 @@ impl DepalCell {
             BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
             _ => self.scene.clone(),
         };
-        let mut model = self.collision_model(&scene, removed);
+        let mut model = self.cached_model(&scene, removed, memo);
         let mut checks = 0;
         if model.in_collision(home) {
             return (None, 1, vec![FailureStage::Pick]);

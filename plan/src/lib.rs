@@ -1,7 +1,8 @@
 //! palletwin's motion planning: the collision model of a robot, its end effector and a held box
-//! against a `world::Scene` (parry narrow phase behind an AABB broad phase, every query able to
-//! name what collided), and RRT-Connect in joint space with densely checked edges and random
-//! shortcutting.
+//! against a `world::Scene` (a conservative fast stage of spheres against oriented boxes in a
+//! grid, parry behind it for what the spheres cannot clear, every query able to name what
+//! collided), and RRT-Connect in joint space with densely checked edges (a checked state's
+//! clearance certifies its neighbours) and random shortcutting.
 //!
 //! ```
 //! use plan::{CollisionModel, RrtConfig, RrtConnect};

@@ -222,32 +222,42 @@ impl Obb {
         (dx * dx + dy * dy + dz * dz).sqrt()
     }
 
-    /// A lower bound on the distance from any point of the world AABB `lo`-`hi` to the box:
-    /// exact for a box whose axes are the world's (most racks, pallets and boxes), else the
-    /// distance from the AABB's centre less its half diagonal.
-    fn distance_to_aabb(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
-        let world_from_box = self.box_from_world.transpose();
-        let e = world_from_box.abs() * self.half;
-        let aligned = world_from_box
-            .iter()
-            .all(|v| v.abs() < 1e-12 || (v.abs() - 1.0).abs() < 1e-12);
-        if aligned {
-            let (a, b) = (self.centre - e, self.centre + e);
-            let gap = Vector3::from_fn(|i, _| (a[i] - hi[i]).max(lo[i] - b[i]).max(0.0));
-            gap.norm()
-        } else {
-            let c = (lo + hi) / 2.0;
-            let p = self.box_from_world * (c - self.centre);
-            let d = Vector3::from_fn(|i, _| (p[i].abs() - self.half[i]).max(0.0));
-            (d.norm() - (hi - lo).norm() / 2.0).max(0.0)
-        }
-    }
-
     /// World AABB of the box.
     fn aabb(&self) -> (Vector3<f64>, Vector3<f64>) {
         let world_from_box = self.box_from_world.transpose();
         let e = world_from_box.abs() * self.half;
         (self.centre - e, self.centre + e)
+    }
+}
+
+/// A box prepared for the grid's distance bounds.
+struct Bound<'a> {
+    obb: &'a Obb,
+    /// The world AABB when the box's axes are the world's (most racks, pallets and boxes).
+    aligned: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+impl Bound<'_> {
+    fn new(obb: &Obb) -> Bound<'_> {
+        let aligned = obb
+            .box_from_world
+            .iter()
+            .all(|v| v.abs() < 1e-12 || (v.abs() - 1.0).abs() < 1e-12)
+            .then(|| obb.aabb());
+        Bound { obb, aligned }
+    }
+
+    /// A lower bound on the distance from any point of the world AABB `lo`-`hi` to the box:
+    /// exact for an axis-aligned box, else the distance from the AABB's centre less its half
+    /// diagonal.
+    fn distance_to_aabb(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
+        if let Some((a, b)) = &self.aligned {
+            let gap = Vector3::from_fn(|i, _| (a[i] - hi[i]).max(lo[i] - b[i]).max(0.0));
+            gap.norm()
+        } else {
+            let c = (lo + hi) / 2.0;
+            (self.obb.distance_to_point(&c) - (hi - lo).norm() / 2.0).max(0.0)
+        }
     }
 }
 
@@ -366,7 +376,7 @@ impl Grid {
         ];
         let mut nearest = vec![f32::INFINITY; n_cells];
         for (k, a, b) in &ranges {
-            let solid = &solids[*k];
+            let solid = Bound::new(&solids[*k]);
             grid.for_cells(a, b, |c, (cell_lo, cell_hi)| {
                 let distance = round_down(solid.distance_to_aabb(&cell_lo, &cell_hi));
                 items[fill[c] as usize] = Entry {
@@ -375,14 +385,6 @@ impl Grid {
                 };
                 fill[c] += 1;
                 nearest[c] = nearest[c].min(distance);
-            });
-        }
-        // Nearest first: a query stops at the first entry beyond its reach.
-        for c in 0..n_cells {
-            items[offsets[c] as usize..offsets[c + 1] as usize].sort_unstable_by(|a, b| {
-                a.distance
-                    .total_cmp(&b.distance)
-                    .then(a.solid.cmp(&b.solid))
             });
         }
         grid.offsets = offsets;
@@ -438,8 +440,8 @@ impl Grid {
     }
 
     /// The solids that may be within `reach` (at most [`Grid::reach`]) of `p`: the entries of
-    /// its cell, nearest first (a caller stops at the first farther than `reach`; none outside
-    /// the grid or when the cell's nearest is farther), then the global ones.
+    /// its cell (a caller skips those whose distance bound exceeds `reach`; none outside the
+    /// grid or when the cell's nearest is farther), then the global ones.
     #[inline]
     pub fn near(&self, p: &Vector3<f64>, reach: f32) -> (&[Entry], &[Entry]) {
         let cell = match self.cell_of(p) {
