@@ -645,7 +645,13 @@ impl Fast {
                 capsule,
             });
         }
-        self.max_radius = self.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        // Every sphere is within the box limit (capsules' by their spacing, boxes' by their
+        // cuts): taking the limit keeps the grid's reach the same with a box held or not.
+        self.max_radius = self
+            .spheres
+            .iter()
+            .map(|s| s.radius)
+            .fold(box_limit, f64::max);
         self.max_bound = shapes
             .iter()
             .zip(&self.prims)

@@ -491,7 +491,7 @@ pub struct Memo {
 }
 
 /// Collision models [`Memo`] keeps (each holds its grid; a base pose serves a column of boxes).
-const MODELS_KEPT: usize = 4;
+const MODELS_KEPT: usize = 32;
 
 /// The last failure of one grasp candidate.
 #[derive(Debug, Clone)]
