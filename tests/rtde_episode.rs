@@ -7,6 +7,15 @@ use robots::ur::{UrOptions, UrRobot, UrTarget};
 use sim::Twin;
 use sim::virtual_ur::{ServeConfig, VirtualUr};
 
+/// The episodes over RTDE run one at a time: each client keeps a real-time servo loop, and
+/// three of them beside their in-process twins on two cores left a client late enough for a
+/// tracking error (0.02 rad) about once in five runs.
+static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn real_time() -> std::sync::MutexGuard<'static, ()> {
+    REAL_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// The default cart cell with one box on the source pallet, touched once on the peg (M2).
 fn scenario() -> world::Scenario {
     let mut s = world::default_scenario().unwrap();
@@ -36,6 +45,7 @@ fn target_of(server: &VirtualUr<Twin>) -> UrTarget {
 
 #[test]
 fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
+    let _one_at_a_time = real_time();
     let scenario = scenario();
     let cell = Cell::new(&scenario).unwrap();
 
@@ -141,6 +151,7 @@ fn a_client_planning_for_another_cell_is_refused() {
 /// same controller: the goal holds in both twins, every object within 2 mm of each other.
 #[test]
 fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
+    let _one_at_a_time = real_time();
     use plan::tamp::{Domain, DomainOptions, PlannerKind, ProtampConfig};
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/tamp/transfer1.toml");
@@ -270,6 +281,7 @@ fn delivered(t: &Twin) -> Vec<(String, nalgebra::Vector3<f64>)> {
 /// 2 mm of where the in-process one was.
 #[test]
 fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
+    let _one_at_a_time = real_time();
     let [(report, twin), (report_rtde, served)] = benchmark_cell_both_ways(Some(2));
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
     assert_eq!(report.boxes_delivered, Some(2), "{:?}", report.boxes);
@@ -308,6 +320,7 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
 #[test]
 #[ignore]
 fn the_whole_benchmark_cell_delivers_the_same_boxes_over_rtde() {
+    let _one_at_a_time = real_time();
     let [(report, twin), (report_rtde, served)] = benchmark_cell_both_ways(None);
     let (a, b) = (delivered(&twin), delivered(&served));
     eprintln!(
