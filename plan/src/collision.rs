@@ -1131,13 +1131,7 @@ impl CollisionModel {
             }
         }
         // World centres of the primitives' bounding spheres, for the self pairs' pretest.
-        let mut centres = [Vector3::zeros(); MAX_PRIMS];
-        let placed = fast.prims.len() <= MAX_PRIMS;
-        if placed {
-            for (c, p) in centres.iter_mut().zip(&fast.prims) {
-                *c = frames[p.frame].point(&p.frame_from_shape.t);
-            }
-        }
+        let (centres, placed) = self.prim_centres(&frames);
         self.self_pairs.iter().any(|&(a, b)| {
             let (la, lb) = self.pair_shapes(a, b);
             la.iter().any(|&i| {
@@ -1269,13 +1263,7 @@ impl CollisionModel {
                 certified = certified.min(steps(lowest, t));
             }
         }
-        let mut centres = [Vector3::zeros(); MAX_PRIMS];
-        let placed = fast.prims.len() <= MAX_PRIMS;
-        if placed {
-            for (c, p) in centres.iter_mut().zip(&fast.prims) {
-                *c = frames[p.frame].point(&p.frame_from_shape.t);
-            }
-        }
+        let (centres, placed) = self.prim_centres(&frames);
         for &(a, b) in &self.self_pairs {
             let (la, lb) = self.pair_shapes(a, b);
             for &i in la {
@@ -1313,9 +1301,10 @@ impl CollisionModel {
         certified
     }
 
-    /// A lower bound on the distance between robot primitives `i` and `j`: capsule pairs and
-    /// capsule-cuboid pairs exactly, others by their spheres.
-    fn pair_distance_bound(&self, i: usize, j: usize, frames: &Frames) -> f64 {
+    /// For a capsule pair, or a capsule and a cuboid (a link against the gripper or the held
+    /// box): the squared distance between their cores (segments, or segment and box) and the
+    /// radii to take off it, exactly. None for other pairs.
+    fn core_gap(&self, i: usize, j: usize, frames: &Frames) -> Option<(f64, f64)> {
         let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
         let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
         if let (Some((ai, bi, ri)), Some((aj, bj, rj))) = (pi.capsule, pj.capsule) {
@@ -1325,7 +1314,7 @@ impl CollisionModel {
                 vector(fj.point(&aj)),
                 vector(fj.point(&bj)),
             );
-            return d2.sqrt() - ri - rj;
+            return Some((d2, ri + rj));
         }
         let (si, sj) = (&self.shapes[i], &self.shapes[j]);
         for (cap, cap_frame, cuboid, cuboid_prim, cuboid_frame) in
@@ -1337,10 +1326,21 @@ impl CollisionModel {
                 let to_box = |v: &Vector3<f64>| {
                     vector(box_from_world * (cap_frame.point(v) - world_from_box.t))
                 };
-                return segment_box_distance_squared(to_box(&a), to_box(&b), c.half_extents).sqrt()
-                    - r;
+                let d2 = segment_box_distance_squared(to_box(&a), to_box(&b), c.half_extents);
+                return Some((d2, r));
             }
         }
+        None
+    }
+
+    /// A lower bound on the distance between robot primitives `i` and `j`: capsule pairs and
+    /// capsule-cuboid pairs exactly, others by their spheres.
+    fn pair_distance_bound(&self, i: usize, j: usize, frames: &Frames) -> f64 {
+        if let Some((d2, radii)) = self.core_gap(i, j, frames) {
+            return d2.sqrt() - radii;
+        }
+        let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
+        let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
         let spheres = &self.fast.spheres;
         let mut best = f64::INFINITY;
         for a in &spheres[pi.spheres.clone()] {
@@ -1350,6 +1350,19 @@ impl CollisionModel {
             }
         }
         best
+    }
+
+    /// World centres of the primitives' bounding spheres, when there are at most
+    /// [`MAX_PRIMS`] of them (the bool; else the caller places each itself).
+    fn prim_centres(&self, frames: &Frames) -> ([Vector3<f64>; MAX_PRIMS], bool) {
+        let mut centres = [Vector3::zeros(); MAX_PRIMS];
+        let placed = self.fast.prims.len() <= MAX_PRIMS;
+        if placed {
+            for (c, p) in centres.iter_mut().zip(&self.fast.prims) {
+                *c = frames[p.frame].point(&p.frame_from_shape.t);
+            }
+        }
+        (centres, placed)
     }
 
     /// World pose of robot primitive `i` (parry's), from the fast stage's frames.
@@ -1371,34 +1384,13 @@ impl CollisionModel {
     /// margin: capsules in closed form, others sphere against sphere, then (`EXACT`) parry.
     fn self_pair<const EXACT: bool>(&self, i: usize, j: usize, frames: &Frames) -> bool {
         let margin = self.margin;
+        if let Some((d2, radii)) = self.core_gap(i, j, frames) {
+            let reach = radii + margin;
+            return d2 <= reach * reach;
+        }
         let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
         let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
-        if let (Some((ai, bi, ri)), Some((aj, bj, rj))) = (pi.capsule, pj.capsule) {
-            let r = ri + rj + margin;
-            let d2 = segment_distance_squared(
-                vector(fi.point(&ai)),
-                vector(fi.point(&bi)),
-                vector(fj.point(&aj)),
-                vector(fj.point(&bj)),
-            );
-            return d2 <= r * r;
-        }
         let (si, sj) = (&self.shapes[i], &self.shapes[j]);
-        // A capsule against a cuboid (a link against the gripper or the held box): closed form.
-        for (cap, cap_frame, cuboid, cuboid_prim, cuboid_frame) in
-            [(pi, fi, sj, pj, fj), (pj, fj, si, pi, fi)]
-        {
-            if let (Some((a, b, r)), Some(c)) = (cap.capsule, cuboid.shape.as_cuboid()) {
-                let world_from_box = cuboid_frame.mul(&cuboid_prim.frame_from_shape);
-                let box_from_world = world_from_box.r.transpose();
-                let to_box = |v: &Vector3<f64>| {
-                    vector(box_from_world * (cap_frame.point(v) - world_from_box.t))
-                };
-                let reach = r + margin;
-                return segment_box_distance_squared(to_box(&a), to_box(&b), c.half_extents)
-                    <= reach * reach;
-            }
-        }
         let spheres = &self.fast.spheres;
         let near = spheres[pi.spheres.clone()].iter().any(|a| {
             let ca = fi.point(&a.centre);
