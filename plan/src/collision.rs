@@ -3,9 +3,11 @@
 //! robot against itself. A pair counts as colliding when its parry distance is at most the safety
 //! margin (touching or interpenetrating counts at margin 0).
 //!
-//! Broad phase: world AABBs loosened by the margin; narrow phase: parry's distance query on the
-//! exact primitives. Links that never move (on the base frame) are not checked against the
-//! environment: they sit on their mount by design.
+//! `in_collision` runs the conservative fast stage of `spheres` first and gives parry only the
+//! pairs it cannot clear (capsule or ball against cuboid in closed form); `collisions`,
+//! `distance` and `in_collision_exact` use world AABBs loosened by the margin in a BVH, then
+//! parry's queries on the exact primitives. Links that never move (on the base frame) are not
+//! checked against the environment: they sit on their mount by design.
 
 use nalgebra::{Isometry3, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
@@ -1071,7 +1073,6 @@ impl CollisionModel {
 
     /// `check` with the frames of the configuration placed.
     fn check_at<const EXACT: bool>(&self, frames: &Frames) -> bool {
-        let frames = *frames;
         let fast = &self.fast;
         let margin = self.margin;
         let grid = fast.grid(&self.env, margin);
@@ -1120,7 +1121,7 @@ impl CollisionModel {
                             tried[n_tried] = k;
                             n_tried += 1;
                         }
-                        if self.exact_env(i, &frames, k as usize) {
+                        if self.exact_env(i, frames, k as usize) {
                             if let Some(h) = self.hits.borrow_mut().as_mut() {
                                 h.push(k as usize);
                             }
@@ -1131,7 +1132,7 @@ impl CollisionModel {
             }
         }
         // World centres of the primitives' bounding spheres, for the self pairs' pretest.
-        let (centres, placed) = self.prim_centres(&frames);
+        let (centres, placed) = self.prim_centres(frames);
         self.self_pairs.iter().any(|&(a, b)| {
             let (la, lb) = self.pair_shapes(a, b);
             la.iter().any(|&i| {
@@ -1146,7 +1147,7 @@ impl CollisionModel {
                             frames[pj.frame].point(&pj.frame_from_shape.t),
                         )
                     };
-                    (ci - cj).norm_squared() <= r * r && self.self_pair::<EXACT>(i, j, &frames)
+                    (ci - cj).norm_squared() <= r * r && self.self_pair::<EXACT>(i, j, frames)
                 })
             })
         })
@@ -1182,7 +1183,6 @@ impl CollisionModel {
         // Rounding slack on every bound (m).
         const SLACK: f64 = 1e-9;
         const UNBOUNDED: usize = usize::MAX / 4;
-        let frames = *frames;
         let fast = &self.fast;
         let margin = self.margin;
         let grid = fast.grid(&self.env, margin);
@@ -1263,7 +1263,7 @@ impl CollisionModel {
                 certified = certified.min(steps(lowest, t));
             }
         }
-        let (centres, placed) = self.prim_centres(&frames);
+        let (centres, placed) = self.prim_centres(frames);
         for &(a, b) in &self.self_pairs {
             let (la, lb) = self.pair_shapes(a, b);
             for &i in la {
@@ -1291,7 +1291,7 @@ impl CollisionModel {
                     if (ci - cj).norm() - self.shapes[i].bound - self.shapes[j].bound >= enough {
                         continue;
                     }
-                    certified = certified.min(steps(self.pair_distance_bound(i, j, &frames), t));
+                    certified = certified.min(steps(self.pair_distance_bound(i, j, frames), t));
                     if certified == 0 {
                         return 0;
                     }

@@ -8,9 +8,10 @@
 //! spacing `s` holds the capsule), balls themselves, cuboids and cylinders the spheres
 //! circumscribing a grid of sub-boxes of their (bounding) box. Environment solids are tested
 //! as their bounding oriented boxes (a cylinder's is its square prism); each grid cell lists
-//! the solids whose world AABB, grown by the largest robot sphere and the margin, reaches the
-//! cell, so a sphere looks up the one cell of its centre. Solids larger than the grid's reach
-//! (the floor) are tested by every sphere.
+//! the solids whose world AABB, grown by the grid's reach (the largest robot sphere, or the
+//! largest primitive up to 0.3 m for the whole-primitive test, plus the margin), reaches the
+//! cell, with a lower bound on each one's distance from the cell, so a sphere looks up the one
+//! cell of its centre. Solids larger than 20 m (the floor) are tested by every query.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
