@@ -641,6 +641,26 @@ pub fn controller_for(cell: &Cell) -> Result<(Controller, String), String> {
 /// 2 cm left it to meet its neighbours (docs/results/chapter1-physics.md).
 pub const PULL_OUT_CLEARANCE: f64 = 0.10;
 
+/// Padding of the held box in the transport's collision checks, in physics (m): the planner's
+/// 2 mm margin is sized for the gripper's way into 5 mm gaps between boxes, and a box carried
+/// at speed on a compliant cup, a few millimetres off its plan, scraped the mobile base's deck
+/// and peeled (docs/results/chapter1-physics.md).
+pub const TRANSPORT_PADDING: f64 = 0.005;
+
+/// Height above the deposit spot at which a box is released, in physics (m): the study's 1 cm
+/// plus the sag of a box held by its face, whose far end the cup's 5 deg bend stop lowers by
+/// 0.24 m x sin 5 deg = 2.1 cm; at 1 cm such boxes met the deck on the way in and peeled
+/// (docs/results/chapter1-physics.md).
+pub const DEPOSIT_CLEARANCE: f64 = 0.035;
+
+/// How far a box held by a side face hangs on the rack cells' vacuum block (rad): the bend
+/// stop of its grasp joint in the twin (`sim::suction::GraspStiffness`), which a 2 kg box held
+/// 0.12 m off its centre already reaches (2.4 N m on 25 N m/rad).
+pub fn vacuum_block_sag() -> f64 {
+    let block = robots::EndEffector::new(world::GripperId::VacuumBlock, None);
+    sim::suction::GraspStiffness::for_gripper(&block).bend_stop
+}
+
 /// The planner settings a depalletization in physics runs with: the study's, but a box that
 /// carries another is not picked before the boxes on it (`DepalOptions::respect_support`:
 /// pulled out from under them, it drags them along), and a box pulled out of its row is taken
@@ -652,6 +672,10 @@ pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,
         pull_out_clearance: PULL_OUT_CLEARANCE,
+        front_retreat: plan::depal::FrontRetreat::OutOnly,
+        transport_padding: Some(TRANSPORT_PADDING),
+        deposit_clearance: DEPOSIT_CLEARANCE,
+        transport_sag: vacuum_block_sag(),
         ..Default::default()
     }
 }

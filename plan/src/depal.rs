@@ -156,6 +156,19 @@ pub struct DepalOptions {
     pub pull_out_clearance: f64,
     /// How a box held by its front face leaves its row.
     pub front_retreat: FrontRetreat,
+    /// Plan the transport with the held box at its true size grown by this much on every side
+    /// (m). The retreat starts with the box touching its support, so it is checked with the box
+    /// shrunk by the margin plus 1 mm; None (the study's setting, as its committed results were
+    /// made) keeps that shrunk box for the transport too, which lets a box pass 1 mm into the
+    /// top of a lower box or the mobile base. In physics such boxes scraped and peeled off
+    /// their cup (docs/results/chapter1-physics.md).
+    pub transport_padding: Option<f64>,
+    /// Height of the held box's bottom above the deposit surface where it is released (m).
+    pub deposit_clearance: f64,
+    /// Angle by which a box held by a side face hangs on its cup (rad): the transport checks
+    /// it turned this far about the grasp point, far end down, as a compliant cup holds it
+    /// under its weight. 0 (the study's setting): the box as grasped.
+    pub transport_sag: f64,
 }
 
 /// The retreats tried for a box held by its front face, in order.
@@ -171,6 +184,11 @@ pub enum FrontRetreat {
     /// cup jams against its support and the box behind until the cup peels
     /// (docs/results/chapter1-physics.md).
     LiftThenOut,
+    /// Pull it out, then lift it 4 cm clear of what it slid on; never lift it straight up out
+    /// of its row. A box held by its front face and lifted where it stands pivots about its
+    /// back edge on its support, and where a box stands behind it that edge jams against it
+    /// until the cup peels (docs/results/chapter1-physics.md).
+    OutOnly,
 }
 
 impl Default for DepalOptions {
@@ -190,6 +208,9 @@ impl Default for DepalOptions {
             respect_support: false,
             pull_out_clearance: 0.02,
             front_retreat: FrontRetreat::OutThenUp,
+            transport_padding: None,
+            deposit_clearance: 0.01,
+            transport_sag: 0.0,
         }
     }
 }
@@ -416,6 +437,8 @@ struct Grasp {
     flange_from_box: Isometry3<f64>,
     /// The face's outward normal in the robot base frame.
     normal_in_base: Vector3<f64>,
+    /// The world's down direction in the TCP frame at the grasp.
+    down_in_tcp: Vector3<f64>,
 }
 
 /// The stage at which one grasp candidate failed (counted per run, to explain the results).
@@ -1197,7 +1220,7 @@ impl DepalCell {
             }
             let retreat = retreat.ok_or(FailureStage::Retreat)?;
             let lifted = *retreat.waypoints.last().expect("a line has states");
-            // Deposit: the box level on the base's deposit pose, 1 cm above its top.
+            // Deposit: the box level on the base's deposit pose, `deposit_clearance` above it.
             let axis_in_flange = grasp.flange_from_box.rotation * Vector3::z();
             let up_in_base = base_from_world.rotation * Vector3::z();
             let constraint = UprightConstraint::new(
@@ -1256,7 +1279,33 @@ impl DepalCell {
                 path.waypoints.reverse();
                 path
             };
-            model.hold_box(held);
+            let transported = match self.opts.transport_padding {
+                Some(pad) => HeldBox {
+                    flange_from_box: sagged(
+                        &grasp.flange_from_box,
+                        &self.gripper.flange_from_tcp,
+                        &grasp.down_in_tcp,
+                        self.opts.transport_sag,
+                    ),
+                    size: target_box.size.add_scalar(2.0 * pad),
+                },
+                None => held,
+            };
+            model.hold_box(transported);
+            if self.opts.transport_padding.is_some() {
+                // The roots were checked with the shrunk box: check them and the transport's
+                // start again.
+                let checker = RrtConnect::new(model, limits);
+                valid_deposits.retain(|q| checker.valid(q));
+                let free = checker.valid(&lifted);
+                *checks += checker.collision_checks();
+                if valid_deposits.is_empty() {
+                    return Err(FailureStage::Deposit);
+                }
+                if !free {
+                    return Err(FailureStage::Retreat);
+                }
+            }
             let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
             let cfg = RrtConfig {
                 seed: seed.wrapping_add(1),
@@ -1266,7 +1315,7 @@ impl DepalCell {
                 shortcut_attempts: self.opts.shortcut_attempts,
                 ..RrtConfig::default()
             };
-            let transport_key = road_key(&world_from_base, Some(&held));
+            let transport_key = road_key(&world_from_base, Some(&transported));
             let mut transport_road = memo
                 .roads
                 .get(&transport_key)
@@ -1344,6 +1393,7 @@ impl DepalCell {
                     q,
                     flange_from_box,
                     normal_in_base: base_from_world.rotation * n,
+                    down_in_tcp: world_from_tcp.rotation.inverse() * -Vector3::z(),
                 });
             }
         }
@@ -1360,7 +1410,7 @@ impl DepalCell {
         let base_from_world = scene.world_from_robot_base.inverse();
         let mut out = Vec::new();
         for turn in 0..4 {
-            let world_from_box = Translation3::new(0.0, 0.0, 0.01)
+            let world_from_box = Translation3::new(0.0, 0.0, self.opts.deposit_clearance)
                 * world_from_deposit
                 * UnitQuaternion::from_axis_angle(
                     &Vector3::z_axis(),
@@ -1426,6 +1476,24 @@ fn carried_boxes(boxes: &[SceneBox]) -> Vec<Vec<usize>> {
         .collect()
 }
 
+/// `flange_from_box` with the box turned by `angle` about the TCP, its centre towards `down`
+/// (the world's down in the TCP frame): how a box held off its centre of mass hangs on a
+/// compliant cup. A box whose centre lies on the down line through the TCP stays.
+fn sagged(
+    flange_from_box: &Isometry3<f64>,
+    flange_from_tcp: &Isometry3<f64>,
+    down: &Vector3<f64>,
+    angle: f64,
+) -> Isometry3<f64> {
+    let tcp_from_box = flange_from_tcp.inverse() * flange_from_box;
+    let axis = tcp_from_box.translation.vector.cross(down);
+    if angle == 0.0 || axis.norm() < 1e-6 {
+        return *flange_from_box;
+    }
+    let turn = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+    flange_from_tcp * Isometry3::from_parts(Translation3::identity(), turn) * tcp_from_box
+}
+
 /// Half width of the neighbourhood `retreat_moves` looks at around the target (m).
 const RETREAT_NEIGHBOURHOOD: f64 = 0.3;
 
@@ -1458,8 +1526,14 @@ fn bounds(b: &SceneBox) -> (Vector3<f64>, Vector3<f64>) {
 /// Lift of the lift-then-pull-out retreat (m): off the support, below the shelf or box above.
 const RETREAT_LIFT: f64 = 0.02;
 
+/// Lift after a pull-out (m): out of its row a box has nothing above it but the shelf (the
+/// boxes in front of it are gone, and with them the boxes they carried), and 4 cm clear the
+/// far end of a box up to 0.38 m deep hanging 5 deg on its cup (`DepalOptions::transport_sag`)
+/// over what it slid on, with the 5 mm transport padding and the 2 mm margin.
+const OUT_LIFT: f64 = 0.04;
+
 /// Retreats for a box grasped on `side`, each a kind tag (for caching: 1 up, 2 out, 3 lift then
-/// out) and its straight segments as world displacements, in the order to try:
+/// out, 4 out then lift) and its straight segments as world displacements, in the order to try:
 /// - up until its bottom clears the boxes around it at its level;
 /// - out of the rack (-x) until it clears the load's front;
 /// - for top grasps, a 2 cm lift off the support and then out: under the shelf, or under the
@@ -1524,6 +1598,7 @@ fn retreat_moves(
         (!blocked).then(|| (hi.x - front + clearance).max(0.03))
     };
     let out = out_at(0.0).map(|dist| (2, vec![-Vector3::x() * dist]));
+    let out_lift = out_at(0.0).map(|dist| (4, vec![-Vector3::x() * dist, Vector3::z() * OUT_LIFT]));
     let lift_out = out_at(RETREAT_LIFT)
         .map(|dist| (3, vec![Vector3::z() * RETREAT_LIFT, -Vector3::x() * dist]));
     let order = match side {
@@ -1531,6 +1606,7 @@ fn retreat_moves(
         GraspSide::Front => match front {
             FrontRetreat::OutThenUp => [out, up],
             FrontRetreat::LiftThenOut => [lift_out, out],
+            FrontRetreat::OutOnly => [out_lift, None],
         },
         GraspSide::Left | GraspSide::Right => [up, out],
     };
@@ -1572,6 +1648,7 @@ mod tests {
         };
         assert_eq!(kinds(FrontRetreat::OutThenUp), vec![2, 1]);
         assert_eq!(kinds(FrontRetreat::LiftThenOut), vec![3, 2]);
+        assert_eq!(kinds(FrontRetreat::OutOnly), vec![4]);
         // The lift comes first, 2 cm up, then the pull-out: clear of the box behind by the
         // 10 cm clearance.
         let moves = retreat_moves(
@@ -1587,6 +1664,60 @@ mod tests {
             (segments[1] + Vector3::x() * 0.1).norm() < 1e-9,
             "{:?}",
             segments[1]
+        );
+    }
+
+    #[test]
+    fn out_only_pulls_out_then_lifts_and_never_lifts_a_front_grasp_where_it_stands() {
+        let target = scene_box("target", 0.38, 0.16);
+        let behind = scene_box("behind", 0.63, 0.16);
+        let moves = retreat_moves(
+            &target,
+            &[&behind],
+            GraspSide::Front,
+            0.1,
+            FrontRetreat::OutOnly,
+        );
+        assert_eq!(moves.len(), 1);
+        let (kind, segments) = &moves[0];
+        assert_eq!(*kind, 4);
+        assert!(
+            (segments[0] + Vector3::x() * 0.1).norm() < 1e-9,
+            "{segments:?}"
+        );
+        assert!((segments[1] - Vector3::z() * OUT_LIFT).norm() < 1e-12);
+        // A box in front at its level blocks the pull-out, and nothing is left to try.
+        let front = scene_box("front", 0.13, 0.16);
+        assert!(
+            retreat_moves(
+                &target,
+                &[&behind, &front],
+                GraspSide::Front,
+                0.1,
+                FrontRetreat::OutOnly
+            )
+            .is_empty()
+        );
+    }
+
+    #[test]
+    fn a_box_held_by_a_side_face_hangs_its_far_end_down_and_a_top_held_box_stays() {
+        // TCP 11 cm below the flange, z into the box; the box's centre 0.12 m further in.
+        let flange_from_tcp = Isometry3::translation(0.0, 0.0, 0.11);
+        let flange_from_box = Isometry3::translation(0.0, 0.0, 0.23);
+        let angle = 5f64.to_radians();
+        // Face grasp: the TCP's z is horizontal and world down is the TCP's +x.
+        let hung = sagged(&flange_from_box, &flange_from_tcp, &Vector3::x(), angle);
+        let c = hung.translation.vector;
+        assert!((c.x - 0.12 * angle.sin()).abs() < 1e-12, "{c:?}");
+        assert!((c.z - (0.11 + 0.12 * angle.cos())).abs() < 1e-12, "{c:?}");
+        assert!((hung.rotation.angle() - angle).abs() < 1e-12);
+        // Top grasp: down is the TCP's z, along the lever: nothing to turn.
+        let top = sagged(&flange_from_box, &flange_from_tcp, &Vector3::z(), angle);
+        assert_eq!(top, flange_from_box);
+        assert_eq!(
+            sagged(&flange_from_box, &flange_from_tcp, &Vector3::x(), 0.0),
+            flange_from_box
         );
     }
 }

@@ -39,6 +39,10 @@ const FIXED: Group = Group::GROUP_3;
 const CARDBOARD_FRICTION: f32 = 0.45;
 const WOOD_FRICTION: f32 = 0.45;
 const STEEL_FRICTION: f32 = 0.15;
+/// Radius of a cardboard box's edges (m): corrugated board bends round its folds. With sharp
+/// cuboid edges a box pulled out over the layer below caught the next box's back edge in the
+/// 5 mm gap and pushed it out of the rack (docs/results/chapter1-physics.md).
+const BOX_EDGE_RADIUS: f64 = 0.004;
 /// Corrugated board barely bounces.
 const BOX_RESTITUTION: f32 = 0.05;
 /// An arm or gripper collider this deep in fixed geometry raises a protective stop (m).
@@ -360,11 +364,13 @@ impl Twin {
                     .pose(to_pose(&b.world_from_box))
                     .can_sleep(scenario.sim.sleeping),
             );
+            let r = BOX_EDGE_RADIUS;
             let collider = world.insert_collider(
-                ColliderBuilder::cuboid(
-                    (b.size.x / 2.0) as f32,
-                    (b.size.y / 2.0) as f32,
-                    (b.size.z / 2.0) as f32,
+                ColliderBuilder::round_cuboid(
+                    (b.size.x / 2.0 - r) as f32,
+                    (b.size.y / 2.0 - r) as f32,
+                    (b.size.z / 2.0 - r) as f32,
+                    r as f32,
                 )
                 .mass_properties(MassProperties::new(
                     rapier3d::math::Vector::ZERO,
