@@ -4,7 +4,8 @@
 //! both counts, and an agreement table that classifies every box the physics run fell short by.
 //!
 //! Both runs plan with the physics settings (`episode::physical_depal_options`: a box carrying
-//! another is picked after it, and a box pulled out of its row goes 10 cm past the load), so
+//! another is picked after it, a box held by its front face is pulled out 10 cm past the load
+//! and then lifted, the transport keeps the held box's true size, padding and sag), so
 //! they plan the same extraction sequence as long as every box arrives: what differs is physics
 //! alone. The thesis protocol's own count (the study's settings) is kept beside them.
 

@@ -661,13 +661,15 @@ pub fn vacuum_block_sag() -> f64 {
     sim::suction::GraspStiffness::for_gripper(&block).bend_stop
 }
 
-/// The planner settings a depalletization in physics runs with: the study's, but a box that
-/// carries another is not picked before the boxes on it (`DepalOptions::respect_support`:
-/// pulled out from under them, it drags them along), and a box pulled out of its row is taken
-/// [`PULL_OUT_CLEARANCE`] past the load's front before it is carried off. Front grasps keep the
-/// thesis' retreats (`FrontRetreat::OutThenUp`): `LiftThenOut` delivered 27 instead of 14 boxes
-/// on the benchmark cell it was tried on, and 269 instead of 281 on the 76-cell sample
-/// (docs/results/chapter1-physics.md).
+/// The planner settings a depalletization in physics runs with: the study's, and what a
+/// suction gripper needs of the plan (docs/results/chapter1-physics.md):
+/// - a box that carries another is not picked before the boxes on it
+///   (`DepalOptions::respect_support`: pulled out from under them, it drags them along);
+/// - a box held by its front face is pulled out [`PULL_OUT_CLEARANCE`] past the load's front
+///   and then lifted, never lifted where it stands (`FrontRetreat::OutOnly`: lifted, it pivots
+///   on its support and jams against the box behind);
+/// - the transport is planned with the box at its true size plus [`TRANSPORT_PADDING`], hanging
+///   [`vacuum_block_sag`] on its cup, and released [`DEPOSIT_CLEARANCE`] above the deposit.
 pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,
