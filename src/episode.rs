@@ -682,6 +682,12 @@ pub fn physical_depal_options() -> plan::depal::DepalOptions {
     }
 }
 
+/// Speed scale of the rack episode's moves with nothing held: the 70 % the palletization
+/// cycle's empty transfers use (`control::PickAndProbe`). At 100 % a UR10 served over RTDE at
+/// 125 Hz left the benchmark cell's 10th pick 0.0203 rad off its trajectory, past the
+/// follower's 0.02 rad limit (twice, 2026-12-24); in-process it held.
+pub const RACK_FREE_SPEED: f64 = 0.7;
+
 /// The rack depalletization of a rack scenario with planner settings `opts` (e.g. a box limit):
 /// the base parked [`world::cell::PARKING_BACKOFF`] behind its placement, the plans of
 /// `plan::depal` executed by `control::Depalletize`. Returns the controller and the first box
@@ -704,7 +710,10 @@ pub fn depal_controller(
         depal,
         rack.world_from_parking(),
         period,
-        DepalSpeeds::default(),
+        DepalSpeeds {
+            free: RACK_FREE_SPEED,
+            ..DepalSpeeds::default()
+        },
     )?;
     Ok((Controller::Depal(Box::new(controller)), first))
 }

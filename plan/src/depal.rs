@@ -165,9 +165,10 @@ pub struct DepalOptions {
     pub transport_padding: Option<f64>,
     /// Height of the held box's bottom above the deposit surface where it is released (m).
     pub deposit_clearance: f64,
-    /// Angle by which a box held by a side face hangs on its cup (rad): the transport checks
-    /// it turned this far about the grasp point, far end down, as a compliant cup holds it
-    /// under its weight. 0 (the study's setting): the box as grasped.
+    /// Angle by which a box held by a side face hangs on its cup (rad): with
+    /// `transport_padding` set, the transport checks it turned this far about the grasp point,
+    /// far end down, as a compliant cup holds it under its weight. 0 (the study's setting): the
+    /// box as grasped.
     pub transport_sag: f64,
 }
 
