@@ -666,7 +666,7 @@ pub fn vacuum_block_sag() -> f64 {
 /// - a box that carries another is not picked before the boxes on it
 ///   (`DepalOptions::respect_support`: pulled out from under them, it drags them along);
 /// - a box held by its front face is pulled out [`PULL_OUT_CLEARANCE`] past the load's front
-///   and then lifted, never lifted where it stands (`FrontRetreat::OutOnly`: lifted, it pivots
+///   and then lifted, never lifted where it stands (`FrontRetreat::OutThenLift`: lifted, it pivots
 ///   on its support and jams against the box behind);
 /// - the transport is planned with the box at its true size plus [`TRANSPORT_PADDING`], hanging
 ///   [`vacuum_block_sag`] on its cup, and released [`DEPOSIT_CLEARANCE`] above the deposit.
@@ -674,10 +674,12 @@ pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,
         pull_out_clearance: PULL_OUT_CLEARANCE,
-        front_retreat: plan::depal::FrontRetreat::OutOnly,
-        transport_padding: Some(TRANSPORT_PADDING),
+        front_retreat: plan::depal::FrontRetreat::OutThenLift,
+        transport_box: Some(plan::depal::TransportBox {
+            padding: TRANSPORT_PADDING,
+            sag: vacuum_block_sag(),
+        }),
         deposit_clearance: DEPOSIT_CLEARANCE,
-        transport_sag: vacuum_block_sag(),
         ..Default::default()
     }
 }

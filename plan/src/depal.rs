@@ -156,20 +156,25 @@ pub struct DepalOptions {
     pub pull_out_clearance: f64,
     /// How a box held by its front face leaves its row.
     pub front_retreat: FrontRetreat,
-    /// Plan the transport with the held box at its true size grown by this much on every side
-    /// (m). The retreat starts with the box touching its support, so it is checked with the box
-    /// shrunk by the margin plus 1 mm; None (the study's setting, as its committed results were
-    /// made) keeps that shrunk box for the transport too, which lets a box pass 1 mm into the
-    /// top of a lower box or the mobile base. In physics such boxes scraped and peeled off
-    /// their cup (docs/results/chapter1-physics.md).
-    pub transport_padding: Option<f64>,
+    /// The held box the transport is checked with. The retreat starts with the box touching
+    /// its support, so it is checked with the box shrunk by the margin plus 1 mm; None (the
+    /// study's setting, as its committed results were made) keeps that shrunk box for the
+    /// transport too, which lets a box pass 1 mm into the top of a lower box or the mobile
+    /// base. In physics such boxes scraped and peeled off their cup
+    /// (docs/results/chapter1-physics.md).
+    pub transport_box: Option<TransportBox>,
     /// Height of the held box's bottom above the deposit surface where it is released (m).
     pub deposit_clearance: f64,
-    /// Angle by which a box held by a side face hangs on its cup (rad): with
-    /// `transport_padding` set, the transport checks it turned this far about the grasp point,
-    /// far end down, as a compliant cup holds it under its weight. 0 (the study's setting): the
-    /// box as grasped.
-    pub transport_sag: f64,
+}
+
+/// The held box as the transport checks it: as a compliant cup carries it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TransportBox {
+    /// Growth of the box's true size on every side (m).
+    pub padding: f64,
+    /// Angle by which a box held by a side face hangs on its cup (rad): the box turned this far
+    /// about the grasp point, far end down, as the cup holds it under its weight.
+    pub sag: f64,
 }
 
 /// The retreats tried for a box held by its front face, in order.
@@ -189,7 +194,7 @@ pub enum FrontRetreat {
     /// of its row. A box held by its front face and lifted where it stands pivots about its
     /// back edge on its support, and where a box stands behind it that edge jams against it
     /// until the cup peels (docs/results/chapter1-physics.md).
-    OutOnly,
+    OutThenLift,
 }
 
 impl Default for DepalOptions {
@@ -209,9 +214,8 @@ impl Default for DepalOptions {
             respect_support: false,
             pull_out_clearance: 0.02,
             front_retreat: FrontRetreat::OutThenUp,
-            transport_padding: None,
+            transport_box: None,
             deposit_clearance: 0.01,
-            transport_sag: 0.0,
         }
     }
 }
@@ -1280,20 +1284,20 @@ impl DepalCell {
                 path.waypoints.reverse();
                 path
             };
-            let transported = match self.opts.transport_padding {
-                Some(pad) => HeldBox {
+            let transported = match self.opts.transport_box {
+                Some(t) => HeldBox {
                     flange_from_box: sagged(
                         &grasp.flange_from_box,
                         &self.gripper.flange_from_tcp,
                         &grasp.down_in_tcp,
-                        self.opts.transport_sag,
+                        t.sag,
                     ),
-                    size: target_box.size.add_scalar(2.0 * pad),
+                    size: target_box.size.add_scalar(2.0 * t.padding),
                 },
                 None => held,
             };
             model.hold_box(transported);
-            if self.opts.transport_padding.is_some() {
+            if self.opts.transport_box.is_some() {
                 // The roots were checked with the shrunk box: check them and the transport's
                 // start again.
                 let checker = RrtConnect::new(model, limits);
@@ -1529,7 +1533,7 @@ const RETREAT_LIFT: f64 = 0.02;
 
 /// Lift after a pull-out (m): out of its row a box has nothing above it but the shelf (the
 /// boxes in front of it are gone, and with them the boxes they carried), and 4 cm clear the
-/// far end of a box up to 0.38 m deep hanging 5 deg on its cup (`DepalOptions::transport_sag`)
+/// far end of a box up to 0.38 m deep hanging 5 deg on its cup (`TransportBox::sag`)
 /// over what it slid on, with the 5 mm transport padding and the 2 mm margin.
 const OUT_LIFT: f64 = 0.04;
 
@@ -1599,7 +1603,9 @@ fn retreat_moves(
         (!blocked).then(|| (hi.x - front + clearance).max(0.03))
     };
     let out = out_at(0.0).map(|dist| (2, vec![-Vector3::x() * dist]));
-    let out_lift = out_at(0.0).map(|dist| (4, vec![-Vector3::x() * dist, Vector3::z() * OUT_LIFT]));
+    let out_lift = out
+        .as_ref()
+        .map(|(_, pull)| (4, vec![pull[0], Vector3::z() * OUT_LIFT]));
     let lift_out = out_at(RETREAT_LIFT)
         .map(|dist| (3, vec![Vector3::z() * RETREAT_LIFT, -Vector3::x() * dist]));
     let order = match side {
@@ -1607,7 +1613,7 @@ fn retreat_moves(
         GraspSide::Front => match front {
             FrontRetreat::OutThenUp => [out, up],
             FrontRetreat::LiftThenOut => [lift_out, out],
-            FrontRetreat::OutOnly => [out_lift, None],
+            FrontRetreat::OutThenLift => [out_lift, None],
         },
         GraspSide::Left | GraspSide::Right => [up, out],
     };
@@ -1649,7 +1655,7 @@ mod tests {
         };
         assert_eq!(kinds(FrontRetreat::OutThenUp), vec![2, 1]);
         assert_eq!(kinds(FrontRetreat::LiftThenOut), vec![3, 2]);
-        assert_eq!(kinds(FrontRetreat::OutOnly), vec![4]);
+        assert_eq!(kinds(FrontRetreat::OutThenLift), vec![4]);
         // The lift comes first, 2 cm up, then the pull-out: clear of the box behind by the
         // 10 cm clearance.
         let moves = retreat_moves(
@@ -1669,7 +1675,7 @@ mod tests {
     }
 
     #[test]
-    fn out_only_pulls_out_then_lifts_and_never_lifts_a_front_grasp_where_it_stands() {
+    fn out_then_lift_pulls_out_then_lifts_and_never_lifts_a_front_grasp_where_it_stands() {
         let target = scene_box("target", 0.38, 0.16);
         let behind = scene_box("behind", 0.63, 0.16);
         let moves = retreat_moves(
@@ -1677,7 +1683,7 @@ mod tests {
             &[&behind],
             GraspSide::Front,
             0.1,
-            FrontRetreat::OutOnly,
+            FrontRetreat::OutThenLift,
         );
         assert_eq!(moves.len(), 1);
         let (kind, segments) = &moves[0];
@@ -1695,7 +1701,7 @@ mod tests {
                 &[&behind, &front],
                 GraspSide::Front,
                 0.1,
-                FrontRetreat::OutOnly
+                FrontRetreat::OutThenLift
             )
             .is_empty()
         );
