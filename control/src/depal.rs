@@ -2,8 +2,9 @@
 //! its parking pose to its placement, and box after box `plan::depal` plans the extraction
 //! (grasp side, approach, retreat, level transport to the deposit spot) which the skills then
 //! execute: follow the pick path, vacuum on, approach until DI1 (part present), press the last
-//! millimetres if needed, check DI1 before lifting, retreat and carry with DI1 watched, blow
-//! off at the deposit, then a planned move back to the ready pose. Under CP-centered the base
+//! millimetres if needed, check DI1 before lifting, retreat and carry with DI1 watched, lower
+//! the box onto the deposit until the force-torque sensor feels it rest, blow off, then a
+//! planned move back to the ready pose. Under CP-centered the base
 //! drives to each box's placement with the arm at the ready pose.
 //!
 //! The controller sees only observations: what it knows of the boxes is the scene it was
@@ -18,7 +19,7 @@ use plan::{JointPath, Limits};
 use robots::{Joints, Observation, io};
 
 use crate::motion::{Routine, Step};
-use crate::skill::{PathMove, Sequence, Skill};
+use crate::skill::{GuardedLower, PathMove, Sequence, Skill};
 
 /// Speed scales (a speed slider on the arm's limits: speeds times s, accelerations times s^2)
 /// of the parts of an extraction. Choices, not calibrated: slow near the boxes, and a carry
@@ -136,6 +137,14 @@ const PRESS_DEPTH: f64 = 0.008;
 const PRESS_SPEED: f64 = 0.02;
 /// Blow-off time at the deposit before the vacuum is switched off (s).
 const RELEASE_TIME: f64 = 0.5;
+/// The guarded lowering onto the deposit (`skill::GuardedLower`): how far past the planned
+/// release height it may go (m), its peak speed (m/s), the settle before it (s) and the force
+/// change read as the box resting (N: 3 sigma of one sensor sample, 6 sigma of the mean of
+/// four; a 2 kg box weighs 19.6 N). Choices, not calibrated.
+const LOWER_PAST: f64 = 0.015;
+const LOWER_SPEED: f64 = 0.05;
+const LOWER_SETTLE: f64 = 0.3;
+const CONTACT_FORCE: f64 = 5.0;
 
 impl Depalletize {
     /// A controller for `cell`, the base parked at `world_from_parking`, the arm's control
@@ -290,6 +299,15 @@ impl Depalletize {
         let approach = self.scaled(self.speeds.approach);
         let retreat = self.scaled(self.speeds.retreat);
         let carry = self.scaled(self.speeds.carry);
+        let down_in_base = e.world_from_base.rotation.inverse() * -Vector3::z();
+        let lower = GuardedLower::new(
+            self.cell.robot.clone(),
+            down_in_base,
+            self.cell.options().deposit_clearance + LOWER_PAST,
+            LOWER_SPEED,
+            LOWER_SETTLE,
+            CONTACT_FORCE,
+        );
         seq = seq
             .then(
                 format!("{name} pick"),
@@ -337,6 +355,7 @@ impl Depalletize {
                     PathMove::new(e.transport.clone(), carry).requiring_input(io::DI_PART_PRESENT),
                 ),
             )
+            .then(format!("{name} lower"), Skill::Lower(lower))
             .then(
                 format!("{name} blow off"),
                 Skill::Outputs(1 << io::DO_BLOW_OFF),

@@ -18,5 +18,6 @@ pub use depal::{AttemptOutcome, BoxAttempt, DepalSpeeds, Depalletize, PlannedTcp
 pub use follow::FollowTrajectory;
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
 pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};
+pub use skill::GuardedLower;
 pub use tamp::{ExecuteTampPlan, ExecutedAction};
 pub use transfer::{Transfer, TransferPlanner};

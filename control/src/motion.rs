@@ -61,6 +61,8 @@ pub struct CartesianMove {
     start: Isometry3<f64>,
     end: Isometry3<f64>,
     duration: f64,
+    /// Smoothstep timing (rest to rest, no step in speed) instead of a constant speed.
+    eased: bool,
     started_at: Option<f64>,
 }
 
@@ -75,8 +77,19 @@ impl CartesianMove {
             start,
             end,
             duration,
+            eased: false,
             started_at: None,
         }
+    }
+
+    /// A move from `start` to `end` that starts and ends at rest, timed by a smoothstep
+    /// (3s^2 - 2s^3) with a peak speed of `peak_speed` m/s: no step in speed, so a held load
+    /// is not jerked (a guarded move that reads the force-torque sensor needs that).
+    pub fn eased(start: Isometry3<f64>, end: Isometry3<f64>, peak_speed: f64) -> CartesianMove {
+        // The smoothstep's peak speed is 1.5 times its mean.
+        let mut mv = CartesianMove::new(start, end, peak_speed / 1.5);
+        mv.eased = true;
+        mv
     }
 
     /// Where the line is at time `t` after its start.
@@ -85,6 +98,11 @@ impl CartesianMove {
             (t / self.duration).clamp(0.0, 1.0)
         } else {
             1.0
+        };
+        let s = if self.eased {
+            s * s * (3.0 - 2.0 * s)
+        } else {
+            s
         };
         self.start.lerp_slerp(&self.end, s)
     }

@@ -2,7 +2,7 @@
 //! wait for the part-present input, press onto a face, drive the mobile base), run one after
 //! the other by a [`Sequence`]. Written against `Robot` observations and commands only.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Translation3, Vector3};
 
 use plan::{JointPath, Limits, time_parameterize};
 use robots::{Command, Joints, Observation, RobotModel};
@@ -96,6 +96,106 @@ fn joint_gap(a: &Joints, b: &Joints) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Lower the held load straight down until it rests on something, read on the force-torque
+/// sensor: a place onto a surface the arm does not release over (a box let go above its
+/// deposit falls, and lands where the fall takes it). The arm holds still for `settle`
+/// seconds and takes the mean force along the vertical over the second half as the load's
+/// tare, then lowers the flange by up to `depth` along `down` (smoothstep-timed, so the load
+/// is not jerked), and stops once the mean of the last [`GuardedLower::WINDOW`] readings
+/// departs from the tare by `threshold`. A robot without a force sensor (the kinematic
+/// backend reports a zero wrench) lowers the whole depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuardedLower {
+    model: Box<RobotModel>,
+    down: Vector3<f64>,
+    depth: f64,
+    peak_speed: f64,
+    settle: f64,
+    threshold: f64,
+    since: Option<f64>,
+    tare: Vec<f64>,
+    line: Option<(CartesianMove, f64)>,
+    recent: Vec<f64>,
+    touched: Option<f64>,
+}
+
+impl GuardedLower {
+    /// Readings averaged for the contact test: 4 periods bring the sensor's 1.7 N noise
+    /// (`sim::ft`) to 0.8 N.
+    pub const WINDOW: usize = 4;
+    /// Share of the tare the surface must take before the load counts as resting: a box that
+    /// hangs tilted on its cup meets the surface with one edge first, and let go there it
+    /// tips flat by itself, landing where the tipping takes it.
+    pub const REST_SHARE: f64 = 0.7;
+
+    /// Lower by up to `depth` (m) along `down` (a unit vector, base frame), peak speed
+    /// `peak_speed` (m/s), after `settle` s at rest; contact is a change of `threshold` N.
+    pub fn new(
+        model: RobotModel,
+        down: Vector3<f64>,
+        depth: f64,
+        peak_speed: f64,
+        settle: f64,
+        threshold: f64,
+    ) -> GuardedLower {
+        GuardedLower {
+            model: Box::new(model),
+            down: down.try_normalize(1e-12).unwrap_or_else(|| -Vector3::z()),
+            depth,
+            peak_speed,
+            settle,
+            threshold,
+            since: None,
+            tare: Vec::new(),
+            line: None,
+            recent: Vec::new(),
+            touched: None,
+        }
+    }
+
+    /// How far the flange had gone down when the load was felt resting (m); None before, or
+    /// when it never was.
+    pub fn touched_at(&self) -> Option<f64> {
+        self.touched
+    }
+
+    /// The command for this period, or `Done` once the load rests (or the depth is used up).
+    pub fn update(&mut self, obs: &Observation, outputs: u8) -> Step {
+        let t = obs.time();
+        let up_force = -obs.wrench.force.dot(&self.down);
+        let t0 = *self.since.get_or_insert(t);
+        let Some((line, tare)) = self.line.as_mut() else {
+            if t - t0 < self.settle {
+                if t - t0 >= self.settle / 2.0 {
+                    self.tare.push(up_force);
+                }
+                return Step::Command(Command::stop(outputs));
+            }
+            let tare = if self.tare.is_empty() {
+                up_force
+            } else {
+                self.tare.iter().sum::<f64>() / self.tare.len() as f64
+            };
+            let end = Translation3::from(self.down * self.depth) * obs.base_from_flange;
+            let line = CartesianMove::eased(obs.base_from_flange, end, self.peak_speed);
+            self.line = Some((line, tare));
+            return self.update(obs, outputs);
+        };
+        self.recent.push(up_force);
+        if self.recent.len() > Self::WINDOW {
+            self.recent.remove(0);
+        }
+        let mean = self.recent.iter().sum::<f64>() / self.recent.len() as f64;
+        let threshold = self.threshold.max(Self::REST_SHARE * tare.abs());
+        if self.recent.len() == Self::WINDOW && (mean - *tare).abs() > threshold {
+            let start = line.pose_at(0.0).translation.vector;
+            self.touched = Some((obs.base_from_flange.translation.vector - start).dot(&self.down));
+            return Step::Done;
+        }
+        line.update(&self.model, obs, outputs)
+    }
+}
+
 /// One step of an episode.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Skill {
@@ -138,6 +238,8 @@ pub enum Skill {
         /// The line, from where the press starts.
         line: Option<CartesianMove>,
     },
+    /// Lower the held load until it rests ([`GuardedLower`]).
+    Lower(GuardedLower),
     /// Drive the mobile base to `world_from_mobile_base` with the arm held still.
     DriveBase {
         /// The goal.
@@ -156,6 +258,7 @@ impl Skill {
             Skill::Dwell { .. } => "dwell",
             Skill::WaitInput { .. } => "wait-input",
             Skill::Press { .. } => "press",
+            Skill::Lower(_) => "lower",
             Skill::DriveBase { .. } => "drive-base",
         }
     }
@@ -213,6 +316,7 @@ impl Skill {
                 });
                 mv.update(model, obs, *outputs)
             }
+            Skill::Lower(l) => l.update(obs, *outputs),
             Skill::DriveBase {
                 world_from_mobile_base,
                 sent,
