@@ -666,7 +666,7 @@ pub fn vacuum_block_sag() -> f64 {
 /// - a box that carries another is not picked before the boxes on it
 ///   (`DepalOptions::respect_support`: pulled out from under them, it drags them along);
 /// - a box held by its front face is pulled out [`PULL_OUT_CLEARANCE`] past the load's front
-///   and then lifted, never lifted where it stands (`FrontRetreat::OutThenLift`: lifted, it pivots
+///   and then lifted, never lifted where it stands (`FaceRetreat::OutThenLift`: lifted, it pivots
 ///   on its support and jams against the box behind);
 /// - the transport is planned with the box at its true size plus [`TRANSPORT_PADDING`], hanging
 ///   [`vacuum_block_sag`] on its cup, and released [`DEPOSIT_CLEARANCE`] above the deposit.
@@ -674,7 +674,7 @@ pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,
         pull_out_clearance: PULL_OUT_CLEARANCE,
-        front_retreat: plan::depal::FrontRetreat::OutThenLift,
+        face_retreat: plan::depal::FaceRetreat::OutThenLift,
         transport_box: Some(plan::depal::TransportBox {
             padding: TRANSPORT_PADDING,
             sag: vacuum_block_sag(),
@@ -895,7 +895,10 @@ const APPROACH_SIDE: f64 = 1.0;
 /// than a control period (a motion plan takes tens of milliseconds, and the UR program's
 /// watchdog stops the arm after 100 ms without a command), the arm is held still with a stop
 /// command every period. Controllers plan only with the arm at rest, so holding does not change
-/// what they planned from. Returns the step and the latest observation.
+/// what they planned from; the step returned was computed from `obs`, stale by the time it is
+/// sent, so a controller that plans returns a stop for that period and starts the planned
+/// motion on the next observation (`control::Depalletize` does). Returns the step and the
+/// latest observation.
 fn update_keeping_link<R: EpisodeRobot>(
     robot: &mut R,
     routine: &mut Controller,

@@ -243,7 +243,7 @@ fn benchmark_cell_both_ways(max_boxes: Option<usize>) -> [(episode::EpisodeRepor
         max_boxes,
         ..episode::physical_depal_options()
     };
-    let max_time = if max_boxes.is_some() { 200.0 } else { 4000.0 };
+    let max_time = max_boxes.map_or(4000.0, |n| 100.0 + 40.0 * n as f64);
 
     let mut twin = Twin::build(&scenario).unwrap();
     let (mut local, first) = episode::depal_controller(&cell, &opts).unwrap();
@@ -321,7 +321,11 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
 #[ignore]
 fn the_whole_benchmark_cell_delivers_the_same_boxes_over_rtde() {
     let _one_at_a_time = real_time();
-    let [(report, twin), (report_rtde, served)] = benchmark_cell_both_ways(None);
+    let [(report, twin), (report_rtde, served)] = benchmark_cell_both_ways(
+        std::env::var("RTDE_MAX_BOXES")
+            .ok()
+            .map(|v| v.parse().unwrap()),
+    );
     let (a, b) = (delivered(&twin), delivered(&served));
     eprintln!(
         "in-process: {:?} ({:?}), {} delivered; over RTDE: {:?} ({:?}), {} delivered",
@@ -336,11 +340,23 @@ fn the_whole_benchmark_cell_delivers_the_same_boxes_over_rtde() {
         a.iter().map(|x| &x.0).collect::<Vec<_>>(),
         b.iter().map(|x| &x.0).collect::<Vec<_>>()
     );
-    let worst = a
+    // Box by box, farthest first: where over RTDE each came to rest against in-process (mm).
+    let mut apart: Vec<(f64, &str, nalgebra::Vector3<f64>)> = a
         .iter()
         .zip(&b)
-        .map(|(x, y)| (x.1 - y.1).norm())
-        .fold(0.0, f64::max);
+        .map(|(x, y)| ((x.1 - y.1).norm(), x.0.as_str(), (y.1 - x.1) * 1e3))
+        .collect();
+    apart.sort_by(|x, y| y.0.total_cmp(&x.0));
+    for (d, name, v) in &apart {
+        eprintln!(
+            "{name}: {:.3} mm (x {:+.2}, y {:+.2}, z {:+.2})",
+            d * 1e3,
+            v.x,
+            v.y,
+            v.z
+        );
+    }
+    let worst = apart.first().map_or(0.0, |x| x.0);
     eprintln!(
         "largest distance between the two placements: {:.3} mm",
         worst * 1e3

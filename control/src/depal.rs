@@ -447,6 +447,9 @@ impl Depalletize {
                     Some(seq) => {
                         self.stage = Stage::Extract(self.attempts.len() - 1);
                         self.sequence = Some(seq);
+                        // Planning took wall time: on a real-time link `obs` is stale by now,
+                        // and a trajectory timed from it would start behind the arm.
+                        return Step::Command(robots::Command::stop(0));
                     }
                     None => {
                         self.stage = Stage::Finished;
@@ -464,7 +467,11 @@ impl Depalletize {
                         None => "ready pose".into(),
                     };
                     match self.return_sequence(&obs.q, leave, label) {
-                        Ok(seq) => self.sequence = Some(seq),
+                        Ok(seq) => {
+                            self.sequence = Some(seq);
+                            // As after planning a box: start from a fresh observation.
+                            return Step::Command(robots::Command::stop(0));
+                        }
                         Err(why) => return Step::Failed(why),
                     }
                 }

@@ -155,7 +155,7 @@ pub struct DepalOptions {
     /// starts (docs/results/chapter1-physics.md).
     pub pull_out_clearance: f64,
     /// How a box held by its front face leaves its row.
-    pub front_retreat: FrontRetreat,
+    pub face_retreat: FaceRetreat,
     /// The held box the transport is checked with. The retreat starts with the box touching
     /// its support, so it is checked with the box shrunk by the margin plus 1 mm; None (the
     /// study's setting, as its committed results were made) keeps that shrunk box for the
@@ -177,23 +177,26 @@ pub struct TransportBox {
     pub sag: f64,
 }
 
-/// The retreats tried for a box held by its front face, in order.
+/// The retreats tried for a box held by a vertical face (its front, or a side), in order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum FrontRetreat {
-    /// Pull it out; where that is blocked, lift it straight up (the thesis' pipeline: any
-    /// straight retreat).
+pub enum FaceRetreat {
+    /// Front face: pull it out; where that is blocked, lift it straight up. Side face: lift it
+    /// straight up; where that is blocked, pull it out (the thesis' pipeline: any straight
+    /// retreat).
     #[default]
     OutThenUp,
-    /// Lift it 2 cm off its support, then pull it out; where that is blocked, pull it out.
-    /// Never straight up. In physics a box pulled out over a lower box drags that one out of
+    /// Front face: lift it 2 cm off its support, then pull it out; where that is blocked,
+    /// pull it out. Never straight up. Side face: as `OutThenUp`. In physics a box pulled out over a lower box drags that one out of
     /// the rack by friction, and a box lifted straight up while it hangs back on the compliant
     /// cup jams against its support and the box behind until the cup peels
     /// (docs/results/chapter1-physics.md).
     LiftThenOut,
-    /// Pull it out, then lift it 4 cm clear of what it slid on; never lift it straight up out
-    /// of its row. A box held by its front face and lifted where it stands pivots about its
-    /// back edge on its support, and where a box stands behind it that edge jams against it
-    /// until the cup peels (docs/results/chapter1-physics.md).
+    /// Front or side face: pull it out, then lift it 4 cm clear of what it slid on; never lift
+    /// it straight up out of its row. A box held by a vertical face and lifted where it stands
+    /// pivots about its far bottom edge on its support, and where a box stands beyond it that
+    /// edge jams against it until the cup peels (docs/results/chapter1-physics.md: a front
+    /// grasp against the box behind; rack-low's rack/51, held by its right face, against its
+    /// neighbour in the row).
     OutThenLift,
 }
 
@@ -213,7 +216,7 @@ impl Default for DepalOptions {
             ready_near: None,
             respect_support: false,
             pull_out_clearance: 0.02,
-            front_retreat: FrontRetreat::OutThenUp,
+            face_retreat: FaceRetreat::OutThenUp,
             transport_box: None,
             deposit_clearance: 0.01,
         }
@@ -1199,7 +1202,7 @@ impl DepalCell {
                 remaining,
                 grasp.side,
                 self.opts.pull_out_clearance,
-                self.opts.front_retreat,
+                self.opts.face_retreat,
             ) {
                 // One straight line per segment, each from where the last one ended.
                 let mut states: Vec<Joints> = Vec::new();
@@ -1551,7 +1554,7 @@ fn retreat_moves(
     remaining: &[&SceneBox],
     side: GraspSide,
     clearance: f64,
-    front: FrontRetreat,
+    front: FaceRetreat,
 ) -> Vec<(u8, Vec<Vector3<f64>>)> {
     let (lo, hi) = bounds(target);
     let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
@@ -1611,11 +1614,14 @@ fn retreat_moves(
     let order = match side {
         GraspSide::Top => [up, lift_out],
         GraspSide::Front => match front {
-            FrontRetreat::OutThenUp => [out, up],
-            FrontRetreat::LiftThenOut => [lift_out, out],
-            FrontRetreat::OutThenLift => [out_lift, None],
+            FaceRetreat::OutThenUp => [out, up],
+            FaceRetreat::LiftThenOut => [lift_out, out],
+            FaceRetreat::OutThenLift => [out_lift, None],
         },
-        GraspSide::Left | GraspSide::Right => [up, out],
+        GraspSide::Left | GraspSide::Right => match front {
+            FaceRetreat::OutThenLift => [out_lift, None],
+            FaceRetreat::OutThenUp | FaceRetreat::LiftThenOut => [up, out],
+        },
     };
     order.into_iter().flatten().collect()
 }
@@ -1653,9 +1659,9 @@ mod tests {
                 .map(|(k, _)| k)
                 .collect()
         };
-        assert_eq!(kinds(FrontRetreat::OutThenUp), vec![2, 1]);
-        assert_eq!(kinds(FrontRetreat::LiftThenOut), vec![3, 2]);
-        assert_eq!(kinds(FrontRetreat::OutThenLift), vec![4]);
+        assert_eq!(kinds(FaceRetreat::OutThenUp), vec![2, 1]);
+        assert_eq!(kinds(FaceRetreat::LiftThenOut), vec![3, 2]);
+        assert_eq!(kinds(FaceRetreat::OutThenLift), vec![4]);
         // The lift comes first, 2 cm up, then the pull-out: clear of the box behind by the
         // 10 cm clearance.
         let moves = retreat_moves(
@@ -1663,7 +1669,7 @@ mod tests {
             &remaining,
             GraspSide::Front,
             0.1,
-            FrontRetreat::LiftThenOut,
+            FaceRetreat::LiftThenOut,
         );
         let (_, segments) = &moves[0];
         assert!((segments[0] - Vector3::z() * RETREAT_LIFT).norm() < 1e-12);
@@ -1675,7 +1681,7 @@ mod tests {
     }
 
     #[test]
-    fn out_then_lift_pulls_out_then_lifts_and_never_lifts_a_front_grasp_where_it_stands() {
+    fn out_then_lift_pulls_out_then_lifts_and_never_lifts_a_face_grasp_where_it_stands() {
         let target = scene_box("target", 0.38, 0.16);
         let behind = scene_box("behind", 0.63, 0.16);
         let moves = retreat_moves(
@@ -1683,7 +1689,7 @@ mod tests {
             &[&behind],
             GraspSide::Front,
             0.1,
-            FrontRetreat::OutThenLift,
+            FaceRetreat::OutThenLift,
         );
         assert_eq!(moves.len(), 1);
         let (kind, segments) = &moves[0];
@@ -1701,10 +1707,20 @@ mod tests {
                 &[&behind, &front],
                 GraspSide::Front,
                 0.1,
-                FrontRetreat::OutThenLift
+                FaceRetreat::OutThenLift
             )
             .is_empty()
         );
+        // A box held by a side face is pulled out then lifted too, never lifted where it
+        // stands; the thesis' retreats lift it first.
+        for side in [GraspSide::Left, GraspSide::Right] {
+            let moves = retreat_moves(&target, &[&behind], side, 0.1, FaceRetreat::OutThenLift);
+            let kinds: Vec<u8> = moves.iter().map(|m| m.0).collect();
+            assert_eq!(kinds, [4], "{side:?}");
+            let moves = retreat_moves(&target, &[&behind], side, 0.1, FaceRetreat::OutThenUp);
+            let kinds: Vec<u8> = moves.iter().map(|m| m.0).collect();
+            assert_eq!(kinds, [1, 2], "{side:?}");
+        }
     }
 
     #[test]
