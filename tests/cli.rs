@@ -986,3 +986,56 @@ fn run_on_a_rack_cell_depalletizes_with_planned_motions_and_records_the_plans() 
     let o = palletwin(&["run", "scenarios/rack-low.toml", "--max-boxes", "0"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// The scenario files under `dir` (recursively), sorted.
+fn scenario_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            files.extend(scenario_files(&path));
+        } else if path.extension().is_some_and(|e| e == "toml") {
+            files.push(path);
+        }
+    }
+    files.sort();
+    files
+}
+
+/// Every file in `scenarios/` runs from the CLI and does its job: a cart cell's episode
+/// completes, a rack cell delivers its first two boxes (the whole pallets are
+/// measured in docs/results/chapter1-physics.md), a TAMP problem is solved and executed in
+/// physics and its goal holds in the twin's final state.
+#[test]
+fn every_shipped_scenario_runs_and_does_its_job() {
+    let files = scenario_files(&repo("scenarios"));
+    assert!(files.len() >= 20, "{files:?}");
+    for path in files {
+        let file = path
+            .strip_prefix(repo(""))
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .to_string();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let tamp = text.contains("[[object]]");
+        let rack = text.contains("[cell.rack]");
+        let mut args = vec!["run", file.as_str()];
+        if rack {
+            args.extend(["--max-boxes", "2"]);
+        }
+        let o = palletwin(&args);
+        let out = stdout(&o);
+        assert!(o.status.success(), "{file}: {}\n{out}", stderr(&o));
+        assert!(out.contains(": Completed after"), "{file}: {out}");
+        if tamp {
+            assert!(out.contains("goal satisfied: true"), "{file}: {out}");
+        } else if rack {
+            assert!(out.contains("depalletization: 2 of "), "{file}: {out}");
+            assert!(out.contains("unplanned arm contacts: 0"), "{file}: {out}");
+        } else {
+            // A cart cell runs its own episode (the cycle, or a peg contact).
+            assert!(!out.contains("given up"), "{file}: {out}");
+        }
+    }
+}
