@@ -11,8 +11,9 @@ Example:     cd /path/to/palletwin && PATH=.venv-rerun/bin:$PATH timeout 300 \
 The recording's chunks are replayed into a fresh headless viewer (on a free port, so a viewer left
 running elsewhere is never reused) under the recording's own application and recording id, so the
 viewer shows it as one recording. The blueprint shows the 3D cell (origin /world) next to the
-flange torque and vacuum plots (whole episode on the x axis) and the event log. The 3D camera is
-fixed (EyeControls3D) to show the arm in profile and both pallets. The time panel follows the latest
+flange torque and vacuum plots (the whole episode on the x axis, in simulated seconds) and the
+event log. The 3D camera (EyeControls3D) frames the scene's static solids and the mobile base's
+poses from the front left and above, so a cart, rack or TAMP cell each fills the view. The time panel follows the latest
 data, so once everything is ingested the time cursor sits on the last tick.
 
 Waiting: SETTLE_S (default 5) seconds after the data has been flushed to the viewer, whole-window
@@ -37,6 +38,7 @@ import tempfile
 import time
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
@@ -45,7 +47,12 @@ from rerun.experimental import RrdReader, ViewerClient, send_chunks
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 PNG_END = b"IEND\xaeB`\x82"  # the IEND chunk type and its CRC close every complete PNG
-TIMELINE = "tick"
+TIMELINE = "sim_time"  # plots and the time panel run on simulated seconds
+# The camera looks at the scene's static solids from -x (a rack's open front), a little from -y and
+# from above (Z up), at a
+# distance that fits their bounding sphere: the cart cell, a rack cell and a TAMP table alike.
+VIEW_DIRECTION = np.array([-1.0, -0.6, 0.55])
+FIT = 0.75  # distance = FIT * the bounding box diagonal
 SHOT_INTERVAL_S = 3.0  # between the screenshots that are compared
 FILE_STABLE_S = 2.0  # a screenshot file must keep its size and mtime this long before it is read
 PIXEL_TOLERANCE = 8  # per-channel difference (0-255) below which two pixels count as the same
@@ -62,39 +69,77 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def tick_range(reader: RrdReader) -> tuple[int, int] | None:
-    """First and last value of the `tick` timeline over all chunks (None if it has none)."""
+def time_range(reader: RrdReader) -> tuple[float, float] | None:
+    """First and last simulated time (s) over all chunks (None if there is no `sim_time`)."""
     lo = hi = None
     for chunk in reader.stream():
         if TIMELINE not in chunk.timeline_names:
             continue
-        mm = pc.min_max(chunk.to_record_batch().column(TIMELINE))
+        # A duration column is i64 nanoseconds; min_max has no duration kernel.
+        ns = chunk.to_record_batch().column(TIMELINE).cast(pa.int64())
+        mm = pc.min_max(ns)
         a, b = mm["min"].as_py(), mm["max"].as_py()
         if a is None:
             continue
+        a, b = a * 1e-9, b * 1e-9
         lo = a if lo is None else min(lo, a)
         hi = b if hi is None else max(hi, b)
     return None if lo is None else (lo, hi)
 
 
-def blueprint(ticks: tuple[int, int] | None) -> rrb.Blueprint:
+def scene_bounds(reader: RrdReader) -> tuple[np.ndarray, np.ndarray] | None:
+    """Axis-aligned bounds (m) of the static solids under /world/cell (each box grown to its
+    bounding sphere), of the arm's links at the start and of every pose of the mobile base, if
+    any; None if there are none."""
+    points = []
+    for chunk in reader.stream():
+        path = chunk.entity_path
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if path.startswith("/world/cell/") and "Boxes3D:centers" in names and "Boxes3D:half_sizes" in names:
+            centers = batch.column("Boxes3D:centers").to_pylist()
+            halves = batch.column("Boxes3D:half_sizes").to_pylist()
+            for cs, hs in zip(centers, halves):
+                for c, h in zip(cs or [], hs or []):
+                    r = float(np.linalg.norm(h))
+                    points += [np.array(c) - r, np.array(c) + r]
+        elif path == "/world/robot/links" and "Capsules3D:translations" in names:
+            # The arm where it starts (its links' capsule origins, world frame).
+            first = next((ts for ts in batch.column("Capsules3D:translations").to_pylist() if ts), None)
+            for t in first or []:
+                points += [np.array(t) - 0.1, np.array(t) + 0.1]
+        elif path == "/world/mobile_base" and "Transform3D:translation" in names:
+            for ts in batch.column("Transform3D:translation").to_pylist():
+                for t in ts or []:
+                    points += [np.array(t) - 0.6, np.array(t) + [0.6, 0.6, 1.4]]  # base and arm
+    if not points:
+        return None
+    return np.min(points, axis=0), np.max(points, axis=0)
+
+
+def camera(bounds: tuple[np.ndarray, np.ndarray] | None) -> rrb.EyeControls3D:
+    """An eye that frames `bounds` from VIEW_DIRECTION (the cart cell's if unknown)."""
+    if bounds is None:
+        return rrb.EyeControls3D(position=[1.0, -3.5, 2.4], look_target=[0.3, -0.1, 0.6])
+    lo, hi = bounds
+    target = (lo + hi) / 2
+    distance = FIT * float(np.linalg.norm(hi - lo))
+    eye = target + VIEW_DIRECTION / np.linalg.norm(VIEW_DIRECTION) * distance
+    return rrb.EyeControls3D(position=eye.tolist(), look_target=target.tolist())
+
+
+def blueprint(times: tuple[float, float] | None, eye: rrb.EyeControls3D) -> rrb.Blueprint:
     axis_x = None
-    if ticks is not None:  # show the whole episode, not a window around the cursor
+    if times is not None:  # show the whole episode, not a window around the cursor
         axis_x = rrb.TimeAxis(
             view_range=rrb.TimeRange(
-                start=rrb.TimeRangeBoundary.absolute(seq=ticks[0]),
-                end=rrb.TimeRangeBoundary.absolute(seq=ticks[1]),
+                start=rrb.TimeRangeBoundary.absolute(seconds=times[0]),
+                end=rrb.TimeRangeBoundary.absolute(seconds=times[1]),
             )
         )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(
-                name="cell",
-                origin="/world",
-                # Z up; look at the cart from the source-pallet (-y) side:
-                # the arm in profile, both pallets in view.
-                eye_controls=rrb.EyeControls3D(position=[1.0, -3.5, 2.4], look_target=[0.3, -0.1, 0.6]),
-            ),
+            rrb.Spatial3DView(name="cell", origin="/world", eye_controls=eye),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="flange torque (N m)", origin="/plots/torque", axis_x=axis_x),
                 rrb.TimeSeriesView(name="vacuum (kPa)", origin="/plots/vacuum_kpa", axis_x=axis_x),
@@ -158,8 +203,10 @@ def main() -> int:
 
     reader = RrdReader(rrd)
     entry = reader.recordings()[0]
-    ticks = tick_range(reader)
-    log(f"{rrd}: {entry.application_id}/{entry.recording_id}, ticks {ticks}")
+    times = time_range(reader)
+    bounds = scene_bounds(reader)
+    eye = camera(bounds)
+    log(f"{rrd}: {entry.application_id}/{entry.recording_id}, sim_time {times} s, scene {bounds}")
 
     # The venv's `rerun` if this interpreter has one next to it, else whatever is on PATH.
     exe = os.path.join(os.path.dirname(sys.executable), "rerun")
@@ -173,7 +220,7 @@ def main() -> int:
             rec = rr.RecordingStream(entry.application_id, recording_id=entry.recording_id)
             rec.connect_grpc(url=viewer.url)
             try:
-                rec.send_blueprint(blueprint(ticks))
+                rec.send_blueprint(blueprint(times, eye))
                 send_chunks(reader.stream(store=entry), recording=rec)  # blocks until all are queued
                 rec.flush(timeout_sec=max(1.0, deadline - time.monotonic()))
                 log(f"recording sent; settling {settle:g} s")
