@@ -647,7 +647,8 @@ pub const PULL_OUT_CLEARANCE: f64 = 0.10;
 /// and peeled (docs/results/chapter1-physics.md).
 pub const TRANSPORT_PADDING: f64 = 0.005;
 
-/// Height above the deposit spot at which a box is released, in physics (m): the study's 1 cm
+/// Height above the deposit spot at which the planned transport ends, in physics (m; from there
+/// the controller lowers the box until it rests, `control::GuardedLower`): the study's 1 cm
 /// plus the sag of a box held by its face, whose far end the cup's 5 deg bend stop lowers by
 /// 0.24 m x sin 5 deg = 2.1 cm; at 1 cm such boxes met the deck on the way in and peeled
 /// (docs/results/chapter1-physics.md).
@@ -665,11 +666,11 @@ pub fn vacuum_block_sag() -> f64 {
 /// suction gripper needs of the plan (docs/results/chapter1-physics.md):
 /// - a box that carries another is not picked before the boxes on it
 ///   (`DepalOptions::respect_support`: pulled out from under them, it drags them along);
-/// - a box held by its front face is pulled out [`PULL_OUT_CLEARANCE`] past the load's front
-///   and then lifted, never lifted where it stands (`FaceRetreat::OutThenLift`: lifted, it pivots
-///   on its support and jams against the box behind);
+/// - a box held by its front face or a side face is pulled out [`PULL_OUT_CLEARANCE`] past the
+///   load's front and then lifted, never lifted where it stands (`FaceRetreat::OutThenLift`:
+///   lifted, it pivots on its support and jams against the box beyond);
 /// - the transport is planned with the box at its true size plus [`TRANSPORT_PADDING`], hanging
-///   [`vacuum_block_sag`] on its cup, and released [`DEPOSIT_CLEARANCE`] above the deposit.
+///   [`vacuum_block_sag`] on its cup, and ending [`DEPOSIT_CLEARANCE`] above the deposit.
 pub fn physical_depal_options() -> plan::depal::DepalOptions {
     plan::depal::DepalOptions {
         respect_support: true,

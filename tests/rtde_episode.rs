@@ -315,8 +315,10 @@ fn the_same_depalletization_delivers_the_same_boxes_in_process_and_over_rtde() {
 }
 
 /// The whole benchmark cell (2 kg), in-process and over RTDE: the same boxes delivered, each
-/// within 2 mm. About 4 min in a release build, so not in CI:
-/// `cargo test --release --test rtde_episode -- --ignored --nocapture`.
+/// within 2 mm; prints every box's distance. About 30 min in a release build (the RTDE run is
+/// served at twice real time), so not in CI:
+/// `cargo test --release --test rtde_episode -- --ignored --nocapture`; `RTDE_MAX_BOXES=N`
+/// runs the first N boxes only.
 #[test]
 #[ignore]
 fn the_whole_benchmark_cell_delivers_the_same_boxes_over_rtde() {

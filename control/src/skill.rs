@@ -1,5 +1,6 @@
 //! Skills: the small steps an episode is composed of (follow a planned path, switch the vacuum,
-//! wait for the part-present input, press onto a face, drive the mobile base), run one after
+//! wait for the part-present input, press onto a face, lower a load until it rests, drive the
+//! mobile base), run one after
 //! the other by a [`Sequence`]. Written against `Robot` observations and commands only.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
@@ -113,7 +114,8 @@ pub struct GuardedLower {
     settle: f64,
     threshold: f64,
     since: Option<f64>,
-    tare: Vec<f64>,
+    /// Sum and count of the readings taken for the tare.
+    tare: (f64, usize),
     line: Option<(CartesianMove, f64)>,
     recent: Vec<f64>,
     touched: Option<f64>,
@@ -146,7 +148,7 @@ impl GuardedLower {
             settle,
             threshold,
             since: None,
-            tare: Vec::new(),
+            tare: (0.0, 0),
             line: None,
             recent: Vec::new(),
             touched: None,
@@ -167,14 +169,14 @@ impl GuardedLower {
         let Some((line, tare)) = self.line.as_mut() else {
             if t - t0 < self.settle {
                 if t - t0 >= self.settle / 2.0 {
-                    self.tare.push(up_force);
+                    self.tare.0 += up_force;
+                    self.tare.1 += 1;
                 }
                 return Step::Command(Command::stop(outputs));
             }
-            let tare = if self.tare.is_empty() {
-                up_force
-            } else {
-                self.tare.iter().sum::<f64>() / self.tare.len() as f64
+            let tare = match self.tare {
+                (_, 0) => up_force,
+                (sum, n) => sum / n as f64,
             };
             let end = Translation3::from(self.down * self.depth) * obs.base_from_flange;
             let line = CartesianMove::eased(obs.base_from_flange, end, self.peak_speed);

@@ -154,7 +154,7 @@ pub struct DepalOptions {
     /// leave a box sagging on its cup a few millimetres from its neighbours when the transport
     /// starts (docs/results/chapter1-physics.md).
     pub pull_out_clearance: f64,
-    /// How a box held by its front face leaves its row.
+    /// How a box held by a vertical face (front or side) leaves its row.
     pub face_retreat: FaceRetreat,
     /// The held box the transport is checked with. The retreat starts with the box touching
     /// its support, so it is checked with the box shrunk by the margin plus 1 mm; None (the
@@ -186,8 +186,8 @@ pub enum FaceRetreat {
     #[default]
     OutThenUp,
     /// Front face: lift it 2 cm off its support, then pull it out; where that is blocked,
-    /// pull it out. Never straight up. Side face: as `OutThenUp`. In physics a box pulled out over a lower box drags that one out of
-    /// the rack by friction, and a box lifted straight up while it hangs back on the compliant
+    /// pull it out. Never straight up. Side face: as `OutThenUp`. In physics a box pulled out
+    /// over a lower box drags that one out of the rack by friction, and a box lifted straight up while it hangs back on the compliant
     /// cup jams against its support and the box behind until the cup peels
     /// (docs/results/chapter1-physics.md).
     LiftThenOut,
@@ -1554,7 +1554,7 @@ fn retreat_moves(
     remaining: &[&SceneBox],
     side: GraspSide,
     clearance: f64,
-    front: FaceRetreat,
+    face: FaceRetreat,
 ) -> Vec<(u8, Vec<Vector3<f64>>)> {
     let (lo, hi) = bounds(target);
     let overlap = |a0: f64, a1: f64, b0: f64, b1: f64| a0 < b1 - 0.001 && b0 < a1 - 0.001;
@@ -1613,12 +1613,12 @@ fn retreat_moves(
         .map(|dist| (3, vec![Vector3::z() * RETREAT_LIFT, -Vector3::x() * dist]));
     let order = match side {
         GraspSide::Top => [up, lift_out],
-        GraspSide::Front => match front {
+        GraspSide::Front => match face {
             FaceRetreat::OutThenUp => [out, up],
             FaceRetreat::LiftThenOut => [lift_out, out],
             FaceRetreat::OutThenLift => [out_lift, None],
         },
-        GraspSide::Left | GraspSide::Right => match front {
+        GraspSide::Left | GraspSide::Right => match face {
             FaceRetreat::OutThenLift => [out_lift, None],
             FaceRetreat::OutThenUp | FaceRetreat::LiftThenOut => [up, out],
         },
