@@ -1,9 +1,8 @@
 //! Depalletization of a rack (thesis §1.3.2) executed on a robot: the mobile base drives from
 //! its parking pose to its placement, and box after box `plan::depal` plans the extraction
 //! (grasp side, approach, retreat, level transport to the deposit spot) which the skills then
-//! execute: follow the pick path, vacuum on, follow the approach to 1 cm short of the face,
-//! press the rest at 2 cm/s until DI1 (part present), 8 mm past the contact at most, check DI1
-//! before lifting, retreat and carry with DI1 watched, lower
+//! execute: follow the pick path, vacuum on, approach until DI1 (part present), press the last
+//! millimetres if needed, check DI1 before lifting, retreat and carry with DI1 watched, lower
 //! the box onto the deposit until the force-torque sensor feels it rest, blow off, then a
 //! planned move back to the ready pose. Under CP-centered the base
 //! drives to each box's placement with the arm at the ready pose.
@@ -17,7 +16,7 @@ use serde::Serialize;
 
 use plan::depal::{DepalCell, DepalState};
 use plan::{JointPath, Limits};
-use robots::{Joints, Observation, RobotModel, io};
+use robots::{Joints, Observation, io};
 
 use crate::motion::{Routine, Step};
 use crate::skill::{GuardedLower, PathMove, Sequence, Skill};
@@ -136,10 +135,6 @@ const SEAL_TIMEOUT: f64 = 1.5;
 /// Press past the planned contact when DI1 has not risen at its end (m), and how fast (m/s).
 const PRESS_DEPTH: f64 = 0.008;
 const PRESS_SPEED: f64 = 0.02;
-/// The last stretch of the approach (m), pressed at [`PRESS_SPEED`] rather than followed at
-/// the approach's speed: the arm stops when it reads DI1, a period after the seal over RTDE,
-/// and at 2 cm/s that period moves the cup 0.16 mm into the face instead of millimetres.
-const SLOW_APPROACH: f64 = 0.01;
 /// Blow-off time at the deposit before the vacuum is switched off (s).
 const RELEASE_TIME: f64 = 0.5;
 /// The guarded lowering onto the deposit (`skill::GuardedLower`): how far past the planned
@@ -313,8 +308,6 @@ impl Depalletize {
             LOWER_SETTLE,
             CONTACT_FORCE,
         );
-        let (fast_approach, slow_depth) =
-            split_approach(&self.cell.robot, &e.approach, SLOW_APPROACH);
         seq = seq
             .then(
                 format!("{name} pick"),
@@ -327,7 +320,7 @@ impl Depalletize {
             .then(
                 format!("{name} approach"),
                 Skill::Move(
-                    PathMove::new(fast_approach, approach).until_input(io::DI_PART_PRESENT),
+                    PathMove::new(e.approach.clone(), approach).until_input(io::DI_PART_PRESENT),
                 ),
             )
             .then(
@@ -335,7 +328,7 @@ impl Depalletize {
                 Skill::Press {
                     model: Box::new(self.cell.robot.clone()),
                     flange_from_tcp: self.cell.gripper.flange_from_tcp,
-                    depth: slow_depth + PRESS_DEPTH,
+                    depth: PRESS_DEPTH,
                     speed: PRESS_SPEED,
                     input: io::DI_PART_PRESENT,
                     line: None,
@@ -499,24 +492,4 @@ impl Routine for Depalletize {
     fn name(&self) -> &'static str {
         "depalletize"
     }
-}
-
-/// The approach without its last `slow` metres, and how far the flange still has to go along
-/// the approach from the end of the shortened path to the planned contact (m). The path's
-/// states lie on a straight line onto the face, so the distance is the flange's.
-fn split_approach(robot: &RobotModel, approach: &JointPath, slow: f64) -> (JointPath, f64) {
-    let Some(last) = approach.waypoints.last() else {
-        return (approach.clone(), 0.0);
-    };
-    let contact = robot.flange_pose(last).translation.vector;
-    let gap = |q: &Joints| (robot.flange_pose(q).translation.vector - contact).norm();
-    // The last state at least `slow` short of the contact, the first one kept.
-    let keep = approach
-        .waypoints
-        .iter()
-        .rposition(|q| gap(q) >= slow)
-        .unwrap_or(0);
-    let waypoints = approach.waypoints[..=keep].to_vec();
-    let depth = gap(&waypoints[keep]);
-    (JointPath { waypoints }, depth)
 }
