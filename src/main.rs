@@ -266,6 +266,13 @@ enum StudyCommand {
 enum BenchCommand {
     /// Real-time factor of the twin, recording off and on.
     Twin,
+    /// Planning time of the benchmark cell (UR10, HC, CP-centered, medium pallet, h 0.5 m,
+    /// d 0.3 m, 112 boxes), edges checked by the rake and by certified bisection, alternately.
+    Plan {
+        /// Rounds of each.
+        #[arg(long, default_value_t = 2)]
+        rounds: usize,
+    },
     /// Period jitter of the RTDE loop on loopback at 500 Hz and CPU use of `palletwin serve`.
     Rtde {
         /// Seconds of servoing to time.
@@ -481,6 +488,7 @@ fn main() -> ExitCode {
         },
         Some(Command::Bench { command }) => match command {
             BenchCommand::Twin => commands::bench::twin(),
+            BenchCommand::Plan { rounds } => commands::bench::plan(rounds),
             BenchCommand::Rtde { seconds } => commands::bench::rtde(seconds),
         },
         Some(Command::Scenario { command }) => match command {

@@ -743,6 +743,11 @@ fn rtde_runs_reject_bad_addresses_and_missing_servers_clearly() {
     assert!(stderr(&o).contains("--speedup 0"), "{}", stderr(&o));
     let o = palletwin(&["bench", "rtde", "--seconds", "-1"]);
     assert_eq!(o.status.code(), Some(2));
+    let o = palletwin(&["bench", "plan", "--rounds", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--rounds"), "{}", stderr(&o));
+    let o = palletwin(&["study", "depal", "--edges", "sideways"]);
+    assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]

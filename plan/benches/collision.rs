@@ -5,7 +5,10 @@
 //!   cannot clear), `in_collision_exact` (parry behind a BVH, the checker before the fast
 //!   stage) and `in_collision_conservative` (the fast stage alone), on configurations
 //!   around the ready pose (mostly free, no early exit) and over the joint limits;
-//! - `motion_validation`: one edge of 1 rad (about 40 checked states) from the ready pose;
+//! - `check_batch8/*`: the same configurations eight per call (`in_collision_batch`: f32
+//!   lanes, the scalar check for what they cannot clear), per call of eight;
+//! - `motion_validation/*`: one edge of 1 rad from the ready pose, checked by the rake
+//!   (every state, in batches) and by certified bisection;
 //! - `extraction_query`: planning the first box's whole extraction (grasp IK, approach, pick,
 //!   retreat, transport), fresh memo.
 //!
@@ -13,7 +16,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use plan::depal::{DepalCell, DepalOptions, DepalSpec, Memo, SearchTimes};
-use plan::{RrtConfig, RrtConnect};
+use plan::{EdgeValidation, RrtConfig, RrtConnect};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
@@ -62,6 +65,16 @@ fn bench(c: &mut Criterion) {
                 black_box(model.in_collision_exact(black_box(&set[k])))
             })
         });
+        // Eight configurations per iteration: the per-configuration cost is an eighth.
+        let mut k = 0;
+        c.bench_function(&format!("check_batch8/{name}"), |b| {
+            b.iter(|| {
+                k = (k + 8) % (set.len() - 8);
+                black_box(model.in_collision_batch(black_box(&set[k..k + 8])))
+            })
+        });
+        let cleared = model.lanes_clear(set).iter().filter(|c| **c).count();
+        eprintln!("{name}: the lanes alone clear {cleared} of {}", set.len());
         let mut k = 0;
         c.bench_function(&format!("check_conservative/{name}"), |b| {
             b.iter(|| {
@@ -77,12 +90,18 @@ fn bench(c: &mut Criterion) {
         .map(|q| std::array::from_fn(|i| home[i] + (q[i] - home[i]) * 2.0))
         .find(|q: &robots::Joints| checker.segment_valid(&home, q, resolution))
         .expect("a free edge from the ready pose");
-    eprintln!(
-        "motion_validation: {} checked states",
-        checker.edge_steps(&home, &far, resolution)
-    );
-    c.bench_function("motion_validation", |b| {
+    let n = checker.edge_steps(&home, &far, resolution);
+    let states: Vec<robots::Joints> = (1..=n)
+        .map(|k| std::array::from_fn(|i| home[i] + (far[i] - home[i]) * k as f64 / n as f64))
+        .collect();
+    let cleared = model.lanes_clear(&states).iter().filter(|c| **c).count();
+    eprintln!("motion_validation: {n} checked states, {cleared} cleared by the lanes alone");
+    c.bench_function("motion_validation/rake", |b| {
         b.iter(|| black_box(checker.segment_valid(&home, black_box(&far), resolution)))
+    });
+    let certified = RrtConnect::new(&model, limits).with_edge_validation(EdgeValidation::Certified);
+    c.bench_function("motion_validation/certified", |b| {
+        b.iter(|| black_box(certified.segment_valid(&home, black_box(&far), resolution)))
     });
     let removed = vec![false; 112];
     let mut group = c.benchmark_group("extraction_query");

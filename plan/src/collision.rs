@@ -20,6 +20,12 @@ use rand_chacha::ChaCha8Rng;
 
 use robots::{CollisionShape, DOF, EndEffector, Joints, KinematicChain, RobotModel};
 
+mod batch;
+pub use batch::TiltBound;
+
+/// Configurations one batched check places at once.
+pub const BATCH_LANES: usize = spheres::LANES;
+
 use crate::spheres::{self, FLANGE_FRAME, Frame, Frames, Grid, Kinematics, Obb, Sphere};
 use world::{Scene, Shape};
 
@@ -527,6 +533,8 @@ struct Fast {
     spheres: Vec<Sphere>,
     /// Per environment solid (parallel to `CollisionModel::env`).
     obbs: Vec<Obb>,
+    /// The same in f32, for the batched checks.
+    obbs8: Vec<batch::Obb8>,
     /// Built from the enabled solids by the first query after the solids changed; disabling
     /// a solid keeps it (its entries are skipped), enabling one it lacks drops it.
     grid: std::cell::OnceCell<Grid>,
@@ -576,6 +584,7 @@ impl Fast {
             prims: Vec::new(),
             spheres: Vec::new(),
             obbs: Vec::new(),
+            obbs8: Vec::new(),
             grid: std::cell::OnceCell::new(),
             keep: std::cell::RefCell::new(Vec::new()),
             max_radius: 0.0,
@@ -675,6 +684,12 @@ impl Fast {
                 }
             })
             .collect();
+        self.obbs8 = self
+            .obbs
+            .iter()
+            .zip(env)
+            .map(|(o, e)| batch::Obb8::new(o, e.enabled))
+            .collect();
         self.grid = std::cell::OnceCell::new();
         self.keep.borrow_mut().clear();
     }
@@ -691,11 +706,11 @@ impl Fast {
         })
     }
 
-    /// The grid's reach: the largest sphere plus the margin, and enough for the whole-primitive
+    /// The grid's reach: the largest sphere plus the margin (and the f32 lanes' padding), and enough for the whole-primitive
     /// test of primitives up to [`MAX_COARSE_BOUND`] (larger ones go straight to their
     /// spheres): a longer reach lengthens every cell's list.
     fn reach(&self, margin: f64) -> f64 {
-        self.max_radius.max(self.max_bound.min(MAX_COARSE_BOUND)) + margin
+        self.max_radius.max(self.max_bound.min(MAX_COARSE_BOUND)) + margin + batch::F32_SLACK
     }
 
     /// Drop the grid because solid `k` came back: the next one keeps it (a solid toggled, like
@@ -860,6 +875,9 @@ impl CollisionModel {
             .filter(|(_, e)| e.name == name)
         {
             e.enabled = enabled;
+            if let Some(o) = self.fast.obbs8.get_mut(k) {
+                o.enabled = enabled;
+            }
             found = true;
             if enabled && self.fast.grid.get().is_some_and(|g| !g.included[k]) {
                 readmit.push(k);

@@ -10,9 +10,11 @@
 //! Jacobian (OMPL's projected state space, Kingston et al. 2019) is exact to the solver's
 //! tolerance, needs no precomputation and costs a few forward-kinematics calls per state.
 
-use nalgebra::{Matrix3, Matrix3x6, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix3x6, Unit, Vector3};
 
 use robots::{DOF, JointLimit, Joints, KinematicChain};
+
+use crate::collision::TiltBound;
 
 /// Newton iterations of one projection.
 const PROJECTION_ITERATIONS: usize = 30;
@@ -71,6 +73,16 @@ impl UprightConstraint {
     /// Whether `q` satisfies the constraint.
     pub fn satisfied(&self, q: &Joints) -> bool {
         self.tilt(q) <= self.tolerance
+    }
+
+    /// The bound in world terms, for a robot base at `world_from_base`: what the batched
+    /// checks test in their lanes.
+    pub fn tilt_bound(&self, world_from_base: &Isometry3<f64>) -> TiltBound {
+        TiltBound {
+            axis_in_flange: self.axis_in_flange.into_inner(),
+            up_in_world: world_from_base.rotation * self.up_in_base.into_inner(),
+            cos_tolerance: self.tolerance.cos(),
+        }
     }
 
     /// The state on the constraint manifold nearest `q` in the least-squares sense: damped

@@ -32,7 +32,7 @@ use crate::cartesian::{LineConfig, check_line, line_states};
 use crate::collision::{CollisionModel, HeldBox, SelfCollisionPairs};
 use crate::constraint::UprightConstraint;
 use crate::error::PlanError;
-use crate::rrt::{JointPath, RoadTree, RrtConfig, RrtConnect};
+use crate::rrt::{EdgeValidation, JointPath, RoadTree, RrtConfig, RrtConnect};
 
 /// Candidate TCP positions of the initial configuration, from the robot base in world axes (m):
 /// ahead (towards the rack) and up, then behind, tried in order.
@@ -165,6 +165,9 @@ pub struct DepalOptions {
     pub transport_box: Option<TransportBox>,
     /// Height of the held box's bottom above the deposit surface where it is released (m).
     pub deposit_clearance: f64,
+    /// How the planners check edges (the plans are the same either way; see
+    /// [`EdgeValidation`]).
+    pub edge_validation: EdgeValidation,
 }
 
 /// The held box as the transport checks it: as a compliant cup carries it.
@@ -219,6 +222,7 @@ impl Default for DepalOptions {
             face_retreat: FaceRetreat::OutThenUp,
             transport_box: None,
             deposit_clearance: 0.01,
+            edge_validation: EdgeValidation::default(),
         }
     }
 }
@@ -970,7 +974,8 @@ impl DepalCell {
     ) -> Result<JointPath, PlanError> {
         let scene = self.scene_with_base(world_from_mobile_base);
         let model = self.collision_model(&scene, &state.removed);
-        let checker = RrtConnect::new(&model, self.robot.chain.limits());
+        let checker = RrtConnect::new(&model, self.robot.chain.limits())
+            .with_edge_validation(self.opts.edge_validation);
         let mut waypoints = vec![*from];
         if leave > 0.0 {
             let base_from_tcp = self.robot.flange_pose(from) * self.gripper.flange_from_tcp;
@@ -984,7 +989,8 @@ impl DepalCell {
                 Some(b) => {
                     let mut leaving = self.collision_model(&scene, &state.removed);
                     leaving.set_enabled(&b.name, false);
-                    let leaving = RrtConnect::new(&leaving, self.robot.chain.limits());
+                    let leaving = RrtConnect::new(&leaving, self.robot.chain.limits())
+                        .with_edge_validation(self.opts.edge_validation);
                     check_line(&leaving, &states, line.edge_resolution)?;
                 }
                 None => check_line(&checker, &states, line.edge_resolution)?,
@@ -1077,7 +1083,8 @@ impl DepalCell {
                     break;
                 }
                 model.release_box();
-                let checker = RrtConnect::new(&model, self.robot.chain.limits());
+                let checker = RrtConnect::new(&model, self.robot.chain.limits())
+                    .with_edge_validation(self.opts.edge_validation);
                 if !checker.valid(&grasp.q) {
                     checks += checker.collision_checks();
                     continue;
@@ -1178,7 +1185,8 @@ impl DepalCell {
         let approach = {
             let states = line_states_memo(0, &grasp.q, grasp.normal_in_base * self.opts.standoff)
                 .map_err(|_| FailureStage::Approach)?;
-            let checker = RrtConnect::new(model, limits);
+            let checker =
+                RrtConnect::new(model, limits).with_edge_validation(self.opts.edge_validation);
             let out = check_line(&checker, &states, line.edge_resolution);
             *checks += checker.collision_checks();
             out.map_err(|_| FailureStage::Approach)?;
@@ -1217,7 +1225,8 @@ impl DepalCell {
                     let skip = usize::from(!states.is_empty());
                     states.extend(line.into_iter().skip(skip));
                 }
-                let checker = RrtConnect::new(model, limits);
+                let checker =
+                    RrtConnect::new(model, limits).with_edge_validation(self.opts.edge_validation);
                 let out = check_line(&checker, &states, line.edge_resolution)
                     .map(|()| JointPath { waypoints: states });
                 *checks += checker.collision_checks();
@@ -1237,7 +1246,9 @@ impl DepalCell {
                 axis_in_flange,
                 self.opts.tilt_tolerance,
             );
-            let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
+            let checker = RrtConnect::new(model, limits)
+                .with_edge_validation(self.opts.edge_validation)
+                .with_constraint(&constraint);
             // Every valid deposit configuration roots the transport road tree (in IK order: the
             // roots must not depend on the query).
             let mut valid_deposits = self.deposit_configurations(scene, grasp);
@@ -1265,7 +1276,8 @@ impl DepalCell {
             model.set_enabled(&target_box.name, true);
             let started = Instant::now();
             let out = {
-                let checker = RrtConnect::new(model, limits);
+                let checker =
+                    RrtConnect::new(model, limits).with_edge_validation(self.opts.edge_validation);
                 let cfg = RrtConfig {
                     seed,
                     max_iterations: self.opts.pick_iterations,
@@ -1303,7 +1315,8 @@ impl DepalCell {
             if self.opts.transport_box.is_some() {
                 // The roots were checked with the shrunk box: check them and the transport's
                 // start again.
-                let checker = RrtConnect::new(model, limits);
+                let checker =
+                    RrtConnect::new(model, limits).with_edge_validation(self.opts.edge_validation);
                 valid_deposits.retain(|q| checker.valid(q));
                 let free = checker.valid(&lifted);
                 *checks += checker.collision_checks();
@@ -1314,7 +1327,9 @@ impl DepalCell {
                     return Err(FailureStage::Retreat);
                 }
             }
-            let checker = RrtConnect::new(model, limits).with_constraint(&constraint);
+            let checker = RrtConnect::new(model, limits)
+                .with_edge_validation(self.opts.edge_validation)
+                .with_constraint(&constraint);
             let cfg = RrtConfig {
                 seed: seed.wrapping_add(1),
                 max_iterations: self.opts.transport_iterations,

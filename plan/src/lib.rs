@@ -31,7 +31,9 @@ pub use cartesian::{LineConfig, check_line, line_states, straight_line};
 pub use collision::{CollisionModel, FLOOR, HELD_BOX, HeldBox, SelfCollisionPairs};
 pub use constraint::UprightConstraint;
 pub use error::PlanError;
-pub use rrt::{DEFAULT_MAX_SWEEP, JointPath, RoadTree, RrtConfig, RrtConnect, RrtStats};
+pub use rrt::{
+    DEFAULT_MAX_SWEEP, EdgeValidation, JointPath, RoadTree, RrtConfig, RrtConnect, RrtStats,
+};
 pub use timing::{
     LimitKind, LimitViolation, Limits, TimingError, Trajectory, check_limits, check_velocities,
     time_parameterize,

@@ -108,7 +108,26 @@ pub struct RrtConnect<'a> {
     /// `CollisionModel::sweep_radii` of the model.
     radii: [f64; DOF],
     checks: Cell<usize>,
+    validation: EdgeValidation,
 }
+
+/// How an edge's states are checked. Both answer whether every state of the edge is valid,
+/// so plans are the same whichever is used, except where the solids a failed edge records
+/// (`CollisionModel::record_hits`) differ because another colliding state was met first.
+/// Certified is the default: on the planning benchmark cell it checks 2.7x fewer states and
+/// plans the cell in 0.85x the rake's time on this project's 2-core VM (BENCHMARKS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EdgeValidation {
+    /// Every state, in batches of the collision model's lanes (VAMP's rake).
+    Rake,
+    /// The end, then bisection, each checked state's clearance certifying the neighbours
+    /// it keeps free without a check of their own.
+    #[default]
+    Certified,
+}
+
+/// States per batch of the rake: the collision model's lanes.
+const BATCH: usize = crate::collision::BATCH_LANES;
 
 /// Default bound on the workspace motion between checked states (m). With every checked state
 /// at least the margin clear, a point moving at most `s` between two of them is never farther
@@ -232,7 +251,14 @@ impl<'a> RrtConnect<'a> {
             max_sweep: Some(DEFAULT_MAX_SWEEP),
             radii: model.sweep_radii(),
             checks: Cell::new(0),
+            validation: EdgeValidation::default(),
         }
+    }
+
+    /// Check edges the way `validation` says.
+    pub fn with_edge_validation(mut self, validation: EdgeValidation) -> RrtConnect<'a> {
+        self.validation = validation;
+        self
     }
 
     /// Plan on the manifold of `constraint`: start, goal and every state of the path satisfy it.
@@ -291,13 +317,59 @@ impl<'a> RrtConnect<'a> {
     }
 
     /// Whether the straight segment from `a` (known free) to `b` is free at `resolution`:
-    /// whether each of its `edge_steps` states is valid. The end first (most extensions fail
-    /// there), then the states in between by bisection (the midpoint, then the quarters, ...),
-    /// so an obstacle across a long edge is found after a few checks. A checked state's
-    /// clearance (`CollisionModel::clearance`, and the tilt left to the constraint's
-    /// tolerance) certifies the neighbours the robot reaches without using it up: those are
-    /// valid without a check of their own. The answer is that of checking every state.
+    /// whether each of its `edge_steps` states is valid, checked the planner's
+    /// [`EdgeValidation`] way.
     fn edge_free(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
+        match self.validation {
+            EdgeValidation::Rake => self.edge_free_rake(a, b, resolution),
+            EdgeValidation::Certified => self.edge_free_certified(a, b, resolution),
+        }
+    }
+
+    /// [`EdgeValidation::Rake`]: the edge's states in batches of the collision model's lanes,
+    /// each batch a run of neighbouring states (so its lanes share one look-up of the solids
+    /// around each primitive: the sweep bound keeps them within centimetres), the batch at
+    /// the end first (most extensions fail there), then the others in bisection order, so an
+    /// obstacle across a long edge is met after a few batches.
+    fn edge_free_rake(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
+        let n = self.edge_steps(a, b, resolution);
+        let tilt = self
+            .constraint
+            .map(|c| c.tilt_bound(&self.model.world_from_base()));
+        let exact_tilt = |q: &Joints| self.constraint.is_none_or(|c| c.satisfied(q));
+        let blocks = n.div_ceil(BATCH);
+        let mut batch = Vec::with_capacity(BATCH);
+        for block in bisection_order(blocks) {
+            // Block j holds the states n - BATCH * j - (BATCH - 1) ..= n - BATCH * j (from 1).
+            let top = n - BATCH * block;
+            let bottom = top.saturating_sub(BATCH - 1).max(1);
+            batch.clear();
+            for k in (bottom..=top).rev() {
+                batch.push(if k == n {
+                    *b
+                } else {
+                    lerp(a, b, k as f64 / n as f64)
+                });
+            }
+            self.checks.set(self.checks.get() + batch.len());
+            if self
+                .model
+                .first_invalid(&batch, tilt.as_ref(), &exact_tilt)
+                .is_some()
+            {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// [`EdgeValidation::Certified`]: the end first (most extensions fail there), then the
+    /// states in between by bisection (the midpoint, then the quarters, ...), so an obstacle
+    /// across a long edge is found after a few checks. A checked state's clearance
+    /// (`CollisionModel::certified_steps`, and the tilt left to the constraint's tolerance)
+    /// certifies the neighbours the robot reaches without using it up: those are valid
+    /// without a check of their own. The answer is that of checking every state.
+    fn edge_free_certified(&self, a: &Joints, b: &Joints, resolution: f64) -> bool {
         let n = self.edge_steps(a, b, resolution);
         // Per state step: each joint's change, and the largest turn of any body (each joint
         // turns what it carries by its own angle at most).
@@ -703,6 +775,26 @@ fn check_config(cfg: &RrtConfig) -> Result<(), PlanError> {
     Ok(())
 }
 
+/// 0..n with 0 first, then the rest by bisection (the middle, then the quarters, ...).
+fn bisection_order(n: usize) -> impl Iterator<Item = usize> {
+    let mut queue = std::collections::VecDeque::new();
+    if n > 1 {
+        queue.push_back((1, n));
+    }
+    let rest = std::iter::from_fn(move || {
+        let (lo, hi) = queue.pop_front()?;
+        let mid = lo + (hi - lo) / 2;
+        if lo < mid {
+            queue.push_back((lo, mid));
+        }
+        if mid + 1 < hi {
+            queue.push_back((mid + 1, hi));
+        }
+        Some(mid)
+    });
+    (n > 0).then_some(0).into_iter().chain(rest)
+}
+
 /// Segments needed so no joint moves more than `resolution` rad per segment (at least 1).
 fn edge_steps(a: &Joints, b: &Joints, resolution: f64) -> usize {
     if resolution.is_nan() || resolution <= 0.0 {
@@ -722,4 +814,23 @@ fn lerp(a: &Joints, b: &Joints, t: f64) -> Joints {
 
 fn squared_distance(a: &Joints, b: &Joints) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bisection_order;
+
+    #[test]
+    fn bisection_order_visits_every_block_once_the_end_first() {
+        for n in 0..40 {
+            let order: Vec<usize> = bisection_order(n).collect();
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "{n}: {order:?}");
+            if n > 0 {
+                assert_eq!(order[0], 0);
+            }
+        }
+        assert_eq!(bisection_order(5).collect::<Vec<_>>(), [0, 3, 2, 4, 1]);
+    }
 }

@@ -16,6 +16,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use robots::{DOF, KinematicChain};
+use wide::f32x8;
 
 /// Frames the fast stage places primitives in: chain frames 0..=DOF, then the flange.
 pub(crate) const FLANGE_FRAME: usize = DOF + 1;
@@ -119,6 +120,123 @@ impl Kinematics {
             out[i + 1] = Frame { r, t: o.t };
         }
         out[FLANGE_FRAME] = out[DOF].mul(&self.flange_offset);
+        out
+    }
+}
+
+/// Configurations placed at once by [`Kinematics::frames8`]: one per f32 lane of `wide`'s
+/// `f32x8` (two SSE registers on a baseline x86-64 build, one AVX register where enabled).
+pub(crate) const LANES: usize = 8;
+
+/// A rigid transform in [`LANES`] lanes, f32: the rotation row-major (`r[3 * row + col]`)
+/// and the translation.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Frame8 {
+    pub r: [f32x8; 9],
+    pub t: [f32x8; 3],
+}
+
+impl Frame8 {
+    fn splat(f: &Frame) -> Frame8 {
+        Frame8 {
+            r: std::array::from_fn(|k| f32x8::splat(f.r[(k / 3, k % 3)] as f32)),
+            t: std::array::from_fn(|k| f32x8::splat(f.t[k] as f32)),
+        }
+    }
+
+    /// `self * other` for a transform `other` the same in every lane.
+    #[inline]
+    fn then(&self, other: &Frame32) -> Frame8 {
+        let r = &self.r;
+        let o = &other.r;
+        Frame8 {
+            r: std::array::from_fn(|k| {
+                let (row, col) = (k / 3, k % 3);
+                r[3 * row] * o[col] + r[3 * row + 1] * o[3 + col] + r[3 * row + 2] * o[6 + col]
+            }),
+            t: self.point(&other.t),
+        }
+    }
+
+    /// The point `p` (the same in every lane) moved by each lane's transform.
+    #[inline]
+    pub fn point(&self, p: &[f32; 3]) -> [f32x8; 3] {
+        let r = &self.r;
+        std::array::from_fn(|row| {
+            r[3 * row] * p[0] + r[3 * row + 1] * p[1] + r[3 * row + 2] * p[2] + self.t[row]
+        })
+    }
+
+    /// The direction `v` (the same in every lane) turned by each lane's rotation.
+    #[inline]
+    pub fn turn(&self, v: &[f32; 3]) -> [f32x8; 3] {
+        let r = &self.r;
+        std::array::from_fn(|row| r[3 * row] * v[0] + r[3 * row + 1] * v[1] + r[3 * row + 2] * v[2])
+    }
+}
+
+/// A constant transform in f32, row-major rotation.
+#[derive(Debug, Clone, Copy)]
+struct Frame32 {
+    r: [f32; 9],
+    t: [f32; 3],
+}
+
+impl Frame32 {
+    fn new(f: &Frame) -> Frame32 {
+        Frame32 {
+            r: std::array::from_fn(|k| f.r[(k / 3, k % 3)] as f32),
+            t: std::array::from_fn(|k| f.t[k] as f32),
+        }
+    }
+}
+
+/// `world_from_frame` in lanes for frames 0..=DOF and the flange.
+pub(crate) type Frames8 = [Frame8; DOF + 2];
+
+/// A vector of three f32 components.
+pub(crate) fn f32s(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+impl Kinematics {
+    /// [`Kinematics::frames`] for [`LANES`] configurations at once, in f32 (errors of a few
+    /// micrometres over a 3 m arm: callers pad their bounds for it).
+    pub fn frames8(&self, qs: &[[f64; DOF]; LANES]) -> Frames8 {
+        let base = Frame8::splat(&self.world_from_base);
+        let mut out = [base; DOF + 2];
+        for i in 0..DOF {
+            let o = out[i].then(&Frame32::new(&self.origins[i]));
+            let (s, c) = f32x8::new(std::array::from_fn(|l| qs[l][i] as f32)).sin_cos();
+            let r = if self.z_axis[i] {
+                // Columns x, y turn about z: x' = x c + y s, y' = y c - x s.
+                let mut r = o.r;
+                for row in 0..3 {
+                    let (x, y) = (o.r[3 * row], o.r[3 * row + 1]);
+                    r[3 * row] = x * c + y * s;
+                    r[3 * row + 1] = y * c - x * s;
+                }
+                r
+            } else {
+                let a = f32s(&self.axes[i]);
+                let one_c = f32x8::splat(1.0) - c;
+                // Rodrigues: c I + s [a]x + (1 - c) a a^T, per lane.
+                let k = [0.0, -a[2], a[1], a[2], 0.0, -a[0], -a[1], a[0], 0.0];
+                let rot: [f32x8; 9] = std::array::from_fn(|m| {
+                    let (row, col) = (m / 3, m % 3);
+                    let eye = if row == col { c } else { f32x8::splat(0.0) };
+                    eye + s * k[m] + one_c * (a[row] * a[col])
+                });
+                std::array::from_fn(|m| {
+                    let (row, col) = (m / 3, m % 3);
+                    o.r[3 * row] * rot[col]
+                        + o.r[3 * row + 1] * rot[3 + col]
+                        + o.r[3 * row + 2] * rot[6 + col]
+                })
+            };
+            out[i + 1] = Frame8 { r, t: o.t };
+        }
+        out[FLANGE_FRAME] = out[DOF].then(&Frame32::new(&self.flange_offset));
         out
     }
 }

@@ -3,7 +3,9 @@
 //! the 5 deg tolerance, the path is collision-free, and the same seed gives the same path.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use plan::{CollisionModel, HeldBox, PlanError, RrtConfig, RrtConnect, UprightConstraint};
+use plan::{
+    CollisionModel, EdgeValidation, HeldBox, PlanError, RrtConfig, RrtConnect, UprightConstraint,
+};
 use robots::{EndEffector, IkOptions, Joints, RobotModel};
 use world::{GripperId, RobotModelId, Scene};
 
@@ -149,5 +151,22 @@ fn a_tilted_goal_is_refused() {
     match planner.plan(&c.start, &tilted, &config(1)) {
         Err(PlanError::ConstraintViolated { which, .. }) => assert_eq!(which, "goal"),
         other => panic!("expected a constraint error, got {other:?}"),
+    }
+}
+
+/// The rake (every state, in f32 lane batches, the tilt tested in the lanes) and certified
+/// bisection accept the same edges: the same seeds give the same constrained paths, solved or not.
+#[test]
+fn the_rake_and_certified_edges_give_the_same_constrained_paths() {
+    let c = cell();
+    for seed in 0..6 {
+        let paths = [EdgeValidation::Rake, EdgeValidation::Certified].map(|v| {
+            RrtConnect::new(&c.model, c.limits)
+                .with_constraint(&c.constraint)
+                .with_edge_validation(v)
+                .plan(&c.start, &c.goal, &config(seed))
+                .map(|r| r.0)
+        });
+        assert_eq!(paths[0], paths[1], "seed {seed}");
     }
 }

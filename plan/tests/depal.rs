@@ -227,6 +227,26 @@ fn the_same_spec_gives_the_same_motions() {
 }
 
 #[test]
+fn rake_and_certified_edges_extract_the_same_boxes_the_same_way() {
+    let s = spec(RackSize::Low, 0.2, 0.4);
+    let certified = plan::depal::run(&s, &opts(3)).unwrap();
+    let rake = plan::depal::run(
+        &s,
+        &DepalOptions {
+            edge_validation: plan::EdgeValidation::Rake,
+            ..opts(3)
+        },
+    )
+    .unwrap();
+    assert!(!certified.extracted.is_empty());
+    assert_eq!(rake.extracted.len(), certified.extracted.len());
+    for (x, y) in rake.extracted.iter().zip(&certified.extracted) {
+        assert_eq!(x.name, y.name);
+        assert_eq!(x.extraction, y.extraction, "{}", x.name);
+    }
+}
+
+#[test]
 fn a_run_says_why_boxes_did_not_come_off() {
     // Vertically mounted 0.1 m from the pallet: the shoulder housing, 0.23 m ahead of the
     // mobile base's front edge, is inside the load.

@@ -3,7 +3,8 @@
 //! configuration, the exact model (parry behind its own AABB broad phase, `collisions`) finds
 //! no pair within the margin; and `in_collision`, the fast stage with parry behind it, gives
 //! the exact answer; and the states its clearance certifies along an edge
-//! (`certified_steps`) are free. The share of configurations the fast stage alone rejects but the exact
+//! (`certified_steps`) are free; the batched check (`in_collision_batch`) gives
+//! `in_collision`'s answers and its lanes never clear a colliding configuration. The share of configurations the fast stage alone rejects but the exact
 //! model accepts is printed (`cargo test -p palletwin-plan --test fast_stage -- --nocapture`).
 
 use nalgebra::{Isometry3, Vector3};
@@ -25,6 +26,9 @@ struct Tally {
     rejected_but_free: usize,
     /// Configurations whose clearance certified at least one neighbouring edge state.
     certified_states: usize,
+    /// Free configurations of the batches, and how many of them the lanes alone cleared.
+    lane_free: usize,
+    lane_cleared: usize,
 }
 
 fn compare(
@@ -45,6 +49,8 @@ fn compare(
         exact_free: 0,
         rejected_but_free: 0,
         certified_states: 0,
+        lane_free: 0,
+        lane_cleared: 0,
     };
     for k in 0..SAMPLES {
         if k % 2 == 1 {
@@ -67,6 +73,26 @@ fn compare(
             model.collisions(&q)
         );
         assert_eq!(model.in_collision(&q), !exact_free, "{label}: {q:?}");
+        // The batched check gives in_collision's answers: q and 7 states around it (some
+        // in collision, some not) in one batch.
+        let batch: Vec<Joints> = (0..8)
+            .map(|j| {
+                let spread = 0.05 * j as f64;
+                std::array::from_fn(|i| q[i] + rng.random_range(-spread..=spread))
+            })
+            .collect();
+        let answers = model.in_collision_batch(&batch);
+        let lanes = model.lanes_clear(&batch);
+        for ((p, answer), clear) in batch.iter().zip(&answers).zip(&lanes) {
+            let scalar = model.in_collision(p);
+            assert_eq!(*answer, scalar, "{label}: batched {p:?}");
+            assert!(
+                !(*clear && scalar),
+                "{label}: the lanes cleared a colliding {p:?}"
+            );
+            tally.lane_free += usize::from(!scalar);
+            tally.lane_cleared += usize::from(*clear);
+        }
         assert_eq!(model.in_collision_exact(&q), !exact_free, "{label}: {q:?}");
         // What the clearance certifies along a random edge through q is free.
         let step: Joints = std::array::from_fn(|_| rng.random_range(-0.01..=0.01));
@@ -98,12 +124,14 @@ fn compare(
 
 fn report(label: &str, t: &Tally) {
     println!(
-        "{label:<40} {:>4} configurations, {:>4} free, {:>4} of them rejected by the fast stage alone ({:.1} %), {:>4} certifying neighbours",
+        "{label:<40} {:>4} configurations, {:>4} free, {:>4} of them rejected by the fast stage alone ({:.1} %), {:>4} certifying neighbours; batches: {} free, {:.1} % of them cleared by the lanes alone",
         t.configurations,
         t.exact_free,
         t.rejected_but_free,
         100.0 * t.rejected_but_free as f64 / t.exact_free.max(1) as f64,
-        t.certified_states
+        t.certified_states,
+        t.lane_free,
+        100.0 * t.lane_cleared as f64 / t.lane_free.max(1) as f64
     );
 }
 

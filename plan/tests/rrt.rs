@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use plan::{CollisionModel, JointPath, PlanError, RrtConfig, RrtConnect};
+use plan::{CollisionModel, EdgeValidation, JointPath, PlanError, RrtConfig, RrtConnect};
 use robots::{EndEffector, IkOptions, Joints, RobotModel};
 use world::{GripperId, RobotModelId};
 
@@ -161,6 +161,26 @@ fn the_same_seed_gives_the_same_path() {
     let other = RrtConfig { seed: 8, ..cfg };
     let (c, _) = planner.plan(&s.start, &s.goal, &other).unwrap();
     assert_ne!(a, c, "the seed should matter");
+}
+
+/// The rake (every state, in f32 lane batches) and certified bisection accept the same edges:
+/// the same seeds give the same paths through the slot.
+#[test]
+fn the_rake_and_certified_edges_give_the_same_paths() {
+    let s = slot();
+    for seed in 0..8 {
+        let cfg = RrtConfig {
+            seed,
+            ..RrtConfig::default()
+        };
+        let paths = [EdgeValidation::Rake, EdgeValidation::Certified].map(|v| {
+            RrtConnect::new(&s.model, s.robot.chain.limits())
+                .with_edge_validation(v)
+                .plan(&s.start, &s.goal, &cfg)
+                .map(|r| r.0)
+        });
+        assert_eq!(paths[0], paths[1], "seed {seed}");
+    }
 }
 
 /// The arm pointing down over the table, its wrist and elbow held within 0.1 rad of that pose,

@@ -81,6 +81,62 @@ pub fn twin() -> Result<String, Failure> {
     Ok(out)
 }
 
+/// `palletwin bench plan`: the benchmark cell planned whole (kinematic study, one thread),
+/// `rounds` times with each edge validation, alternately: boxes, per-box planning median and
+/// p90, the run's wall time and collision checks.
+pub fn plan(rounds: usize) -> Result<String, Failure> {
+    use plan::EdgeValidation;
+    use plan::depal::{DepalOptions, DepalSpec};
+    use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
+    if rounds == 0 {
+        return Err(Failure::Input("--rounds: give at least 1".into()));
+    }
+    let spec = DepalSpec {
+        robot: RobotModelId::Ur10,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpCentered,
+        pallet: RackSize::Medium,
+        h: 0.5,
+        d: 0.3,
+    };
+    let modes = [
+        ("rake", EdgeValidation::Rake),
+        ("certified", EdgeValidation::Certified),
+    ];
+    let mut out = format!(
+        "Planning benchmark cell {} (kinematic, one thread), {rounds} round(s) each, alternately\n\n\
+         | edges | round | boxes | per-box median (ms) | p90 (ms) | planning of the extracted boxes (s) | run wall (s) | collision checks |\n\
+         |---|---|---|---|---|---|---|---|\n",
+        spec.label()
+    );
+    let progress = indicatif::ProgressBar::new((rounds * modes.len()) as u64);
+    for round in 1..=rounds {
+        for (name, validation) in modes {
+            let opts = DepalOptions {
+                edge_validation: validation,
+                ..DepalOptions::default()
+            };
+            let r = plan::depal::run(&spec, &opts).map_err(job)?;
+            let mut times: Vec<f64> = r.extracted.iter().map(|b| b.planning_time_s).collect();
+            times.sort_by(f64::total_cmp);
+            let planning: f64 = times.iter().sum();
+            out += &format!(
+                "| {name} | {round} | {} / {} | {:.2} | {:.2} | {:.3} | {:.3} | {} |\n",
+                r.extracted.len(),
+                r.boxes_total,
+                1e3 * percentile(&times, 0.5),
+                1e3 * percentile(&times, 0.9),
+                planning,
+                r.wall_time_s,
+                r.collision_checks
+            );
+            progress.inc(1);
+        }
+    }
+    progress.finish_and_clear();
+    Ok(out)
+}
+
 /// CPU time (s) of every thread of process `pid` (`/proc/PID/task/*/schedstat`, ns on CPU).
 fn cpu_seconds(pid: &str) -> Result<f64, Failure> {
     let dir = format!("/proc/{pid}/task");

@@ -134,6 +134,29 @@ pub struct DepalArgs {
     /// With --physics: the mass of every box (kg) [default: the chapter 1 load's, 5 kg].
     #[arg(long, value_name = "KG")]
     pub box_mass: Option<f64>,
+    /// How the planner checks edges: `certified` (bisection, neighbours certified by
+    /// clearance) or `rake` (every state, eight at a time in f32 lanes). The same edges are
+    /// valid either way; rows can differ where a failed edge names other blocking boxes.
+    #[arg(long, value_enum, default_value_t = Edges::Certified)]
+    pub edges: Edges,
+}
+
+/// `--edges`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Edges {
+    /// `plan::EdgeValidation::Rake`.
+    Rake,
+    /// `plan::EdgeValidation::Certified`.
+    Certified,
+}
+
+impl Edges {
+    fn validation(self) -> plan::EdgeValidation {
+        match self {
+            Edges::Rake => plan::EdgeValidation::Rake,
+            Edges::Certified => plan::EdgeValidation::Certified,
+        }
+    }
 }
 
 /// `palletwin study merge`.
@@ -308,6 +331,7 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         max_search_failures: args
             .max_search_failures
             .unwrap_or(DepalOptions::default().max_search_failures),
+        edge_validation: args.edges.validation(),
         ..DepalOptions::default()
     };
     if args.json {
