@@ -1,7 +1,8 @@
 //! The Rerun recorder: the only place that sees Rerun. It logs the static cell once, then per
-//! tick the link frames and the boxes (one batched entity) when they moved, the vacuum and the
-//! flange wrench as time series, the contacts (at 50 Hz) and the twin's events, on the
-//! timelines `tick` and `sim_time`. The
+//! tick the link frames and the boxes (one batched entity) when they moved, the vacuum, DI1,
+//! the flange wrench and the joints as time series (a row per tick, sent as columns once a
+//! second), the contacts (at 50 Hz) and the twin's events, on the timelines `tick` and
+//! `sim_time`. The
 //! resolved scenario and the seed go into the recording, and the wall clock stays out of it so
 //! the same scenario and seed give the same recording.
 
@@ -33,6 +34,134 @@ pub struct Recorder {
     /// The arm's capsules: chain frame, `frame_from_capsule` (base of the +z capsule), length,
     /// radius.
     capsules: Vec<(usize, Isometry3<f64>, f64, f64)>,
+    /// The per-tick signals not yet sent.
+    series: Series,
+    /// Whether `world/held_box` shows a box (cleared when it is let go).
+    held_logged: bool,
+    /// Whether the last `world/boxes` log hid some box (taken or held): the next one sets
+    /// every size again.
+    hidden_logged: bool,
+}
+
+/// The signals logged every tick, kept and sent as columns every [`SERIES_FLUSH_TICKS`] ticks
+/// and at the end: the same rows as one `log` per tick and signal, at a fraction of the cost
+/// (one chunk per signal and second instead of one per tick).
+#[derive(Debug, Default)]
+struct Series {
+    ticks: Vec<i64>,
+    sim_time: Vec<f64>,
+    vacuum_kpa: Vec<f64>,
+    part_present: Vec<f64>,
+    force: Vec<f64>,
+    torque: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    /// The arm on the ticks it moved: their tick and time, every capsule's and the flange's
+    /// world pose.
+    arm_ticks: Vec<i64>,
+    arm_times: Vec<f64>,
+    link_translations: Vec<[f32; 3]>,
+    link_quaternions: Vec<Quaternion>,
+    flange_translations: Vec<[f32; 3]>,
+    flange_quaternions: Vec<Quaternion>,
+    /// The held box on the ticks one is held, and a row of size 0 on the tick it is let go.
+    held_ticks: Vec<i64>,
+    held_times: Vec<f64>,
+    held_centres: Vec<[f32; 3]>,
+    held_half_sizes: Vec<[f32; 3]>,
+    held_quaternions: Vec<Quaternion>,
+}
+
+/// Ticks of signals sent at once (1 s at 500 Hz).
+const SERIES_FLUSH_TICKS: usize = 500;
+
+impl Series {
+    fn push(&mut self, tick: u64, sim_time: f64, vacuum_kpa: f64, obs: &Observation) {
+        self.ticks.push(tick as i64);
+        self.sim_time.push(sim_time);
+        self.vacuum_kpa.push(vacuum_kpa);
+        self.part_present
+            .push(if obs.input(robots::io::DI_PART_PRESENT) {
+                1.0
+            } else {
+                0.0
+            });
+        let (f, t) = (obs.wrench.force, obs.wrench.torque);
+        self.force.extend([f.x, f.y, f.z]);
+        self.torque.extend([t.x, t.y, t.z]);
+        self.q.extend(obs.q);
+        self.qd.extend(obs.qd);
+    }
+
+    /// Send what is kept, one column per signal, and start over.
+    fn send(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        let n = self.ticks.len();
+        if n == 0 {
+            return Ok(());
+        }
+        let times = || {
+            [
+                rerun::TimeColumn::new_sequence("tick", self.ticks.iter().copied()),
+                rerun::TimeColumn::new_duration_secs("sim_time", self.sim_time.iter().copied()),
+            ]
+        };
+        let columns = |ticks: &[i64], times: &[f64]| {
+            [
+                rerun::TimeColumn::new_sequence("tick", ticks.iter().copied()),
+                rerun::TimeColumn::new_duration_secs("sim_time", times.iter().copied()),
+            ]
+        };
+        let rows = self.arm_ticks.len();
+        if rows > 0 {
+            let per_row = self.link_translations.len() / rows;
+            rec.send_columns(
+                "world/robot/links",
+                columns(&self.arm_ticks, &self.arm_times),
+                Capsules3D::update_fields()
+                    .with_translations(self.link_translations.iter().copied())
+                    .with_quaternions(self.link_quaternions.iter().copied())
+                    .columns(std::iter::repeat_n(per_row, rows))?,
+            )?;
+            rec.send_columns(
+                "world/robot/flange",
+                columns(&self.arm_ticks, &self.arm_times),
+                Transform3D::update_fields()
+                    .with_many_translation(self.flange_translations.iter().copied())
+                    .with_many_quaternion(self.flange_quaternions.iter().copied())
+                    .columns_of_unit_batches()?,
+            )?;
+        }
+        if !self.held_ticks.is_empty() {
+            rec.send_columns(
+                "world/held_box",
+                columns(&self.held_ticks, &self.held_times),
+                Boxes3D::update_fields()
+                    .with_centers(self.held_centres.iter().copied())
+                    .with_half_sizes(self.held_half_sizes.iter().copied())
+                    .with_quaternions(self.held_quaternions.iter().copied())
+                    .columns_of_unit_batches()?,
+            )?;
+        }
+        let signals: [(&str, &Vec<f64>, usize); 6] = [
+            ("plots/vacuum_kpa", &self.vacuum_kpa, 1),
+            ("plots/part_present", &self.part_present, 1),
+            ("plots/force", &self.force, 3),
+            ("plots/torque", &self.torque, 3),
+            ("plots/joints/q", &self.q, robots::DOF),
+            ("plots/joints/qd", &self.qd, robots::DOF),
+        ];
+        for (path, values, width) in signals {
+            rec.send_columns(
+                path,
+                times(),
+                Scalars::update_fields()
+                    .with_scalars(values.iter().copied())
+                    .columns(std::iter::repeat_n(width, n))?,
+            )?;
+        }
+        *self = Series::default();
+        Ok(())
+    }
 }
 
 /// A box counts as moved once it is this far from its logged pose (m; quaternion components).
@@ -123,6 +252,9 @@ impl Recorder {
             last_q: None,
             last_base: None,
             capsules: Vec::new(),
+            series: Series::default(),
+            held_logged: false,
+            hidden_logged: false,
         }
     }
 
@@ -216,12 +348,18 @@ impl Recorder {
                 .with_radii(self.capsules.iter().map(|c| c.3 as f32))
                 .with_colors([Color::from_rgb(120, 170, 220)]),
         )?;
-        let boxes = twin.boxes();
+        // Only the fill mode is static: static half sizes would hide the per-tick ones that
+        // take delivered and held boxes out of the batch (static data shadows temporal data
+        // of the same component).
         rec.log_static(
             "world/boxes",
+            &Boxes3D::update_fields().with_fill_mode(rerun::FillMode::Solid),
+        )?;
+        rec.log_static(
+            "world/held_box",
             &Boxes3D::update_fields()
-                .with_half_sizes(boxes.iter().map(|b| v3(&(b.size / 2.0))))
-                .with_fill_mode(rerun::FillMode::Solid),
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_colors([Color::from_rgb(240, 200, 60)]),
         )?;
         let g = twin.gripper();
         rec.log_static(
@@ -311,12 +449,17 @@ impl Recorder {
         if self.last_q != Some(obs.q) {
             self.last_q = Some(obs.q);
             let frames = twin.link_frames();
-            log_links(rec, &self.capsules, |k| frames[k])?;
             if let Some(f) = frames.last() {
-                rec.log(
-                    "world/robot/flange",
-                    &Transform3D::from_translation_rotation(v3(&f.translation.vector), quat(f)),
-                )?;
+                let series = &mut self.series;
+                series.arm_ticks.push(tick as i64);
+                series.arm_times.push(twin.sim_time());
+                for (k, frame_from_capsule, _, _) in &self.capsules {
+                    let p = frames[*k] * frame_from_capsule;
+                    series.link_translations.push(v3(&p.translation.vector));
+                    series.link_quaternions.push(quat(&p));
+                }
+                series.flange_translations.push(v3(&f.translation.vector));
+                series.flange_quaternions.push(quat(f));
             }
         }
         let boxes = twin.boxes();
@@ -331,31 +474,54 @@ impl Recorder {
                 )
             })
             .collect();
+        // The held box is its own entity, logged every tick it is held: the batch of all
+        // boxes only when one of the others moved (or was taken, picked or let go).
+        let held = boxes.iter().position(|b| b.held);
+        if held.is_some() || self.held_logged {
+            let series = &mut self.series;
+            series.held_ticks.push(tick as i64);
+            series.held_times.push(twin.sim_time());
+            let (c, q, half) = match held {
+                Some(k) => (now[k].0, now[k].1, v3(&(boxes[k].size / 2.0))),
+                // Let go: no box to draw.
+                None => ([0.0; 3], [0.0, 0.0, 0.0, 1.0], [0.0; 3]),
+            };
+            series.held_centres.push(c);
+            series.held_quaternions.push(Quaternion::from_xyzw(q));
+            series.held_half_sizes.push(half);
+        }
+        self.held_logged = held.is_some();
         let taken = boxes.iter().filter(|b| b.taken).count();
         let moved = now.len() != self.last_boxes.len()
             || now.iter().zip(&self.last_boxes).any(|(a, b)| {
                 a.2 != b.2
-                    || a.0
-                        .iter()
-                        .zip(&b.0)
-                        .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)
-                    || a.1
-                        .iter()
-                        .zip(&b.1)
-                        .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)
+                    || (!a.2
+                        && (a
+                            .0
+                            .iter()
+                            .zip(&b.0)
+                            .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)
+                            || a.1
+                                .iter()
+                                .zip(&b.1)
+                                .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)))
             });
         if moved {
-            // Sizes and fill mode are static (logged once); here only what moves or changes.
-            // A delivered box has left the world: drawn with no size.
+            // Sizes with the first batch and whenever a box is hidden or shown again: a
+            // delivered box has left the world and a held one is drawn on its own, both drawn
+            // here with no size.
+            let hidden = taken > 0 || held.is_some();
+            let with_sizes = hidden || self.hidden_logged || self.last_boxes.is_empty();
+            self.hidden_logged = hidden;
             let sizes = boxes.iter().map(|b| {
-                if b.taken {
+                if b.taken || b.held {
                     [0.0; 3]
                 } else {
                     v3(&(b.size / 2.0))
                 }
             });
             let boxes3d = Boxes3D::update_fields().with_centers(now.iter().map(|b| b.0));
-            let boxes3d = if taken > 0 {
+            let boxes3d = if with_sizes {
                 boxes3d.with_half_sizes(sizes)
             } else {
                 boxes3d
@@ -364,34 +530,18 @@ impl Recorder {
                 "world/boxes",
                 &boxes3d
                     .with_quaternions(now.iter().map(|b| Quaternion::from_xyzw(b.1)))
-                    .with_colors(now.iter().map(|b| {
-                        if b.2 {
-                            Color::from_rgb(240, 200, 60)
-                        } else {
-                            Color::from_rgb(170, 120, 70)
-                        }
-                    })),
+                    .with_colors(now.iter().map(|_| Color::from_rgb(170, 120, 70))),
             )?;
             self.last_boxes = now;
         }
-        rec.log(
-            "plots/vacuum_kpa",
-            &Scalars::single(twin.vacuum_pressure() / 1e3),
-        )?;
-        rec.log(
-            "plots/part_present",
-            &Scalars::single(if obs.input(robots::io::DI_PART_PRESENT) {
-                1.0
-            } else {
-                0.0
-            }),
-        )?;
-        let (f, tq) = (obs.wrench.force, obs.wrench.torque);
-        rec.log("plots/force", &Scalars::new([f.x, f.y, f.z]))?;
-        rec.log("plots/torque", &Scalars::new([tq.x, tq.y, tq.z]))?;
-        // The arm's measured joint positions and speeds, as a UR reports them.
-        rec.log("plots/joints/q", &Scalars::new(obs.q))?;
-        rec.log("plots/joints/qd", &Scalars::new(obs.qd))?;
+        // The signals (the arm's measured joint positions and speeds as a UR reports them, the
+        // vacuum, DI1, the wrench), sent as columns.
+        self.series
+            .push(tick, twin.sim_time(), twin.vacuum_pressure() / 1e3, obs);
+        if self.series.ticks.len() >= SERIES_FLUSH_TICKS {
+            self.series.send(&self.rec)?;
+        }
+        let rec = &self.rec;
         if tick.is_multiple_of(CONTACT_LOG_EVERY) {
             let contacts = twin.contacts();
             rec.log(
@@ -483,6 +633,7 @@ impl Observer for Recorder {
     }
 
     fn finish(&mut self, _twin: &Twin, report: &EpisodeReport) -> Result<(), String> {
+        self.series.send(&self.rec).map_err(err)?;
         let json = serde_json::to_string_pretty(&reproducible(report)).map_err(err)?;
         self.rec
             .log_static("report", &TextDocument::new(json))

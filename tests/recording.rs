@@ -83,6 +83,7 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
     }
     for entity in [
         "/world/boxes",
+        "/world/held_box",
         "/world/robot/links",
         "/world/robot/flange",
         "/world/robot/flange/gripper",
@@ -102,10 +103,15 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
             rows.keys()
         );
     }
-    // Boxes are logged on the ticks they moved (the carried box moves on most), the signals on
-    // every tick.
+    // The carried box is logged every tick it is held, the batch of the others only on the
+    // ticks one of them moved (far fewer), the signals on every tick.
     assert!(
-        rows["/world/boxes"] > 1_000,
+        rows["/world/held_box"] > 1_000,
+        "held box rows: {:?}",
+        rows.get("/world/held_box")
+    );
+    assert!(
+        rows["/world/boxes"] < rows["/world/held_box"],
         "box rows: {}",
         rows["/world/boxes"]
     );
@@ -138,6 +144,18 @@ fn an_episode_recording_holds_the_cell_and_repeats_for_the_same_seed() {
         !timelines.contains(TimelineName::log_time().as_str()),
         "{timelines:?}"
     );
+    // The boxes' sizes are temporal, never static: static data would hide the per-tick sizes
+    // that take the held box (drawn on its own) and delivered boxes out of the batch.
+    let half_sizes = rerun::Boxes3D::descriptor_half_sizes().component;
+    for c in ca
+        .iter()
+        .filter(|c| c.entity_path().to_string() == "/world/boxes")
+    {
+        assert!(
+            !(c.is_static() && c.components().contains_component(half_sizes)),
+            "static half sizes on /world/boxes"
+        );
+    }
     // The scenario is in the recording as its resolved TOML.
     let text = rerun::TextDocument::descriptor_text().component;
     let scenario_text: Vec<String> = ca
