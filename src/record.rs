@@ -112,8 +112,7 @@ impl Series {
             ]
         };
         let rows = self.arm_ticks.len();
-        if rows > 0 {
-            let per_row = self.link_translations.len() / rows;
+        if let Some(per_row) = self.link_translations.len().checked_div(rows) {
             rec.send_columns(
                 "world/robot/links",
                 columns(&self.arm_ticks, &self.arm_times),
