@@ -13,9 +13,11 @@ use robots::{DOF, Joints};
 use super::CollisionModel;
 use crate::spheres::{FLANGE_FRAME, Frames8, LANES, Obb, f32s};
 
-/// Padding on every bound for the f32 lanes (m): the forward kinematics in f32 is within a
-/// few micrometres of the f64 one over a 3 m arm and a base 10 m from the origin; this is
-/// 30x that. The grid's reach includes it.
+/// Padding on every bound for the f32 lanes (m). f32 keeps about 7 digits: a coordinate of
+/// a few metres rounds by under a micrometre per operation, and the seven frames of the arm
+/// chain stack a few dozen of those, so 0.1 mm leaves a wide margin (an estimate;
+/// plan/tests/fast_stage.rs checks on random configurations of every robot and cell that the
+/// lanes never clear a colliding one). The grid's reach includes it.
 pub(crate) const F32_SLACK: f64 = 1e-4;
 
 /// Lanes as a bit mask.
@@ -47,7 +49,7 @@ pub(crate) struct LaneVerdict {
 }
 
 impl CollisionModel {
-    /// `in_collision` for each of `qs` (at most [`LANES`]): the same answers, in lane batches.
+    /// `in_collision` for each of `qs` (any number, [`LANES`] at a time): the same answers.
     pub fn in_collision_batch(&self, qs: &[Joints]) -> Vec<bool> {
         let mut out = Vec::with_capacity(qs.len());
         for chunk in qs.chunks(LANES) {
