@@ -34,7 +34,7 @@ pub struct Recorder {
     /// The arm's capsules: chain frame, `frame_from_capsule` (base of the +z capsule), length,
     /// radius.
     capsules: Vec<(usize, Isometry3<f64>, f64, f64)>,
-    /// The per-tick signals not yet sent.
+    /// The rows not yet sent.
     series: Series,
     /// Whether `world/held_box` shows a box (cleared when it is let go).
     held_logged: bool,
@@ -43,9 +43,10 @@ pub struct Recorder {
     hidden_logged: bool,
 }
 
-/// The signals logged every tick, kept and sent as columns every [`SERIES_FLUSH_TICKS`] ticks
-/// and at the end: the same rows as one `log` per tick and signal, at a fraction of the cost
-/// (one chunk per signal and second instead of one per tick).
+/// What is logged tick by tick (the signals every tick, the arm on the ticks it moved, the
+/// held box while one is held), kept and sent as columns every [`SERIES_FLUSH_TICKS`] ticks
+/// and at the end: the same rows as one `log` per tick and entity, at a fraction of the cost
+/// (one chunk per entity and second instead of one per tick).
 #[derive(Debug, Default)]
 struct Series {
     ticks: Vec<i64>,
@@ -99,12 +100,6 @@ impl Series {
         if n == 0 {
             return Ok(());
         }
-        let times = || {
-            [
-                rerun::TimeColumn::new_sequence("tick", self.ticks.iter().copied()),
-                rerun::TimeColumn::new_duration_secs("sim_time", self.sim_time.iter().copied()),
-            ]
-        };
         let columns = |ticks: &[i64], times: &[f64]| {
             [
                 rerun::TimeColumn::new_sequence("tick", ticks.iter().copied()),
@@ -152,7 +147,7 @@ impl Series {
         for (path, values, width) in signals {
             rec.send_columns(
                 path,
-                times(),
+                columns(&self.ticks, &self.sim_time),
                 Scalars::update_fields()
                     .with_scalars(values.iter().copied())
                     .columns(std::iter::repeat_n(width, n))?,

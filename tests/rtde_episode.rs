@@ -223,15 +223,7 @@ fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
 /// both twins.
 fn benchmark_cell_both_ways(max_boxes: Option<usize>) -> [(episode::EpisodeReport, Twin); 2] {
     use plan::depal::{DepalOptions, DepalSpec};
-    use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
-    let spec = DepalSpec {
-        robot: RobotModelId::Ur10,
-        mount: MobileMount::Hc,
-        policy: BasePolicy::CpCentered,
-        pallet: RackSize::Medium,
-        h: 0.5,
-        d: 0.3,
-    };
+    let spec = DepalSpec::BENCHMARK_CELL;
     let mut scenario = spec.scenario().unwrap();
     for p in &mut scenario.pallets {
         if let Some(l) = p.load.as_mut() {

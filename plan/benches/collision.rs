@@ -20,17 +20,10 @@ use plan::{EdgeValidation, RrtConfig, RrtConnect};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
-use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
+use world::RobotModelId;
 
 fn cell() -> DepalCell {
-    let spec = DepalSpec {
-        robot: RobotModelId::Ur10,
-        mount: MobileMount::Hc,
-        policy: BasePolicy::CpCentered,
-        pallet: RackSize::Medium,
-        h: 0.5,
-        d: 0.3,
-    };
+    let spec = DepalSpec::BENCHMARK_CELL;
     DepalCell::new(&spec, &DepalOptions::default()).unwrap()
 }
 

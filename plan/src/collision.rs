@@ -1089,62 +1089,67 @@ impl CollisionModel {
         self.check_at::<EXACT>(&self.fast.kinematics.frames(q))
     }
 
+    /// The primitives checked against the environment: those of every body that moves with
+    /// the arm (the base link, frame 0, stands on its mount), body by body.
+    fn environment_prims(&self) -> impl Iterator<Item = usize> + '_ {
+        self.bodies
+            .iter()
+            .zip(&self.body_shapes)
+            .filter(|(body, _)| body.frame != 0)
+            .flat_map(|(_, shapes)| shapes.iter().copied())
+    }
+
     /// `check` with the frames of the configuration placed.
     fn check_at<const EXACT: bool>(&self, frames: &Frames) -> bool {
         let fast = &self.fast;
         let margin = self.margin;
         let grid = fast.grid(&self.env, margin);
-        for (body_index, body) in self.bodies.iter().enumerate() {
-            if body.frame == 0 {
-                continue;
+        for i in self.environment_prims() {
+            let prim = &fast.prims[i];
+            let frame = &frames[prim.frame];
+            // The primitive whole first (VAMP's coarse sphere): most are far from all.
+            let whole = prim.bound + margin;
+            if whole <= grid.reach() {
+                let centre = frame.point(&prim.frame_from_shape.t);
+                if grid.clear(&centre, (whole as f32).next_up())
+                    && grid.global().iter().all(|e| {
+                        let k = e.solid as usize;
+                        !self.env[k].enabled
+                            || !fast.obbs[k].near_sphere(&centre, prim.bound, margin)
+                    })
+                {
+                    continue;
+                }
             }
-            for &i in &self.body_shapes[body_index] {
-                let prim = &fast.prims[i];
-                let frame = &frames[prim.frame];
-                // The primitive whole first (VAMP's coarse sphere): most are far from all.
-                let whole = prim.bound + margin;
-                if whole <= grid.reach() {
-                    let centre = frame.point(&prim.frame_from_shape.t);
-                    if grid.clear(&centre, (whole as f32).next_up())
-                        && grid.global().iter().all(|e| {
-                            let k = e.solid as usize;
-                            !self.env[k].enabled
-                                || !fast.obbs[k].near_sphere(&centre, prim.bound, margin)
-                        })
+            // Solids already handed to parry for this primitive (a few at most).
+            let mut tried = [u32::MAX; 8];
+            let mut n_tried = 0;
+            for sphere in &fast.spheres[prim.spheres.clone()] {
+                let c = frame.point(&sphere.centre);
+                // f32 rounded up: the bounds are rounded down, so nothing near is skipped.
+                let reach = ((sphere.radius + margin) as f32).next_up();
+                let (cell, global) = grid.near(&c, reach);
+                let in_reach = cell.iter().filter(|e| e.distance <= reach);
+                for entry in in_reach.chain(global) {
+                    let k = entry.solid;
+                    if !self.env[k as usize].enabled
+                        || !fast.obbs[k as usize].near_sphere(&c, sphere.radius, margin)
+                        || tried[..n_tried].contains(&k)
                     {
                         continue;
                     }
-                }
-                // Solids already handed to parry for this primitive (a few at most).
-                let mut tried = [u32::MAX; 8];
-                let mut n_tried = 0;
-                for sphere in &fast.spheres[prim.spheres.clone()] {
-                    let c = frame.point(&sphere.centre);
-                    // f32 rounded up: the bounds are rounded down, so nothing near is skipped.
-                    let reach = ((sphere.radius + margin) as f32).next_up();
-                    let (cell, global) = grid.near(&c, reach);
-                    let in_reach = cell.iter().filter(|e| e.distance <= reach);
-                    for entry in in_reach.chain(global) {
-                        let k = entry.solid;
-                        if !self.env[k as usize].enabled
-                            || !fast.obbs[k as usize].near_sphere(&c, sphere.radius, margin)
-                            || tried[..n_tried].contains(&k)
-                        {
-                            continue;
+                    if !EXACT {
+                        return true;
+                    }
+                    if n_tried < tried.len() {
+                        tried[n_tried] = k;
+                        n_tried += 1;
+                    }
+                    if self.exact_env(i, frames, k as usize) {
+                        if let Some(h) = self.hits.borrow_mut().as_mut() {
+                            h.push(k as usize);
                         }
-                        if !EXACT {
-                            return true;
-                        }
-                        if n_tried < tried.len() {
-                            tried[n_tried] = k;
-                            n_tried += 1;
-                        }
-                        if self.exact_env(i, frames, k as usize) {
-                            if let Some(h) = self.hits.borrow_mut().as_mut() {
-                                h.push(k as usize);
-                            }
-                            return true;
-                        }
+                        return true;
                     }
                 }
             }
@@ -1235,51 +1240,46 @@ impl CollisionModel {
         // sphere measure its distance to solids far away.
         const MOST: usize = 32;
         let mut certified = MOST;
-        for (body_index, body) in self.bodies.iter().enumerate() {
-            if body.frame == 0 {
+        for i in self.environment_prims() {
+            let t = travel(i);
+            // A distance at or above `enough` does not lower `certified`.
+            let enough = margin + SLACK + t * (certified as f64 + 1.0);
+            let prim = &fast.prims[i];
+            let frame = &frames[prim.frame];
+            let centre = frame.point(&prim.frame_from_shape.t);
+            // The primitive whole: its spheres lie within `bound` of its centre.
+            let cell_bound = f64::from(grid.nearest(&centre)).min(unlisted);
+            let global = global_distance(&centre);
+            if cell_bound.min(global) - prim.bound >= enough {
                 continue;
             }
-            for &i in &self.body_shapes[body_index] {
-                let t = travel(i);
-                // A distance at or above `enough` does not lower `certified`.
-                let enough = margin + SLACK + t * (certified as f64 + 1.0);
-                let prim = &fast.prims[i];
-                let frame = &frames[prim.frame];
-                let centre = frame.point(&prim.frame_from_shape.t);
-                // The primitive whole: its spheres lie within `bound` of its centre.
-                let cell_bound = f64::from(grid.nearest(&centre)).min(unlisted);
-                let global = global_distance(&centre);
-                if cell_bound.min(global) - prim.bound >= enough {
-                    continue;
-                }
-                // Far enough from the global solids as a whole: the spheres need not ask.
-                let global_enough = global - prim.bound >= enough;
-                let mut lowest = f64::INFINITY;
-                for sphere in &fast.spheres[prim.spheres.clone()] {
-                    let c = frame.point(&sphere.centre);
-                    let global = if global_enough {
-                        global - prim.bound + sphere.radius
-                    } else {
-                        global_distance(&c)
-                    };
-                    let mut best = unlisted.min(global) - sphere.radius;
-                    let (cell, _) = grid.near(&c, f32::INFINITY);
-                    for entry in cell {
-                        if f64::from(entry.distance) - sphere.radius >= best.min(enough) {
-                            continue;
-                        }
-                        let k = entry.solid as usize;
-                        if self.env[k].enabled {
-                            best = best.min(fast.obbs[k].distance_to_point(&c) - sphere.radius);
-                        }
+            // Far enough from the global solids as a whole: the spheres need not ask.
+            let global_enough = global - prim.bound >= enough;
+            let mut lowest = f64::INFINITY;
+            for sphere in &fast.spheres[prim.spheres.clone()] {
+                let c = frame.point(&sphere.centre);
+                let global = if global_enough {
+                    global - prim.bound + sphere.radius
+                } else {
+                    global_distance(&c)
+                };
+                let mut best = unlisted.min(global) - sphere.radius;
+                let (cell, _) = grid.near(&c, f32::INFINITY);
+                for entry in cell {
+                    if f64::from(entry.distance) - sphere.radius >= best.min(enough) {
+                        continue;
                     }
-                    lowest = lowest.min(best);
-                    if lowest <= margin {
-                        return 0;
+                    let k = entry.solid as usize;
+                    if self.env[k].enabled {
+                        best = best.min(fast.obbs[k].distance_to_point(&c) - sphere.radius);
                     }
                 }
-                certified = certified.min(steps(lowest, t));
+                lowest = lowest.min(best);
+                if lowest <= margin {
+                    return 0;
+                }
             }
+            certified = certified.min(steps(lowest, t));
         }
         let (centres, placed) = self.prim_centres(frames);
         for &(a, b) in &self.self_pairs {

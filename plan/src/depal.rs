@@ -67,6 +67,17 @@ pub struct DepalSpec {
 }
 
 impl DepalSpec {
+    /// The planning benchmark cell (issue 20): UR10, HC mount, CP-centered, medium pallet
+    /// (112 boxes), h 0.5 m, d 0.3 m.
+    pub const BENCHMARK_CELL: DepalSpec = DepalSpec {
+        robot: RobotModelId::Ur10,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpCentered,
+        pallet: RackSize::Medium,
+        h: 0.5,
+        d: 0.3,
+    };
+
     /// A stable label, e.g. `ur10/HC/cp-fixed/medium/h0.50/d0.30`.
     pub fn label(&self) -> String {
         format!(

@@ -87,18 +87,10 @@ pub fn twin() -> Result<String, Failure> {
 pub fn plan(rounds: usize) -> Result<String, Failure> {
     use plan::EdgeValidation;
     use plan::depal::{DepalOptions, DepalSpec};
-    use world::{BasePolicy, MobileMount, RackSize, RobotModelId};
     if rounds == 0 {
         return Err(Failure::Input("--rounds: give at least 1".into()));
     }
-    let spec = DepalSpec {
-        robot: RobotModelId::Ur10,
-        mount: MobileMount::Hc,
-        policy: BasePolicy::CpCentered,
-        pallet: RackSize::Medium,
-        h: 0.5,
-        d: 0.3,
-    };
+    let spec = DepalSpec::BENCHMARK_CELL;
     let modes = [
         ("rake", EdgeValidation::Rake),
         ("certified", EdgeValidation::Certified),

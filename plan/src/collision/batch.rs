@@ -165,55 +165,50 @@ impl CollisionModel {
     ) -> Mask {
         let fast = &self.fast;
         let margin = self.margin;
-        for (body_index, body) in self.bodies.iter().enumerate() {
-            if body.frame == 0 {
-                continue;
-            }
-            for &i in &self.body_shapes[body_index] {
-                let prim = &fast.prims[i];
-                let frame = &frames[prim.frame];
-                let centre = frame.point(&f32s(&prim.frame_from_shape.t));
-                let mut near = [(0u32, 0 as Mask); MAX_NEAR];
-                let spheres = &fast.spheres[prim.spheres.clone()];
-                let spread: f64 = (0..DOF).map(|k| prim.radii[k] * delta[k]).sum();
-                let ball = Ball {
-                    pivot,
-                    spread,
-                    radius: prim.bound + F32_SLACK,
-                };
-                match self.shared_near(&centre, &ball, open, &mut near) {
-                    // Nothing near the primitive in any lane.
-                    Some(0) => {}
-                    // The solids near the primitive whole, against each sphere.
-                    Some(n) => {
-                        for sphere in spheres {
-                            let c = frame.point(&f32s(&sphere.centre));
-                            let reach = sphere.radius + F32_SLACK + margin;
-                            for &(k, lanes) in &near[..n] {
-                                open &= !(fast.obbs8[k as usize].within(&c, reach) & lanes);
-                            }
-                            if open == 0 {
-                                return 0;
-                            }
+        for i in self.environment_prims() {
+            let prim = &fast.prims[i];
+            let frame = &frames[prim.frame];
+            let centre = frame.point(&f32s(&prim.frame_from_shape.t));
+            let mut near = [(0u32, 0 as Mask); MAX_NEAR];
+            let spheres = &fast.spheres[prim.spheres.clone()];
+            let spread: f64 = (0..DOF).map(|k| prim.radii[k] * delta[k]).sum();
+            let ball = Ball {
+                pivot,
+                spread,
+                radius: prim.bound + F32_SLACK,
+            };
+            match self.shared_near(&centre, &ball, open, &mut near) {
+                // Nothing near the primitive in any lane.
+                Some(0) => {}
+                // The solids near the primitive whole, against each sphere.
+                Some(n) => {
+                    for sphere in spheres {
+                        let c = frame.point(&f32s(&sphere.centre));
+                        let reach = sphere.radius + F32_SLACK + margin;
+                        for &(k, lanes) in &near[..n] {
+                            open &= !(fast.obbs8[k as usize].within(&c, reach) & lanes);
+                        }
+                        if open == 0 {
+                            return 0;
                         }
                     }
-                    // Too large or too crowded: sphere by sphere.
-                    None => {
-                        for sphere in spheres {
-                            let c = frame.point(&f32s(&sphere.centre));
-                            let radius = sphere.radius + F32_SLACK;
-                            let ball = Ball { radius, ..ball };
-                            match self.shared_near(&c, &ball, open, &mut near) {
-                                Some(n) => {
-                                    for &(_, lanes) in &near[..n] {
-                                        open &= !lanes;
-                                    }
+                }
+                // Too large or too crowded: sphere by sphere.
+                None => {
+                    for sphere in spheres {
+                        let c = frame.point(&f32s(&sphere.centre));
+                        let radius = sphere.radius + F32_SLACK;
+                        let ball = Ball { radius, ..ball };
+                        match self.shared_near(&c, &ball, open, &mut near) {
+                            Some(n) => {
+                                for &(_, lanes) in &near[..n] {
+                                    open &= !lanes;
                                 }
-                                None => open = self.sphere_lane_by_lane(&c, radius, open),
                             }
-                            if open == 0 {
-                                return 0;
-                            }
+                            None => open = self.sphere_lane_by_lane(&c, radius, open),
+                        }
+                        if open == 0 {
+                            return 0;
                         }
                     }
                 }
