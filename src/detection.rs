@@ -278,6 +278,6 @@ pub fn summary(study: &DetectionStudy, frames: usize, seed: u64) -> String {
             quantile(&mut yaw, 0.9),
         );
     }
-    out += "\nThe thesis' DET-mode grasp errors (Table 4.1, after detection and the pick): 7.04 mm / 0.55 deg (empty box), 3.92 mm / 0.76 deg (heavy box). These are detection errors alone, before any grasp: the cycle does not use the detection yet (issue 25 item 4), so Table 4.1's DET rows still come from the drawn distribution.\n";
+    out += "\nThe thesis' DET-mode grasp errors (Table 4.1, after detection and the pick): 7.04 mm / 0.55 deg (empty box), 3.92 mm / 0.76 deg (heavy box). These are detection errors alone, from random observation poses, before any grasp; in the DET modes the probe and the cycle pick where this detection sees the box from their observation pose, and Table 4.1's DET rows (docs/results/chapter4.md) are the grasp offsets that results in.\n";
     out
 }

@@ -18,15 +18,16 @@ use sim::{Event, Twin};
 use world::{Scenario, Scene};
 
 /// What a controller knows of the cell before it starts: the scenario, its layout, the arm and
-/// gripper, and what the camera detects. Built from the scenario alone, so the twin in-process
-/// and an arm over RTDE get the very same controller.
+/// gripper, its camera, and where it believes each box is. Built from the scenario alone, so the
+/// twin in-process and an arm over RTDE get the very same controller.
 #[derive(Debug, Clone)]
 pub struct Cell {
     scenario: Scenario,
     scene: Scene,
     model: RobotModel,
     gripper: EndEffector,
-    /// Each scene box's detection error, realised as its grasp offset.
+    /// Each scene box's offset from the layout as the controller believes it (the scenario's
+    /// fixed or MAN-mode grasp offset); zero in the DET modes, where the camera looks first.
     offsets: Vec<(f64, f64, f64)>,
 }
 
@@ -86,8 +87,32 @@ impl Cell {
         self.scene.world_from_robot_base
     }
 
-    /// The camera's view of box `name` before the episode starts (`robots::detected_box_pose`).
-    pub fn detect_box(&self, name: &str) -> Option<Isometry3<f64>> {
+    /// Whether the controller looks at the boxes with the camera before it picks them: the
+    /// DET modes (`GraspOffsetMode::grasps_after_detection`).
+    pub fn grasps_after_detection(&self) -> bool {
+        matches!(
+            self.scenario.grasp_offset,
+            Some(world::GraspOffsetConfig::Mode { mode }) if mode.grasps_after_detection()
+        )
+    }
+
+    /// The scenario's camera as the controller knows it: its intrinsics and, on the flange,
+    /// `flange_from_camera`; None without a camera.
+    pub fn camera(&self) -> Option<(robots::DepthIntrinsics, Option<Isometry3<f64>>)> {
+        let c = self.scenario.camera.as_ref()?;
+        let intrinsics = sim::camera::CameraProfile::of(c.model).intrinsics();
+        let flange_from_camera = match sim::camera::CameraMount::of(c) {
+            sim::camera::CameraMount::Flange(pose) => Some(pose),
+            sim::camera::CameraMount::Fixed(_) => None,
+        };
+        Some((intrinsics, flange_from_camera))
+    }
+
+    /// Where the controller believes box `name` is before the episode starts: its place in the
+    /// layout, moved so that a top grasp there holds the box displaced by the scenario's fixed
+    /// or MAN-mode offset (`robots::detected_box_pose`); in the DET modes the layout alone,
+    /// which the camera's detection replaces ([`Controller::Observed`]).
+    pub fn prior_box_pose(&self, name: &str) -> Option<Isometry3<f64>> {
         let (b, offset) = self
             .scene
             .boxes
@@ -125,6 +150,15 @@ pub trait EpisodeRobot: Robot {
     fn base_moving(&mut self) -> Result<bool, String> {
         Ok(false)
     }
+
+    /// A frame of the cell's depth camera now; an error where the robot has none.
+    fn capture_depth(&mut self) -> Result<robots::DepthFrame, String> {
+        Err(
+            "this robot has no depth camera the episode can read: the DET modes look at the \
+             boxes before picking them; run in the twin, or use a MAN mode"
+                .into(),
+        )
+    }
 }
 
 impl EpisodeRobot for Twin {
@@ -142,6 +176,10 @@ impl EpisodeRobot for Twin {
 
     fn base_moving(&mut self) -> Result<bool, String> {
         Ok(Twin::base_moving(self))
+    }
+
+    fn capture_depth(&mut self) -> Result<robots::DepthFrame, String> {
+        robots::DepthCamera::capture(self)
     }
 }
 
@@ -391,14 +429,18 @@ pub fn check_goals(
         .collect()
 }
 
-/// Where one box's cycle time went, split as in thesis Fig. 4.11.
+/// Where one box's cycle time went, split as in thesis Fig. 4.11, whose times are the cycle's
+/// divided by the number of boxes.
 ///
-/// Detection is not modelled: the camera is modelled by its error (the grasp offset), not its
-/// exposure and processing, so it is `None` ("not modelled"), never a 0 that would read as
-/// measured. Planning is the wall time of the box's transfer plans: the twin runs in lockstep
-/// with the controller and does not advance while it plans, as a real arm would wait, so it is
-/// added to the simulated time. Estimation runs from the arrival above the peg to the hold
-/// after the last contact; everything else (pick, carry, place) is Other.
+/// Detection is the cycle's Detection step (the DET modes) shared out over the boxes: the
+/// simulated move to the observation pose and the rest before the frame, plus the detection's
+/// wall time on the frame; `None` where the cycle took no frame (the MAN modes, whose box was
+/// put into the gripper by hand), never a 0 that would read as measured. Planning is the wall
+/// time of the box's transfer plans, with its share of the observation move's plan: the twin
+/// runs in lockstep with the controller and does not advance while it plans or detects, as a
+/// real arm would wait, so both are added to the simulated time. Estimation runs from the
+/// arrival above the peg to the hold after the last contact; everything else (pick, carry,
+/// place) is Other.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct BoxTiming {
     /// Box index in the cycle.
@@ -418,8 +460,18 @@ pub struct BoxTiming {
 /// The Fig. 4.11 split of each box of a cycle that finished, from its phase log and planning
 /// times; empty for other controllers.
 pub fn cycle_timing(controller: &Controller) -> Vec<BoxTiming> {
-    let Controller::Cycle(routines, _, _) = controller else {
+    let Some((routines, _)) = controller.cycle() else {
         return Vec::new();
+    };
+    // The Detection step's time and its plan's, per box of the cycle.
+    let n = routines.len().max(1) as f64;
+    let (detection, observe_planning) = match controller {
+        Controller::Observed(o) => (
+            o.detection_sim_s()
+                .map(|s| (s + o.observe().processing_s()) / n),
+            o.observe().planning_s() / n,
+        ),
+        _ => (None, 0.0),
     };
     let mut out = Vec::new();
     for (k, r) in routines.iter().enumerate() {
@@ -433,11 +485,12 @@ pub fn cycle_timing(controller: &Controller) -> Vec<BoxTiming> {
             _ => 0.0,
         };
         let simulated = done - first.0;
+        let planning = r.planning_s() + observe_planning;
         out.push(BoxTiming {
             index: k,
-            total_s: simulated + r.planning_s(),
-            detection_s: None,
-            planning_s: Some(r.planning_s()),
+            total_s: simulated + planning + detection.unwrap_or(0.0),
+            detection_s: detection,
+            planning_s: Some(planning),
             estimation_s: estimation,
             other_s: simulated - estimation,
         });
@@ -482,10 +535,10 @@ pub fn placements(
     controller: &Controller,
     targets: &[(String, Isometry3<f64>)],
 ) -> Vec<Placement> {
-    let failures = match controller {
-        Controller::Cycle(_, _, f) => f.clone(),
-        _ => Vec::new(),
-    };
+    let failures = controller
+        .cycle()
+        .map(|(_, f)| f.to_vec())
+        .unwrap_or_default();
     targets
         .iter()
         .enumerate()
@@ -543,9 +596,65 @@ pub enum Controller {
     /// Palletization cycle (thesis §4.3.3): for each source box, pick, estimate at the peg,
     /// place on the destination pallet corrected by the estimate. A box that fails is given
     /// up (vacuum off) and the cycle goes on with the next.
-    Cycle(Vec<PickAndProbe>, usize, Vec<(usize, String)>),
+    Cycle(Vec<PickAndProbe>, usize, Vec<GivenUp>),
     /// Table cell: execute a TAMP solution (thesis ch. 2) with suction.
     Tamp(Box<control::ExecuteTampPlan>),
+    /// The Detection step, then the probe or cycle inside, its boxes picked where the camera
+    /// saw them (the DET modes, thesis §4.3.2-4.3.3).
+    Observed(Box<Observed>),
+}
+
+/// A box a cycle gave up: its index in the cycle and why.
+pub type GivenUp = (usize, String);
+
+/// The Detection step before a probe or a cycle: the camera looks at the boxes from the
+/// observation pose, and each of the inner controller's picks goes where the camera saw its
+/// box (one not seen is given up).
+#[derive(Debug)]
+pub struct Observed {
+    observe: control::ObserveBoxes,
+    inner: Controller,
+    observing: bool,
+}
+
+/// How far from its place in the layout a box is still taken for the one detected (m): under
+/// half the 0.23 m width of the cell's boxes, so a neighbour is never taken for it.
+const DETECTION_MATCH: f64 = 0.1;
+
+impl Observed {
+    /// The Detection step.
+    pub fn observe(&self) -> &control::ObserveBoxes {
+        &self.observe
+    }
+
+    /// The controller it runs after the Detection step.
+    pub fn inner(&self) -> &Controller {
+        &self.inner
+    }
+
+    /// Simulated time of the Detection step: from its start to the frame (s); None before the
+    /// frame.
+    pub fn detection_sim_s(&self) -> Option<f64> {
+        let log = self.observe.log();
+        let start = log.first()?.0;
+        let capture = log.iter().find(|(_, p)| p == "Capture")?.0;
+        Some(capture - start)
+    }
+
+    /// Hand each pick its box as detected.
+    fn apply_detections(&mut self) {
+        let observe = &self.observe;
+        let set = |r: &mut PickAndProbe| {
+            let c = r.config();
+            let seen = observe.detected_box(&c.base_from_box, &c.box_size, DETECTION_MATCH);
+            r.set_detection(seen);
+        };
+        match &mut self.inner {
+            Controller::Probe(r) => set(r),
+            Controller::Cycle(routines, _, _) => routines.iter_mut().for_each(set),
+            _ => {}
+        }
+    }
 }
 
 impl Routine for Controller {
@@ -554,6 +663,18 @@ impl Routine for Controller {
             Controller::Probe(r) => r.update(obs),
             Controller::Depal(r) => r.update(obs),
             Controller::Tamp(r) => r.update(obs),
+            Controller::Observed(o) => {
+                if o.observing {
+                    match o.observe.update(obs) {
+                        Step::Done => {
+                            o.apply_detections();
+                            o.observing = false;
+                        }
+                        other => return other,
+                    }
+                }
+                o.inner.update(obs)
+            }
             Controller::Cycle(routines, k, failures) => loop {
                 let Some(r) = routines.get_mut(*k) else {
                     return if failures.len() == routines.len() {
@@ -588,6 +709,7 @@ impl Routine for Controller {
             Controller::Depal(r) => Routine::name(r.as_ref()),
             Controller::Cycle(..) => "palletization-cycle",
             Controller::Tamp(r) => Routine::name(r.as_ref()),
+            Controller::Observed(o) => o.inner.name(),
         }
     }
 }
@@ -602,6 +724,33 @@ impl Controller {
             Controller::Cycle(routines, _, _) => {
                 routines.iter_mut().flat_map(|r| r.take_plans()).collect()
             }
+            Controller::Observed(o) => o.inner.take_plans(),
+        }
+    }
+
+    /// The routines of a palletization cycle, observed or not, and the boxes it gave up.
+    pub fn cycle(&self) -> Option<(&[PickAndProbe], &[GivenUp])> {
+        match self {
+            Controller::Cycle(routines, _, failures) => Some((routines, failures)),
+            Controller::Observed(o) => o.inner.cycle(),
+            _ => None,
+        }
+    }
+
+    /// The pick-and-probe routine of a probe episode, observed or not.
+    pub fn probe(&self) -> Option<&PickAndProbe> {
+        match self {
+            Controller::Probe(r) => Some(r),
+            Controller::Observed(o) => o.inner.probe(),
+            _ => None,
+        }
+    }
+
+    /// The depth frame a [`Step::Capture`] asked for: the boxes detected in it.
+    fn take_frame(&mut self, frame: &robots::DepthFrame) -> Result<(), String> {
+        match self {
+            Controller::Observed(o) => o.observe.take_frame(frame),
+            _ => Err("the controller asked for no depth frame".into()),
         }
     }
 
@@ -618,6 +767,13 @@ impl Controller {
                         .iter()
                         .map(move |(t, p)| (*t, format!("box {i}: {p}")))
                 })
+                .collect(),
+            Controller::Observed(o) => o
+                .observe
+                .log()
+                .iter()
+                .map(|(t, p)| (*t, format!("detection: {p}")))
+                .chain(o.inner.log())
                 .collect(),
         }
     }
@@ -642,7 +798,66 @@ pub fn controller_for(cell: &Cell) -> Result<(Controller, String), String> {
         return depal_controller(cell, &physical_depal_options());
     }
     let (p, name) = probe_controller(cell, ProbeFace::LongSide)?;
-    Ok((Controller::Probe(p), name))
+    Ok((observed(cell, Controller::Probe(p))?, name))
+}
+
+/// Share of the arm's joint speed (and its square, of the acceleration) of the move to the
+/// observation pose: that of the probe's free transfers.
+const OBSERVE_SPEED: f64 = 0.7;
+
+/// `inner` with the Detection step before it where the cell grasps after detection (the DET
+/// modes): the eye-in-hand camera looks down on the boxes `inner` picks from the nearest
+/// observation pose that sees them all (`control::observation_pose`), or a fixed camera from
+/// where it stands. Elsewhere `inner` itself.
+pub fn observed(cell: &Cell, inner: Controller) -> Result<Controller, String> {
+    if !cell.grasps_after_detection() {
+        return Ok(inner);
+    }
+    let (intrinsics, flange_from_camera) = cell
+        .camera()
+        .ok_or("the DET modes grasp where the camera sees the box, and the cell has no camera")?;
+    let boxes: Vec<(Isometry3<f64>, Vector3<f64>)> = match &inner {
+        Controller::Probe(r) => vec![(r.config().base_from_box, r.config().box_size)],
+        Controller::Cycle(routines, _, _) => routines
+            .iter()
+            .map(|r| (r.config().base_from_box, r.config().box_size))
+            .collect(),
+        _ => return Err("only the probe and the palletization cycle look before they pick".into()),
+    };
+    let viewpoint = match flange_from_camera {
+        Some(flange_from_camera) => control::Viewpoint::EyeInHand {
+            base_from_flange: control::observation_pose(
+                cell.model(),
+                &cell.scenario().robot.home(),
+                &flange_from_camera,
+                &intrinsics,
+                &boxes,
+            )
+            .ok_or("no reachable observation pose sees all the boxes to pick")?,
+            flange_from_camera,
+        },
+        None => control::Viewpoint::Fixed,
+    };
+    let footprint = boxes
+        .first()
+        .map(|(_, size)| [size.x.max(size.y), size.x.min(size.y)]);
+    let observe = control::ObserveBoxes::new(
+        cell.model(),
+        transfer_planner(cell),
+        robots::robot_spec(cell.model()).period,
+        OBSERVE_SPEED,
+        viewpoint,
+        control::DetectOptions {
+            footprint,
+            ..Default::default()
+        },
+        0,
+    )?;
+    Ok(Controller::Observed(Box::new(Observed {
+        observe,
+        inner,
+        observing: true,
+    })))
 }
 
 /// How far past the load's front a box is pulled out before it is carried off, in physics (m):
@@ -748,7 +963,7 @@ pub fn probe_controller(cell: &Cell, face: ProbeFace) -> Result<(PickAndProbe, S
     let world_from_base = cell.world_from_base();
     let base_from_world = world_from_base.inverse();
     let detected = cell
-        .detect_box(&target.name)
+        .prior_box_pose(&target.name)
         .ok_or("the target box vanished")?;
     let peg_world = peg.pose.isometry();
     let peg_bottom = base_from_world * nalgebra::Point3::from(peg_world.translation.vector);
@@ -883,7 +1098,7 @@ pub fn palletize_controller(
         .iter()
         .filter(|b| b.pallet == source.name)
     {
-        let detected = cell.detect_box(&b.name).ok_or("a box vanished")?;
+        let detected = cell.prior_box_pose(&b.name).ok_or("a box vanished")?;
         let world_target = world_from_destination * world_from_source.inverse() * b.world_from_box;
         let mut config = template.config().clone();
         config.name = b.name.clone();
@@ -896,7 +1111,8 @@ pub fn palletize_controller(
     if routines.is_empty() {
         return Err("the source pallet has no boxes".into());
     }
-    Ok((Controller::Cycle(routines, 0, Vec::new()), targets))
+    let cycle = observed(cell, Controller::Cycle(routines, 0, Vec::new()))?;
+    Ok((cycle, targets))
 }
 
 /// Which way round the contact-plan probe pushes (+1 or -1, see `estimation_controller`).
@@ -1104,6 +1320,22 @@ pub fn run<R: EpisodeRobot>(
                     robot.zero_ft_sensor().map_err(|e| e.to_string())?;
                     continue;
                 }
+                Step::Capture => {
+                    let frame = match robot.capture_depth() {
+                        Ok(f) => f,
+                        Err(e) => break (Outcome::Failed, Some(e)),
+                    };
+                    if let Err(e) = routine.take_frame(&frame) {
+                        break (Outcome::Failed, Some(e));
+                    }
+                    if let (Some(o), Controller::Observed(d)) = (observer.as_deref_mut(), &*routine)
+                        && let Some(base_from_camera) = d.observe().base_from_camera()
+                    {
+                        let world_from_camera = cell.world_from_base() * base_from_camera;
+                        o.depth_frame(&frame, &world_from_camera, d.observe().detections())?;
+                    }
+                    continue;
+                }
                 Step::DriveBase(goal) => {
                     if let Err(why) = robot.drive_base_to(goal) {
                         break (Outcome::Failed, Some(why));
@@ -1137,7 +1369,7 @@ pub fn run<R: EpisodeRobot>(
         }
         // The offset is defined for top grasps (the probe episode); rack picks grasp a side.
         if grasp_offset_true.is_none()
-            && matches!(routine, Controller::Probe(_))
+            && routine.probe().is_some()
             && obs.input(robots::io::DI_PART_PRESENT)
         {
             grasp_offset_true = robot
@@ -1173,10 +1405,7 @@ pub fn run<R: EpisodeRobot>(
             .and_then(|t| t.planned_grasp_offset(target))
             .map(|(x, y, t)| [x, y, t]),
         grasp_offset_true,
-        probe: match routine {
-            Controller::Probe(r) => r.result().cloned(),
-            _ => None,
-        },
+        probe: routine.probe().and_then(|r| r.result().cloned()),
         estimation: None,
         boxes_total: None,
         boxes_delivered: None,

@@ -91,9 +91,10 @@ enum Command {
         /// instead of over the file's predefined poses.
         #[arg(long)]
         unlimited: bool,
-        /// Mount the eye-in-hand D435 on the gripper and write its frame at the episode's
-        /// start (from the home pose) to this folder: `frame_0000.png` (16-bit depth, mm),
-        /// `intrinsics.json`, `frame_0000.json` (time, base_from_camera).
+        /// Write a frame of the scenario's camera (`[camera]`; the cart cell's D435 on the
+        /// gripper by default) at the episode's start (from the home pose) to this folder:
+        /// `frame_0000.png` (16-bit depth, mm), `intrinsics.json`, `frame_0000.json` (time,
+        /// base_from_camera).
         #[arg(long, value_name = "DIR")]
         capture: Option<PathBuf>,
     },

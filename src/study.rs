@@ -202,7 +202,10 @@ pub fn trial(
     };
     let size = probe.config().box_size;
     t.box_size = [size.x, size.y, size.z];
-    let mut controller = Controller::Probe(probe);
+    let mut controller = match episode::observed(&cell, Controller::Probe(probe)) {
+        Ok(c) => c,
+        Err(e) => return fail(t, e),
+    };
     let mut log = WrenchLog::default();
     let observer: Option<&mut dyn Observer> = if record { Some(&mut log) } else { None };
     let report = match episode::run(&mut twin, &cell, &mut controller, &target, 400.0, observer) {
@@ -210,7 +213,7 @@ pub fn trial(
         Err(e) => return fail(t, e),
     };
     t.truth = report.grasp_offset_true;
-    let Controller::Probe(probe) = &controller else {
+    let Some(probe) = controller.probe() else {
         return fail(t, "not a probe".into());
     };
     t.contacts = probe

@@ -343,3 +343,101 @@ fn the_detection_study_is_seeded_and_finds_the_faces_in_view() {
         a.rows
     );
 }
+
+/// The default cart cell in `mode`, its source load shifted by `shift` (m) from where the
+/// layout puts it.
+fn cart_in_mode(mode: Option<world::GraspOffsetMode>, shift: [f64; 2]) -> world::Scenario {
+    let mut s = world::default_scenario().unwrap();
+    s.grasp_offset = mode.map(|mode| world::GraspOffsetConfig::Mode { mode });
+    for p in &mut s.pallets {
+        if let Some(l) = p.load.as_mut() {
+            l.offset = [l.offset[0] + shift[0], l.offset[1] + shift[1]];
+        }
+    }
+    s
+}
+
+/// In the DET modes the controller picks where its camera sees the box, not where the layout
+/// puts it: with the source load 2.5 cm from where the controller's layout has it, the pick is
+/// still centred on the box; a controller that does not look grasps it off by the shift.
+#[test]
+fn the_det_modes_pick_where_the_camera_sees_the_box() {
+    use palletwin::episode;
+    let shift = [0.02, -0.015];
+    for mode in [Some(world::GraspOffsetMode::EDet), None] {
+        let layout = cart_in_mode(mode, [0.0, 0.0]);
+        let cell = episode::Cell::new(&layout).unwrap();
+        let mut twin = Twin::build(&cart_in_mode(mode, shift)).unwrap();
+        let (mut controller, target) = episode::controller_for(&cell).unwrap();
+        // Long enough for the Detection step and the seal, not the probe.
+        let report = episode::run(&mut twin, &cell, &mut controller, &target, 20.0, None).unwrap();
+        let [x, y, _] = report
+            .grasp_offset_true
+            .unwrap_or_else(|| panic!("{mode:?}: no seal in 20 s: {:?}", report.failure));
+        let off = x.hypot(y);
+        let looked = report.phases.iter().any(|(_, p)| p == "detection: Capture");
+        if mode.is_some() {
+            assert!(looked, "{:?}", report.phases);
+            assert!(off < 0.002, "the pick is {:.1} mm off the box", off * 1e3);
+            assert_eq!(
+                report.grasp_offset_planned, None,
+                "a DET offset is not drawn"
+            );
+        } else {
+            assert!(!looked, "{:?}", report.phases);
+            assert!(
+                off > 0.02,
+                "without the camera the pick is off by the shift: {off}"
+            );
+        }
+    }
+}
+
+/// The cycle's Detection step is measured (Fig. 4.11): each box carries its share of the move
+/// to the observation pose and the detection, and every box is placed; in a MAN mode no frame
+/// is taken and Detection is not modelled (None).
+#[test]
+fn the_det_cycle_measures_its_detection_step_and_places_every_box() {
+    use palletwin::episode;
+    let points = control::contacts::configuration("M2").unwrap();
+    for mode in [world::GraspOffsetMode::EDet, world::GraspOffsetMode::EMan] {
+        let scenario = cart_in_mode(Some(mode), [0.0, 0.0]);
+        let cell = episode::Cell::new(&scenario).unwrap();
+        let mut twin = Twin::build(&scenario).unwrap();
+        let (mut controller, targets) =
+            episode::palletize_controller(&cell, points, [0.0015, 0.0023]).unwrap();
+        let report = episode::run(
+            &mut twin,
+            &cell,
+            &mut controller,
+            &targets[0].0,
+            400.0,
+            None,
+        )
+        .unwrap();
+        // A MAN-mode box with a large offset may be given up; its Detection is still None.
+        let finished = match mode {
+            world::GraspOffsetMode::EDet => 3,
+            _ => 1,
+        };
+        assert!(
+            report.cycle_timing.len() >= finished,
+            "{mode}: {:?}",
+            report.failure
+        );
+        for t in &report.cycle_timing {
+            match mode {
+                world::GraspOffsetMode::EDet => {
+                    let d = t.detection_s.expect("the DET cycle takes a frame");
+                    assert!(d > 0.2 && d < 10.0, "detection share {d} s");
+                }
+                _ => assert_eq!(t.detection_s, None),
+            }
+        }
+        if mode == world::GraspOffsetMode::EDet {
+            for p in episode::placements(&twin, &controller, &targets) {
+                assert!(p.failure.is_none() && p.error_xy_m < 0.005, "{p:?}");
+            }
+        }
+    }
+}

@@ -768,16 +768,18 @@ fn the_cycle_study_writes_table_4_3() {
         .lines()
         .find(|l| l.starts_with("| M2 |"))
         .unwrap_or_else(|| panic!("{table}"));
-    // Cycle and estimation time per box, twin / thesis, and all three boxes placed.
+    // Cycle, detection and estimation time per box, twin / thesis, and all three boxes placed.
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
     let cycle: f64 = cells[3].split(" / ").next().unwrap().parse().unwrap();
-    let estimation: f64 = cells[4].split(" / ").next().unwrap().parse().unwrap();
-    assert!(cycle > estimation && estimation > 1.0, "{row}");
+    let detection: f64 = cells[4].parse().unwrap();
+    let estimation: f64 = cells[5].split(" / ").next().unwrap().parse().unwrap();
+    assert!(cycle > estimation + detection && estimation > 1.0, "{row}");
+    assert!(detection > 0.2, "the cycle looks first: {row}");
     assert!(
-        cells[3].ends_with("/ 33.34") && cells[4].ends_with("/ 2.58"),
+        cells[3].ends_with("/ 33.34") && cells[5].ends_with("/ 2.58"),
         "{row}"
     );
-    assert_eq!(cells[6], "3 of 3", "{row}");
+    assert_eq!(cells[7], "3 of 3", "{row}");
     let o = palletwin(&["study", "cycle", "--configs", "M5"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--configs: `M5`"), "{}", stderr(&o));

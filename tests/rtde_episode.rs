@@ -379,6 +379,15 @@ fn compare_deliveries(
     // box in the hand (the seal), the flange at the release (the lowering's stop) and the box's
     // slide after it (the release), each as the distance between the two runs (mm).
     let (ha, hb) = (handling(twin), handling(served));
+    // Each box's pose as the scenario lays it out, to tell how far the rack moved it before
+    // its seal in each run.
+    let initial: std::collections::HashMap<String, nalgebra::Vector3<f64>> =
+        Twin::build(twin.scenario())
+            .unwrap()
+            .boxes()
+            .into_iter()
+            .map(|b| (b.name, b.world_from_box.translation.vector))
+            .collect();
     let mm = |a: &nalgebra::Isometry3<f64>, b: &nalgebra::Isometry3<f64>| {
         (a.translation.vector - b.translation.vector).norm() * 1e3
     };
@@ -390,8 +399,15 @@ fn compare_deliveries(
                     a.iter().find(|x| x.0 == *name).unwrap().1,
                     b.iter().find(|x| x.0 == *name).unwrap().1,
                 );
+                let moved = |s: &nalgebra::Isometry3<f64>| {
+                    initial
+                        .get(*name)
+                        .map_or(f64::NAN, |i| (s.translation.vector - i).norm() * 1e3)
+                };
                 format!(
-                    "sealed at {t:.0} s; box at seal {:.3}, box in hand {:.3} (yaw {:+.3} deg), flange at release {:.3}, box at release {:.3}, slide after {:.3} / {:.3}",
+                    "sealed at {t:.0} s; moved in the rack before the seal {:.3} / {:.3}; box at seal {:.3}, box in hand {:.3} (yaw {:+.3} deg), flange at release {:.3}, box at release {:.3}, slide after {:.3} / {:.3}",
+                    moved(sa),
+                    moved(sb),
                     mm(sa, sb),
                     mm(&ia, &ib),
                     (ia.rotation.angle_to(&ib.rotation)).to_degrees(),

@@ -360,13 +360,11 @@ fn estimation_trial(
     let points = control::contacts::configuration(config).unwrap();
     let (probe, target) =
         episode::estimation_controller(&episode::Cell::of(&twin), points).unwrap();
-    let mut controller = episode::Controller::Probe(probe);
     let cell = episode::Cell::of(&twin);
+    let mut controller = episode::observed(&cell, episode::Controller::Probe(probe)).unwrap();
     let report = episode::run(&mut twin, &cell, &mut controller, &target, 300.0, None).unwrap();
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
-    let episode::Controller::Probe(probe) = &controller else {
-        unreachable!()
-    };
+    let probe = controller.probe().unwrap();
     assert_eq!(probe.results().len(), points.len());
     let e = probe.estimate_with([0.0016, 0.0023]).unwrap();
     (e, report.grasp_offset_true.unwrap())
@@ -374,7 +372,8 @@ fn estimation_trial(
 
 #[test]
 fn twelve_contacts_in_the_twin_recover_the_grasp_offset() {
-    let (e, truth) = estimation_trial("M24", "e-det", 1);
+    // A manual offset: centimetres, where a DET pick is off by a fraction of a millimetre.
+    let (e, truth) = estimation_trial("M24", "e-man", 1);
     let d = e.displacement;
     let err = ((d.x - truth[0]).powi(2) + (d.y - truth[1]).powi(2)).sqrt();
     assert!(err < 2e-3, "{d:?} vs {truth:?}: {err} m");

@@ -10,6 +10,7 @@ pub mod detect;
 pub mod estimate;
 pub mod follow;
 pub mod motion;
+pub mod observe;
 pub mod probe;
 pub mod skill;
 pub mod tamp;
@@ -19,6 +20,7 @@ pub use depal::{AttemptOutcome, BoxAttempt, DepalSpeeds, Depalletize, PlannedTcp
 pub use detect::{DetectOptions, DetectedBox, detect_boxes};
 pub use follow::FollowTrajectory;
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
+pub use observe::{ObserveBoxes, Viewpoint, observation_pose};
 pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};
 pub use skill::GuardedLower;
 pub use tamp::{ExecuteTampPlan, ExecutedAction};

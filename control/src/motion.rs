@@ -16,6 +16,9 @@ pub enum Step {
     /// Drive the mobile base to `world_from_mobile_base` with the arm held still, then ask
     /// again (a separate device from the arm: the episode runner drives it).
     DriveBase(Isometry3<f64>),
+    /// Take a depth frame now, with the arm at rest, and hand it to the routine, then ask
+    /// again (the camera is a separate device from the arm: the episode runner captures).
+    Capture,
     /// Finished.
     Done,
     /// Cannot go on.

@@ -175,6 +175,8 @@ pub struct PickAndProbe {
     log: Vec<(f64, String)>,
     plans: Vec<PlannedTcp>,
     planning_s: f64,
+    /// The camera looked and did not see the box.
+    not_seen: bool,
 }
 
 /// Height of the pre-grasp and of the pre-place above the box top, and of the stop above the
@@ -227,6 +229,7 @@ impl PickAndProbe {
             log: Vec::new(),
             plans: Vec::new(),
             planning_s: 0.0,
+            not_seen: false,
         })
     }
 
@@ -249,6 +252,15 @@ impl PickAndProbe {
     /// Paths planned since the last call, for a viewer.
     pub fn take_plans(&mut self) -> Vec<PlannedTcp> {
         std::mem::take(&mut self.plans)
+    }
+
+    /// What the camera saw of the box before the routine starts: pick it at `base_from_box`
+    /// (its centre, as detected), or, with None, fail at the start (not seen).
+    pub fn set_detection(&mut self, base_from_box: Option<Isometry3<f64>>) {
+        match base_from_box {
+            Some(pose) => self.config.base_from_box = pose,
+            None => self.not_seen = true,
+        }
     }
 
     /// The configuration.
@@ -537,6 +549,9 @@ impl PickAndProbe {
         loop {
             match &mut self.phase {
                 Phase::Start => {
+                    if self.not_seen {
+                        return Step::Failed("the camera did not see the box".into());
+                    }
                     // A planned transfer to the pre-grasp above the box, from where the cups
                     // go straight down onto its top face.
                     let Some((tcp, _)) = self.grasp_tcp(&obs.q) else {

@@ -81,6 +81,14 @@ impl CameraProfile {
         depth_scale: 0.001,
     };
 
+    /// The profile of a scenario's camera model.
+    pub fn of(model: world::CameraModel) -> CameraProfile {
+        match model {
+            world::CameraModel::D435 => CameraProfile::D435,
+            world::CameraModel::OakDPro => CameraProfile::OAK_D_PRO,
+        }
+    }
+
     /// A profile by name: `d435` or `oak-d-pro` (case-insensitive).
     pub fn by_name(name: &str) -> Option<CameraProfile> {
         match name.to_ascii_lowercase().as_str() {
@@ -120,11 +128,20 @@ pub enum CameraMount {
 }
 
 impl CameraMount {
-    /// On the gripper plate beside the cups, 9 cm off the tool axis and level with the plate,
-    /// looking along the tool (optical z = flange z), as the eye-in-hand camera of the
-    /// thesis' prototype (Fig. 3.12; offsets estimated from the figure).
+    /// On the gripper plate beside the cups, looking along the tool, as the eye-in-hand camera
+    /// of the thesis' prototype (`world::CameraConfig::EYE_IN_HAND_POSE`).
     pub fn gripper_default() -> CameraMount {
-        CameraMount::Flange(Isometry3::translation(0.0, -0.09, 0.04))
+        CameraMount::Flange(world::CameraConfig::EYE_IN_HAND_POSE.isometry())
+    }
+
+    /// The mount a scenario's `[camera]` names (a fixed camera without a pose stands at the
+    /// world origin; validation refuses it).
+    pub fn of(config: &world::CameraConfig) -> CameraMount {
+        let pose = config.pose.unwrap_or_default().isometry();
+        match config.mount {
+            world::CameraMountKind::Flange => CameraMount::Flange(pose),
+            world::CameraMountKind::Fixed => CameraMount::Fixed(pose),
+        }
     }
 }
 

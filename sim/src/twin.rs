@@ -578,7 +578,14 @@ impl Twin {
             digital_outputs: 0,
             safety: SafetyMode::Normal,
             events: Vec::new(),
-            camera: None,
+            // The scenario's camera, its noise seeded by the scenario's seed.
+            camera: scenario.camera.as_ref().map(|c| {
+                crate::camera::TwinCamera::new(
+                    crate::camera::CameraProfile::of(c.model),
+                    crate::camera::CameraMount::of(c),
+                    scenario.seed,
+                )
+            }),
             last: placeholder_observation(),
             max_penetration: 0.0,
             deepest_contact: None,
@@ -701,18 +708,16 @@ impl Twin {
             .map(|g| self.boxes[g.box_index].name.as_str())
     }
 
-    /// The simulated eye-in-hand detection of a box: its pose as the camera reports it. The
-    /// detection error is what turns into the scenario's grasp offset: a top grasp at the
-    /// detected pose holds the box displaced by exactly `grasp_offset` in the TCP frame.
-    pub fn detect_box(&self, name: &str) -> Option<Isometry3<f64>> {
-        let b = self.boxes.iter().find(|b| b.name == name)?;
-        let truth = to_iso(self.world.bodies[b.body].position());
-        Some(robots::detected_box_pose(&truth, &b.size, b.grasp_offset))
-    }
-
-    /// The grasp offset the twin will produce for `name` (x, y in m, theta in rad), for a grasp
-    /// aligned with the box's x; a grasp turned by a half turn sees x and y change sign.
+    /// The grasp offset the scenario gives box `name` (x, y in m, theta in rad; fixed, or drawn
+    /// for a MAN mode), for a grasp aligned with the box's x; a grasp turned by a half turn sees
+    /// x and y change sign. None in the DET modes, where the offset follows from the camera's
+    /// detection error, and for a box not in the scene.
     pub fn planned_grasp_offset(&self, name: &str) -> Option<(f64, f64, f64)> {
+        if let Some(world::GraspOffsetConfig::Mode { mode }) = self.scenario.grasp_offset
+            && mode.grasps_after_detection()
+        {
+            return None;
+        }
         self.boxes
             .iter()
             .find(|b| b.name == name)
@@ -1475,7 +1480,8 @@ fn y_to_z() -> Isometry3<f64> {
 }
 
 impl Twin {
-    /// Mount a depth camera (the twin then is a `DepthCamera`).
+    /// Mount a depth camera in place of the scenario's (`[camera]`, which `Twin::build`
+    /// attaches).
     pub fn attach_camera(&mut self, camera: crate::camera::TwinCamera) {
         self.camera = Some(camera);
     }

@@ -198,7 +198,11 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
         Some((_, points)) => {
             let (probe, target) =
                 episode::estimation_controller(&cell, points).map_err(Failure::Input)?;
-            (episode::Controller::Probe(probe), target)
+            (
+                episode::observed(&cell, episode::Controller::Probe(probe))
+                    .map_err(Failure::Input)?,
+                target,
+            )
         }
     };
     if let Some(url) = remote {
@@ -220,11 +224,12 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     };
     if let Some(dir) = &args.capture {
         use robots::DepthCamera;
-        twin.attach_camera(sim::camera::TwinCamera::new(
-            sim::camera::CameraProfile::D435,
-            sim::camera::CameraMount::gripper_default(),
-            scenario.seed,
-        ));
+        if twin.camera().is_none() {
+            return Err(Failure::Input(format!(
+                "--capture: scenario `{}` has no camera; add a [camera] table (model = \"d435\")",
+                scenario.name
+            )));
+        }
         let frame = twin.capture().map_err(Failure::Job)?;
         super::detect::write_frame(dir, "frame_0000", &frame)?;
         // The recording shows the frame and what a detection with the scene's box footprint
@@ -261,7 +266,7 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     if args.palletize {
         report.placements = episode::placements(&twin, &routine, &cycle_targets);
     }
-    if let (Some((name, _)), episode::Controller::Probe(probe)) = (&plan, &routine)
+    if let (Some((name, _)), Some(probe)) = (&plan, routine.probe())
         && report.outcome == Outcome::Completed
     {
         report.estimation = Some(estimate_episode(
@@ -521,7 +526,7 @@ fn run_remote(
         Some(&mut progress),
     )
     .map_err(Failure::Job)?;
-    if let (Some((name, _)), episode::Controller::Probe(probe)) = (plan, &*routine)
+    if let (Some((name, _)), Some(probe)) = (plan, routine.probe())
         && report.outcome == Outcome::Completed
     {
         report.estimation = Some(estimate_episode(

@@ -511,8 +511,10 @@ const THESIS_TABLE_4_3: [(&str, f64, f64); 8] = [
 ];
 
 /// `palletwin study cycle`: thesis Table 4.3 in the twin. The palletization cycle of the default
-/// scenario (three boxes, source to destination pallet) for each bold configuration, with the
-/// cycle time and estimation time per box (simulated s, Fig. 4.11 split) and the placement errors.
+/// scenario (three boxes, source to destination pallet) in the E-DET mode (the camera looks at
+/// the boxes first, as in the thesis' cycle) for each bold configuration, with the cycle time,
+/// the detection and the estimation time per box (simulated s, Fig. 4.11 split) and the
+/// placement errors.
 pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failure> {
     let rows: Vec<(&str, f64, f64)> = match configs {
         None => THESIS_TABLE_4_3.to_vec(),
@@ -536,7 +538,10 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
     if let Some(p) = out {
         check_writable("--out", p)?;
     }
-    let scenario = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
+    let mut scenario = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
+    scenario.grasp_offset = Some(world::GraspOffsetConfig::Mode {
+        mode: GraspOffsetMode::EDet,
+    });
     let cell = palletwin::episode::Cell::new(&scenario).map_err(Failure::Job)?;
     let mass = cell.scene().boxes.first().map_or(0.25, |b| b.mass);
     let shrink = calibrate(&scenario, &[mass])
@@ -549,10 +554,11 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut s = format!(
-        "Table 4.3, palletization cycle per box in the twin (scenario `{}`, seed {}, 3 boxes, \
-         outline shrunk by {:.1} / {:.1} mm), twin / thesis:\n\n\
-         | config | points | cycle time (s) | estimation (s) | placement error (mm, deg) | boxes placed |\n\
-         |---|---|---|---|---|---|\n",
+        "Table 4.3, palletization cycle per box in the twin (scenario `{}` in the E-DET mode, \
+         seed {}, 3 boxes, outline shrunk by {:.1} / {:.1} mm), twin / thesis; detection is the \
+         twin's share per box of the Detection step (Fig. 4.11 gives it only as a bar):\n\n\
+         | config | points | cycle time (s) | detection (s) | estimation (s) | placement error (mm, deg) | boxes placed |\n\
+         |---|---|---|---|---|---|---|\n",
         scenario.name,
         scenario.seed,
         shrink[0] * 1e3,
@@ -581,6 +587,11 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
         let n = timing.len().max(1) as f64;
         let cycle = timing.iter().map(|t| t.total_s).sum::<f64>() / n;
         let estimation = timing.iter().map(|t| t.estimation_s).sum::<f64>() / n;
+        let detection = timing
+            .iter()
+            .map(|t| t.detection_s)
+            .sum::<Option<f64>>()
+            .map_or("not modelled".to_string(), |d| format!("{:.1}", d / n));
         let m = placed.len().max(1) as f64;
         let err_xy = placed.iter().map(|p| p.error_xy_m).sum::<f64>() / m;
         let err_th = placed.iter().map(|p| p.error_theta_rad).sum::<f64>() / m;
@@ -590,7 +601,7 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
             (format!("{cycle:.1}"), format!("{estimation:.1}"))
         };
         s += &format!(
-            "| {name} | {} | {cycle} / {cycle_thesis:.2} | {estimation} / {estimation_thesis:.2} | {:.1}, {:.2} | {} of {}{} |\n",
+            "| {name} | {} | {cycle} / {cycle_thesis:.2} | {detection} | {estimation} / {estimation_thesis:.2} | {:.1}, {:.2} | {} of {}{} |\n",
             points.len(),
             err_xy * 1e3,
             err_th.to_degrees(),

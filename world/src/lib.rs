@@ -9,6 +9,7 @@
 //! assert_eq!(scene.boxes.len(), 3);
 //! ```
 
+pub mod camera;
 pub mod cell;
 pub mod error;
 pub mod geometry;
@@ -19,6 +20,7 @@ pub mod scene;
 pub mod tamp;
 mod validate;
 
+pub use camera::{CameraConfig, CameraModel, CameraMountKind};
 pub use cell::{
     BasePolicy, CartCellConfig, CartMount, CellConfig, DepositFixtureConfig, LooseBoxConfig,
     MobileMount, PegConfig, RackCellConfig, RackSize, SolidConfig, TableCellConfig,

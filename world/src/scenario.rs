@@ -173,6 +173,13 @@ impl GraspOffsetMode {
         }
     }
 
+    /// Whether the box is grasped where the camera detects it (DET): its offset is the outcome
+    /// of the detection's error, not drawn. In the MAN modes the box was put into the gripper
+    /// by hand and its offset is drawn ([`GraspOffsetMode::draw`]).
+    pub fn grasps_after_detection(self) -> bool {
+        matches!(self, GraspOffsetMode::EDet | GraspOffsetMode::HDet)
+    }
+
     /// Mean in-hand translation of the mode (m), Table 4.1's ground truth.
     pub fn mean_translation(&self) -> f64 {
         match self {
@@ -246,7 +253,9 @@ impl GraspOffsetConfig {
     /// seeded with `seed`: the same numbers for the twin that realises them and for a controller
     /// that only has the scenario (the RTDE backend). A drawn offset that `holds` rejects (a cup
     /// off the top face) is drawn again, up to 100 times: whoever displaced the box by hand in
-    /// the thesis' manual modes kept it on all the cups. Fixed offsets are used as given.
+    /// the thesis' manual modes kept it on all the cups. Fixed offsets are used as given. The
+    /// DET modes draw none (zero here): there the controller grasps where its camera detects the
+    /// box, and the offset is whatever that detection's error makes it.
     pub fn offsets(
         config: Option<&GraspOffsetConfig>,
         seed: u64,
@@ -260,6 +269,10 @@ impl GraspOffsetConfig {
             .map(|size| match config {
                 None => (0.0, 0.0, 0.0),
                 Some(GraspOffsetConfig::Fixed { x, y, theta }) => (*x, *y, *theta),
+                // The camera's detection gives these (`grasps_after_detection`).
+                Some(GraspOffsetConfig::Mode { mode }) if mode.grasps_after_detection() => {
+                    (0.0, 0.0, 0.0)
+                }
                 Some(GraspOffsetConfig::Mode { mode }) => {
                     let mut d = mode.draw(&mut rng);
                     for _ in 0..100 {
@@ -377,6 +390,9 @@ pub struct ScenarioFile {
     /// Deposit fixtures; default by cell (cart: one).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deposits: Option<Vec<DepositFixtureConfig>>,
+    /// The depth camera; default by cell (cart: a D435 on the gripper, rack: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<crate::CameraConfig>,
 }
 
 /// A problem with one field, found by a check outside this crate.
@@ -419,6 +435,9 @@ pub struct Scenario {
     pub pegs: Vec<PegConfig>,
     /// Deposit fixtures.
     pub deposits: Vec<DepositFixtureConfig>,
+    /// The depth camera, if the cell has one, its pose filled in.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera: Option<crate::CameraConfig>,
 }
 
 impl ScenarioFile {
@@ -484,6 +503,10 @@ impl ScenarioFile {
         };
         let pegs = self.pegs.unwrap_or_else(|| default_pegs(&cell));
         let deposits = self.deposits.unwrap_or_else(|| default_deposits(&cell));
+        let camera = match self.camera {
+            Some(c) => Some(c.resolved()),
+            None => matches!(cell, CellConfig::Cart(_)).then(crate::CameraConfig::eye_in_hand_d435),
+        };
         Scenario {
             name: self.name,
             description: self.description,
@@ -497,6 +520,7 @@ impl ScenarioFile {
             pallets,
             pegs,
             deposits,
+            camera,
         }
     }
 
@@ -852,6 +876,74 @@ mod tests {
             cart_with("[grasp_offset]\nmode = \"h-man\"\n[sim]\nsleeping = false\n").unwrap();
         assert!(!both.sim.sleeping);
         round_trips(&both);
+    }
+
+    #[test]
+    fn the_camera_table_resolves_by_cell_and_round_trips() {
+        use crate::{CameraConfig, CameraModel, CameraMountKind};
+        // A cart cell carries the prototype's eye-in-hand D435 unless the file says otherwise.
+        let default = cart_with("").unwrap();
+        assert_eq!(default.camera, Some(CameraConfig::eye_in_hand_d435()));
+        round_trips(&default);
+        let oak = cart_with("[camera]\nmodel = \"oak-d-pro\"\n").unwrap();
+        let c = oak.camera.unwrap();
+        assert_eq!(
+            (c.model, c.mount),
+            (CameraModel::OakDPro, CameraMountKind::Flange)
+        );
+        assert_eq!(c.pose, Some(CameraConfig::EYE_IN_HAND_POSE));
+        round_trips(&oak);
+        let fixed = cart_with(
+            "[camera]\nmodel = \"d435\"\nmount = \"fixed\"\npose = { xyz = [1.0, 0.0, 2.0], rpy = [3.14159, 0.0, 0.0] }\n",
+        )
+        .unwrap();
+        assert_eq!(fixed.camera.unwrap().mount, CameraMountKind::Fixed);
+        round_trips(&fixed);
+        // A rack cell has none.
+        let rack = Scenario::from_toml_str(
+            include_str!("../../scenarios/rack-low.toml"),
+            Path::new("r.toml"),
+        )
+        .unwrap();
+        assert_eq!(rack.camera, None);
+    }
+
+    #[test]
+    fn bad_camera_tables_name_the_field() {
+        let cases = [
+            ("[camera]\nmodel = \"kinect\"\n", "camera.model"),
+            (
+                "[camera]\nmodel = \"d435\"\nmount = \"fixed\"\n",
+                "field `camera.pose`",
+            ),
+            (
+                "[camera]\nmodel = \"d435\"\npose = { xyz = [nan, 0.0, 0.0] }\n",
+                "field `camera.pose`",
+            ),
+            (
+                "[camera]\nmodel = \"d435\"\nfps = 30\n",
+                "unknown field `fps`",
+            ),
+        ];
+        for (extra, expect) in cases {
+            let e = cart_with(extra).unwrap_err().to_string();
+            assert!(e.contains(expect), "{extra}: `{expect}` not in {e}");
+            assert!(e.starts_with("inline.toml:"), "{extra}: {e}");
+        }
+        // The DET modes look before they pick: a cell without a camera cannot run them.
+        let e = Scenario::from_toml_str(
+            &format!(
+                "{}\n[grasp_offset]\nmode = \"e-det\"\n",
+                include_str!("../../scenarios/rack-low.toml")
+            ),
+            Path::new("r.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("grasp_offset.mode") && e.contains("no camera"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -351,6 +351,7 @@ impl TampProblem {
             pallets: Vec::new(),
             pegs: Vec::new(),
             deposits: Vec::new(),
+            camera: None,
         }
     }
 

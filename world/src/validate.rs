@@ -112,6 +112,7 @@ impl<'a> Validator<'a> {
             self.grasp_offset(offset)?;
         }
         self.sim(&s.sim)?;
+        self.camera(s)?;
         match &s.cell {
             CellConfig::Rack(rack) => self.rack(s, rack)?,
             CellConfig::Cart(cart) => {
@@ -182,6 +183,35 @@ impl<'a> Validator<'a> {
             ));
         }
         self.no_interpenetration(&Scene::build(s))
+    }
+
+    fn camera(&self, s: &Scenario) -> Check {
+        if let Some(c) = &s.camera {
+            match &c.pose {
+                Some(pose) => self.finite_pose("camera.pose", pose)?,
+                None => {
+                    return Err(self.invalid(
+                        "camera.pose",
+                        "a fixed camera has no pose".into(),
+                        "give `pose = { xyz = [..], rpy = [..] }`, world_from_camera of its \
+                         optical frame (z forward, x right, y down)",
+                    ));
+                }
+            }
+        }
+        if let Some(GraspOffsetConfig::Mode { mode }) = &s.grasp_offset
+            && mode.grasps_after_detection()
+            && s.camera.is_none()
+        {
+            return Err(self.invalid(
+                "grasp_offset.mode",
+                format!(
+                    "`{mode}` grasps where the camera detects the box, and the cell has no camera"
+                ),
+                "add a [camera] table (model = \"d435\"), or use a MAN mode (`e-man`, `h-man`)",
+            ));
+        }
+        Ok(())
     }
 
     fn grasp_offset(&self, offset: &GraspOffsetConfig) -> Check {
