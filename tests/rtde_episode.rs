@@ -549,3 +549,120 @@ fn one_period_of_latency_moves_the_placements_this_much() {
     );
     eprintln!("one period of latency: {:.3} mm at worst", worst * 1e3);
 }
+
+/// Samples every box's position every 0.1 s of an episode on the twin.
+#[derive(Default)]
+struct BoxTracks {
+    names: Vec<String>,
+    samples: Vec<(f64, Vec<nalgebra::Vector3<f64>>)>,
+}
+
+impl episode::Observer for BoxTracks {
+    fn start(&mut self, twin: &Twin) -> Result<(), String> {
+        self.names = twin.boxes().into_iter().map(|b| b.name).collect();
+        Ok(())
+    }
+
+    fn tick(&mut self, twin: &Twin, obs: &robots::Observation, _tick: u64) -> Result<(), String> {
+        let t = obs.time();
+        if self.samples.last().is_none_or(|(last, _)| t - last >= 0.1) {
+            let p = twin
+                .boxes()
+                .into_iter()
+                .map(|b| b.world_from_box.translation.vector)
+                .collect();
+            self.samples.push((t, p));
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _twin: &Twin, _report: &episode::EpisodeReport) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Which steps of the depalletization move the boxes still in the rack, and by how much: the
+/// in-process run of the first `RTDE_MAX_BOXES` (default 40) boxes of the benchmark cell, each
+/// box's displacement over each step of the controller's log, the largest printed. About a
+/// minute in a release build, not in CI:
+/// `cargo test --release --test rtde_episode which_steps -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn which_steps_move_the_boxes_in_the_rack() {
+    use plan::depal::{DepalOptions, DepalSpec};
+    let max_boxes = std::env::var("RTDE_MAX_BOXES")
+        .ok()
+        .map_or(40, |v| v.parse().unwrap());
+    let mut scenario = DepalSpec::BENCHMARK_CELL.scenario().unwrap();
+    for p in &mut scenario.pallets {
+        if let Some(l) = p.load.as_mut() {
+            l.box_mass = 2.0;
+        }
+    }
+    let cell = Cell::new(&scenario).unwrap();
+    let opts = DepalOptions {
+        max_boxes: Some(max_boxes),
+        ..episode::physical_depal_options()
+    };
+    let mut twin = Twin::build(&scenario).unwrap();
+    let (mut controller, first) = episode::depal_controller(&cell, &opts).unwrap();
+    let mut tracks = BoxTracks::default();
+    let report = episode::run(
+        &mut twin,
+        &cell,
+        &mut controller,
+        &first,
+        100.0 + 40.0 * max_boxes as f64,
+        Some(&mut tracks),
+    )
+    .unwrap();
+    let at = |t: f64| {
+        let k = tracks.samples.partition_point(|(s, _)| *s < t);
+        &tracks.samples[k.min(tracks.samples.len() - 1)].1
+    };
+    // Per step of the log: each box's displacement over it, the box the step handles left out
+    // (it is moved on purpose), boxes taken off the rack left out after their seal.
+    let mut moves: Vec<(f64, String, String)> = Vec::new();
+    let mut per_kind: std::collections::BTreeMap<String, f64> = Default::default();
+    let phases = &report.phases;
+    for (k, (t0, label)) in phases.iter().enumerate() {
+        let t1 = phases.get(k + 1).map_or(report.sim_time_s, |p| p.0);
+        let (a, b) = (at(*t0), at(t1));
+        let handled = label.split_whitespace().next().unwrap_or("");
+        let kind = label
+            .split_whitespace()
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join(" ");
+        for (i, name) in tracks.names.iter().enumerate() {
+            if name == handled {
+                continue;
+            }
+            // A box already taken is off the rack: its motion is not the rack's.
+            let taken = phases
+                .iter()
+                .any(|(t, l)| *t <= *t0 && l.starts_with(&format!("{name} seal")));
+            if taken {
+                continue;
+            }
+            let d = (b[i] - a[i]).norm() * 1e3;
+            if d > 0.01 {
+                moves.push((d, name.clone(), format!("{label} ({t0:.1}-{t1:.1} s)")));
+                *per_kind.entry(kind.clone()).or_default() += d;
+            }
+        }
+    }
+    moves.sort_by(|x, y| y.0.total_cmp(&x.0));
+    eprintln!(
+        "{} boxes, {:?}; largest moves of a box in the rack during another box's step:",
+        max_boxes, report.outcome
+    );
+    for (d, name, step) in moves.iter().take(40) {
+        eprintln!("  {name}: {d:.3} mm during {step}");
+    }
+    eprintln!("summed over the boxes in the rack, per kind of step (mm):");
+    for (kind, d) in &per_kind {
+        eprintln!("  {kind}: {d:.2}");
+    }
+    assert!(!tracks.samples.is_empty());
+}
