@@ -177,9 +177,57 @@ pub struct Shard {
 }
 
 impl Shard {
+    /// The shard of a Slurm array task, from its environment: index `SLURM_ARRAY_TASK_ID -
+    /// SLURM_ARRAY_TASK_MIN + 1` of `SLURM_ARRAY_TASK_COUNT` (or `MAX - MIN + 1` where the
+    /// count is not set), so `sbatch --array=0-3` or `--array=1-4` runs shards 1/4 .. 4/4.
+    /// None outside an array task. An array with a step (`--array=0-9:2`) does not cover its
+    /// range and is refused, as is an environment that is not numbers.
+    pub fn from_slurm_env(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, String> {
+        if var("SLURM_ARRAY_TASK_ID").is_none() {
+            return Ok(None);
+        }
+        let num = |name: &str| -> Result<Option<usize>, String> {
+            var(name)
+                .map(|v| {
+                    v.trim().parse::<usize>().map_err(|_| {
+                        format!("{name}=`{v}` is not a task number; run the study inside a Slurm array task or give --shard I/N")
+                    })
+                })
+                .transpose()
+        };
+        let id = num("SLURM_ARRAY_TASK_ID")?.unwrap_or_default();
+        let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+        let max = num("SLURM_ARRAY_TASK_MAX")?;
+        if num("SLURM_ARRAY_TASK_STEP")?.is_some_and(|s| s != 1) {
+            return Err("SLURM_ARRAY_TASK_STEP is not 1: an array with a step leaves shards out; submit --array=0-(N-1), or give --shard I/N".into());
+        }
+        let count = match (num("SLURM_ARRAY_TASK_COUNT")?, max) {
+            (Some(c), _) => c,
+            (None, Some(max)) if max >= min => max - min + 1,
+            _ => {
+                return Err("SLURM_ARRAY_TASK_ID is set but neither SLURM_ARRAY_TASK_COUNT nor SLURM_ARRAY_TASK_MAX: give --shard I/N".into());
+            }
+        };
+        if id < min || id - min >= count {
+            return Err(format!(
+                "SLURM_ARRAY_TASK_ID={id} is outside the array's {count} tasks from {min}: give --shard I/N"
+            ));
+        }
+        Ok(Some(Shard {
+            index: id - min + 1,
+            count,
+        }))
+    }
+
     /// Whether the run at `i` (0-based, canonical order) belongs to this shard.
     pub fn contains(&self, i: usize) -> bool {
         i % self.count == self.index - 1
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
     }
 }
 
@@ -1260,6 +1308,69 @@ pub fn heat_panels(rows: &[StudyRow], pallet: RackSize) -> Vec<HeatPanel> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An environment of `vars`.
+    fn env_of(vars: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> + use<> {
+        let vars: Vec<(String, String)> = vars
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        move |k: &str| vars.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone())
+    }
+
+    #[test]
+    fn a_slurm_array_task_is_its_shard() {
+        let env = env_of;
+        assert_eq!(Shard::from_slurm_env(env(&[])), Ok(None));
+        let s = |index, count| Ok(Some(Shard { index, count }));
+        // --array=0-3: tasks 0..3 are shards 1/4 .. 4/4; --array=1-4 the same.
+        for (id, min, want) in [("0", "0", 1), ("3", "0", 4), ("1", "1", 1), ("4", "1", 4)] {
+            let vars = env(&[
+                ("SLURM_ARRAY_TASK_ID", id),
+                ("SLURM_ARRAY_TASK_MIN", min),
+                ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ]);
+            assert_eq!(Shard::from_slurm_env(vars), s(want, 4), "{id} from {min}");
+        }
+        // Without the count (older Slurm): MAX - MIN + 1.
+        let no_count = env(&[
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+            ("SLURM_ARRAY_TASK_MAX", "7"),
+        ]);
+        assert_eq!(Shard::from_slurm_env(no_count), s(1, 3));
+        for (vars, names) in [
+            (
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "one"),
+                    ("SLURM_ARRAY_TASK_COUNT", "2"),
+                ][..],
+                "SLURM_ARRAY_TASK_ID",
+            ),
+            (
+                &[("SLURM_ARRAY_TASK_ID", "2")][..],
+                "SLURM_ARRAY_TASK_COUNT",
+            ),
+            (
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "2"),
+                    ("SLURM_ARRAY_TASK_COUNT", "5"),
+                    ("SLURM_ARRAY_TASK_STEP", "2"),
+                ][..],
+                "SLURM_ARRAY_TASK_STEP",
+            ),
+            (
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "4"),
+                    ("SLURM_ARRAY_TASK_COUNT", "4"),
+                ][..],
+                "outside",
+            ),
+        ] {
+            let e = Shard::from_slurm_env(env(vars)).unwrap_err();
+            assert!(e.contains(names) && e.contains("--shard"), "{e}");
+        }
+    }
 
     #[test]
     fn each_planner_option_gets_its_own_journal() {

@@ -7,6 +7,7 @@ pub mod depal_study;
 pub mod detection;
 pub mod episode;
 pub mod estimation;
+pub mod provenance;
 pub mod record;
 pub mod study;
 pub mod tamp_study;

@@ -6,7 +6,23 @@ use std::process::{Command, Output};
 use palletwin::depal_study::{HEADER, TIMING_COLUMNS};
 
 fn palletwin(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_palletwin"))
+    palletwin_with(args, &[])
+}
+
+/// `palletwin args` with the environment variables `env` set, and none of a Slurm array task's
+/// besides (tests run inside a Slurm job must not shard).
+fn palletwin_with(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_palletwin"));
+    for k in [
+        "SLURM_ARRAY_TASK_ID",
+        "SLURM_ARRAY_TASK_MIN",
+        "SLURM_ARRAY_TASK_MAX",
+        "SLURM_ARRAY_TASK_COUNT",
+        "SLURM_ARRAY_TASK_STEP",
+    ] {
+        c.env_remove(k);
+    }
+    c.envs(env.iter().copied())
         .args(args)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
@@ -173,6 +189,65 @@ fn study_depal_writes_the_same_rows_on_any_thread_count_and_shards_merge_back() 
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("bad.csv: line 1"), "{}", stderr(&o));
+
+    // Inside a Slurm array task without --shard: the task's shard (task 1 of tasks 0-1 is the
+    // second of two), recorded with the revision and options in study.json.
+    let c = dir.join("c");
+    let mut args = vec!["study", "depal"];
+    args.extend(TINY);
+    args.extend(["--threads", "1", "--out", c.to_str().unwrap()]);
+    let slurm = [
+        ("SLURM_ARRAY_TASK_ID", "1"),
+        ("SLURM_ARRAY_TASK_MIN", "0"),
+        ("SLURM_ARRAY_TASK_COUNT", "2"),
+    ];
+    let o = palletwin_with(&args, &slurm);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        deterministic_columns(&c.join("runs.csv")),
+        deterministic_columns(&cb)
+    );
+    let recorded: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(c.join("study.json")).unwrap()).unwrap();
+    assert_eq!(recorded["shard"], "2/2", "{recorded}");
+    assert_eq!(recorded["study"], "depal");
+    assert_eq!(recorded["options"]["max_boxes"], "2", "{recorded}");
+    assert_eq!(recorded["revision"], palletwin::provenance::REVISION);
+    // A shard planned by another revision is neither merged with this one's nor resumed.
+    let mut other = recorded.clone();
+    other["revision"] = "0123456789abcdef0123456789abcdef01234567".into();
+    std::fs::write(c.join("study.json"), other.to_string()).unwrap();
+    let o = palletwin(&[
+        "study",
+        "merge",
+        ca.to_str().unwrap(),
+        c.join("runs.csv").to_str().unwrap(),
+        "--out",
+        dir.join("mixed").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("planned differently (revision"),
+        "{}",
+        stderr(&o)
+    );
+    let o = palletwin_with(&args, &slurm);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("its runs were planned differently"),
+        "{}",
+        stderr(&o)
+    );
+    // A Slurm environment that names no task of the array is refused, naming the variable.
+    let o = palletwin_with(
+        &args,
+        &[
+            ("SLURM_ARRAY_TASK_ID", "x"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("SLURM_ARRAY_TASK_ID"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

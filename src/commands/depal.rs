@@ -37,7 +37,8 @@ pub struct SelectionFlags {
     #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
     pub d: Option<String>,
     /// Only shard I of N (1 <= I <= N): the runs whose index in the selection, in grid order,
-    /// is I-1 modulo N. Merge the shards' runs.csv with `study merge`.
+    /// is I-1 modulo N. Merge the shards' runs.csv with `study merge`. Left out inside a Slurm
+    /// array task, the task's shard (`SLURM_ARRAY_TASK_ID`, `_MIN`, `_COUNT`).
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
 }
@@ -83,12 +84,11 @@ impl SelectionFlags {
                 .map(|s| study::parse_values("--d", s, D_RANGE, "the distance to the pallet d"))
                 .transpose()
                 .map_err(input)?,
-            shard: self
-                .shard
-                .as_deref()
-                .map(str::parse::<study::Shard>)
-                .transpose()
-                .map_err(input)?,
+            shard: match self.shard.as_deref() {
+                Some(s) => Some(s.parse::<study::Shard>().map_err(input)?),
+                // Inside a Slurm array task: its shard.
+                None => study::Shard::from_slurm_env(|k| std::env::var(k).ok()).map_err(input)?,
+            },
         })
     }
 }
@@ -350,6 +350,12 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT));
     out_dir("--out", &dir)?;
+    let journal_path = dir.join(study::Journal::file_name(
+        args.max_boxes,
+        opts.max_search_failures,
+        opts.ready_near.as_ref(),
+    ));
+    check_provenance(args, &dir, &journal_path, &selection, &opts)?;
     let previous = dir.join("runs.csv");
     if previous.exists() && !args.force {
         let rows =
@@ -368,11 +374,6 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         "{spinner} depal {bar:30} {pos}/{len} runs, {per_sec}, ETA {eta} [{elapsed_precise}]",
     );
     // Finished runs go to the journal at once; a rerun with the same --out resumes from it.
-    let journal_path = dir.join(study::Journal::file_name(
-        args.max_boxes,
-        opts.max_search_failures,
-        opts.ready_near.as_ref(),
-    ));
     let (journal, done_before) =
         study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
     let study::Resume {
@@ -444,6 +445,63 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
             }
         ),
     ))
+}
+
+/// What the rows of `study depal` with `args` depend on besides the selection: the options
+/// that change them.
+fn provenance(
+    args: &DepalArgs,
+    selection: &Selection,
+    opts: &DepalOptions,
+) -> palletwin::provenance::Provenance {
+    let options = std::collections::BTreeMap::from([
+        (
+            "max_boxes".to_string(),
+            args.max_boxes.map_or("all".into(), |n| n.to_string()),
+        ),
+        (
+            "max_search_failures".to_string(),
+            opts.max_search_failures.to_string(),
+        ),
+        (
+            "ready_near".to_string(),
+            args.ready_near.clone().unwrap_or_else(|| "default".into()),
+        ),
+        (
+            "edges".to_string(),
+            format!("{:?}", args.edges).to_lowercase(),
+        ),
+    ]);
+    palletwin::provenance::Provenance::new("depal", options, selection.shard.map(|s| s.to_string()))
+}
+
+/// Record in `dir` how its rows are planned; a folder whose journal or runs.csv were planned
+/// by another revision or with other options is refused (its rows would be mixed with these),
+/// unless `--force` replaces them.
+fn check_provenance(
+    args: &DepalArgs,
+    dir: &Path,
+    journal: &Path,
+    selection: &Selection,
+    opts: &DepalOptions,
+) -> Result<(), Failure> {
+    let this = provenance(args, selection, opts);
+    let recorded = palletwin::provenance::Provenance::read(dir).map_err(Failure::Input)?;
+    let has_rows = journal.exists() || dir.join("runs.csv").exists();
+    if let Some(old) = recorded
+        && has_rows
+        && !args.force
+        && let Some(why) = old.difference(&this)
+    {
+        return Err(Failure::Input(format!(
+            "--out {}: its runs were planned differently ({why}); fix: give another --out, or \
+             add --force to replace them",
+            dir.display()
+        )));
+    }
+    this.write(dir)
+        .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    Ok(())
 }
 
 /// `study depal --physics`: each run kinematic and in physics, physics.csv and physics.md.
@@ -635,8 +693,14 @@ fn depal_json(
 
 /// `palletwin study merge`: shard CSVs into one runs.csv, with the tables and figures.
 pub fn merge(args: &MergeArgs) -> Result<String, Failure> {
+    let provenance = palletwin::provenance::common(&args.files).map_err(Failure::Input)?;
     let rows = study::merge(&args.files).map_err(Failure::Input)?;
     out_dir("--out", &args.out)?;
+    if let Some(mut p) = provenance {
+        p.shard = None;
+        p.write(&args.out)
+            .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    }
     let files: Vec<String> = args
         .files
         .iter()
