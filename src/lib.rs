@@ -9,5 +9,6 @@ pub mod episode;
 pub mod estimation;
 pub mod provenance;
 pub mod record;
+pub mod shard;
 pub mod study;
 pub mod tamp_study;

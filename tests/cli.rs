@@ -905,6 +905,77 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
         let png = std::fs::read(dir.join(f)).unwrap();
         assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
     }
+    // Two shards, merged with --from: the same runs, each once (wall-clock columns aside).
+    let runs = |path: &std::path::Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let keep: Vec<usize> = (0..header.len())
+            .filter(|&i| !header[i].contains("time") || header[i] == "time_limit_s")
+            .collect();
+        let mut rows: Vec<String> = lines
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+            })
+            .collect();
+        rows.sort();
+        rows
+    };
+    let whole = runs(&dir.join("runs.csv"));
+    let mut shards = Vec::new();
+    for k in ["1/2", "2/2"] {
+        let out = dir.join(format!("shard{}", &k[..1]));
+        let o = palletwin(&[
+            "study",
+            "tamp",
+            "--experiments",
+            "compare,scaling",
+            "--tasks",
+            "transfer1",
+            "--planners",
+            "protamp,planet",
+            "--objects",
+            "2",
+            "--runs",
+            "2",
+            "--grid-runs",
+            "1",
+            "--time-limit",
+            "60",
+            "--threads",
+            "2",
+            "--shard",
+            k,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(out.join("study.json").exists());
+        shards.push(out.join("runs.csv"));
+    }
+    let (a, b) = (shards[0].to_str().unwrap(), shards[1].to_str().unwrap());
+    let merged = dir.join("merged");
+    let o = palletwin(&[
+        "study",
+        "tamp",
+        "--from",
+        &format!("{a},{b}"),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(runs(&merged.join("runs.csv")), whole);
+    let o = palletwin(&[
+        "study",
+        "tamp",
+        "--from",
+        &format!("{a},{a}"),
+        "--out",
+        dir.join("twice").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is also in"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).ok();
     let o = palletwin(&["study", "tamp", "--tasks", "tranfser1"]);
     assert_eq!(o.status.code(), Some(2));

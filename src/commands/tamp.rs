@@ -271,6 +271,11 @@ pub struct StudyArgs {
     /// Where the task files are [default: this checkout's scenarios/tamp].
     #[arg(long, value_name = "DIR")]
     pub scenarios: Option<PathBuf>,
+    /// Only shard I of N (1 <= I <= N): the runs whose index in the selection's order is I-1
+    /// modulo N; merge the shards' runs.csv with --from. Left out inside a Slurm array task,
+    /// the task's shard (`SLURM_ARRAY_TASK_ID`, `_MIN`, `_COUNT`).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
 }
 
 /// Run the experiments, write runs.csv, tables.md and the figures.
@@ -283,12 +288,48 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
         )));
     }
     if !args.from.is_empty() {
+        let provenance = palletwin::provenance::common(&args.from)
+            .map_err(|e| Failure::Input(format!("--from: {e}")))?;
         let mut rows = Vec::new();
+        let mut seen = std::collections::HashMap::new();
         for f in &args.from {
-            rows.extend(ts::read_rows(f).map_err(|e| Failure::Input(format!("--from: {e}")))?);
+            for (line, row) in ts::read_rows(f)
+                .map_err(|e| Failure::Input(format!("--from: {e}")))?
+                .into_iter()
+                .enumerate()
+            {
+                let key = (
+                    row.experiment.clone(),
+                    row.task.clone(),
+                    row.planner.clone(),
+                    row.task_planner.clone(),
+                    row.params.clone(),
+                    row.objects,
+                    row.seed,
+                );
+                if let Some((g, l)) = seen.insert(key, (f.clone(), line + 2)) {
+                    return Err(Failure::Input(format!(
+                        "--from: {}: line {}: run {} {} {} seed {} is also in {} line {l}; merge \
+                         each shard once",
+                        f.display(),
+                        line + 2,
+                        row.experiment,
+                        row.task,
+                        row.planner,
+                        row.seed,
+                        g.display()
+                    )));
+                }
+                rows.push(row);
+            }
         }
         std::fs::create_dir_all(&args.out)
             .map_err(|e| Failure::Input(format!("--out {}: {e}", args.out.display())))?;
+        if let Some(mut p) = provenance {
+            p.shard = None;
+            p.write(&args.out)
+                .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+        }
         let preamble = format!(
             "# palletwin study tamp\n\n{} runs read from {}. Means are over all runs (an unsolved run counts at its time); success = solved and validated.",
             rows.len(),
@@ -360,7 +401,20 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
         runs: args.runs,
         grid_runs: args.grid_runs,
     };
-    let specs = ts::specs(&plan, &root);
+    let shard = match args.shard.as_deref() {
+        Some(s) => Some(
+            s.parse::<palletwin::shard::Shard>()
+                .map_err(Failure::Input)?,
+        ),
+        None => palletwin::shard::Shard::from_slurm_env(|k| std::env::var(k).ok())
+            .map_err(Failure::Input)?,
+    };
+    let specs: Vec<ts::RunSpec> = ts::specs(&plan, &root)
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| shard.is_none_or(|s| s.contains(*i)))
+        .map(|(_, s)| s)
+        .collect();
     if specs.is_empty() {
         return Err(Failure::Input(
             "the selection holds no run (the grids need transfer2 or culprit in --tasks)".into(),
@@ -374,6 +428,17 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
     }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| Failure::Input(format!("--out {}: {e}", args.out.display())))?;
+    // Which rows a merge may mix with these: the time limit changes them (a run cut at it).
+    palletwin::provenance::Provenance::new(
+        "tamp",
+        std::collections::BTreeMap::from([(
+            "time_limit_s".to_string(),
+            args.time_limit.to_string(),
+        )]),
+        shard.map(|s| s.to_string()),
+    )
+    .write(&args.out)
+    .map_err(|e| Failure::Input(format!("--out: {e}")))?;
     let limit = Duration::from_secs_f64(args.time_limit);
     let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
