@@ -272,6 +272,15 @@ enum StudyCommand {
         /// the wrench around each, truth, estimate, errors (docs/contact-datasets.md).
         #[arg(long, value_name = "DIR")]
         export: Option<PathBuf>,
+        /// Only shard I of N (1 <= I <= N) of the trials, in the order configuration, mode,
+        /// trial; needs --export, whose trials.jsonl --from merges. Left out inside a Slurm
+        /// array task, the task's shard.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Run nothing: the tables and plot of the trials in these trials.jsonl files (comma
+        /// separated; the shards of one study).
+        #[arg(long, value_delimiter = ',', value_name = "JSONL")]
+        from: Vec<PathBuf>,
     },
     /// The eye-in-hand camera's box detection against ground truth: random source-pallet
     /// layouts from random reachable observation poses, D435 and OAK-D Pro; writes
@@ -527,12 +536,16 @@ fn main() -> ExitCode {
                 out,
                 plot,
                 export,
+                shard,
+                from,
             } => commands::study::estimation(&commands::study::EstimationArgs {
                 trials,
                 configs,
                 out,
                 plot,
                 export,
+                shard,
+                from,
             }),
             StudyCommand::Detection { frames, seed, out } => {
                 commands::study::detection(frames, seed, &out)

@@ -7,7 +7,7 @@
 //! `docs/contact-datasets.md`): the contacts with the wrench around each, so estimators can be
 //! worked on without running the twin.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use control::contacts::configuration;
 use robots::{Observation, Wrench};
@@ -35,7 +35,7 @@ pub const WINDOW_AFTER: f64 = 0.1;
 /// ```
 ///
 /// SI units throughout (m, rad, s, N, N m); contact points in the gripper (TCP) frame.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Trial {
     /// Configuration (`M1`..`M24`).
     pub configuration: String,
@@ -71,7 +71,7 @@ impl Trial {
 }
 
 /// One detected contact.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Contact {
     /// The contact point, gripper (TCP) frame (x, y m).
     pub point: [f64; 2],
@@ -86,7 +86,7 @@ pub struct Contact {
 
 /// A wrench time series, one entry per control period: the flange wrench of each
 /// `Observation` (base frame at the flange, F/T sensor zeroed before the pushes, noise included).
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct WrenchWindow {
     /// Simulated time (s).
     pub time: Vec<f64>,

@@ -413,6 +413,50 @@ fn the_estimation_study_writes_its_tables() {
         text.contains("/ 5.30"),
         "the thesis' M8 E-DET figure beside the twin's: {text}"
     );
+    // Two shards of the same trials, merged with --from: the same tables.
+    let mut files = Vec::new();
+    for k in ["1/2", "2/2"] {
+        let export = dir.join(format!("shard{}", &k[..1]));
+        let o = palletwin(&[
+            "study",
+            "estimation",
+            "--trials",
+            "1",
+            "--configs",
+            "M8",
+            "--shard",
+            k,
+            "--export",
+            export.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let jsonl = export.join("trials.jsonl");
+        assert_eq!(std::fs::read_to_string(&jsonl).unwrap().lines().count(), 2);
+        assert!(export.join("study.json").exists());
+        files.push(jsonl.to_str().unwrap().to_string());
+    }
+    let merged = dir.join("merged.md");
+    let o = palletwin(&[
+        "study",
+        "estimation",
+        "--from",
+        &files.join(","),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&merged).unwrap(), text);
+    let o = palletwin(&[
+        "study",
+        "estimation",
+        "--from",
+        &format!("{},{}", files[0], files[0]),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is also in"), "{}", stderr(&o));
+    let o = palletwin(&["study", "estimation", "--configs", "M8", "--shard", "1/2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--export"), "{}", stderr(&o));
     let o = palletwin(&["study", "estimation", "--configs", "M0"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);

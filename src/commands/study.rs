@@ -69,6 +69,10 @@ pub struct EstimationArgs {
     pub plot: Option<PathBuf>,
     /// Folder for `trials.jsonl`.
     pub export: Option<PathBuf>,
+    /// `I/N`: only these trials (`None`: all, or the Slurm array task's shard).
+    pub shard: Option<String>,
+    /// Run nothing: tabulate the trials of these `trials.jsonl` files (shards).
+    pub from: Vec<PathBuf>,
 }
 
 /// Fail before minutes of trials, not after, on a path that cannot be written; leaves no new
@@ -125,6 +129,22 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
         return Err(Failure::Input("--trials: at least 1".into()));
     }
     let plot = plot_path(args)?;
+    if !args.from.is_empty() {
+        return estimation_from(args, out, plot.as_deref());
+    }
+    let shard = match args.shard.as_deref() {
+        Some(s) => Some(
+            s.parse::<palletwin::shard::Shard>()
+                .map_err(Failure::Input)?,
+        ),
+        None => palletwin::shard::Shard::from_slurm_env(|k| std::env::var(k).ok())
+            .map_err(Failure::Input)?,
+    };
+    if shard.is_some() && args.export.is_none() {
+        return Err(Failure::Input(
+            "--shard: a shard's trials are merged from its trials.jsonl; give --export DIR".into(),
+        ));
+    }
     let export = args.export.as_ref().map(|d| d.join("trials.jsonl"));
     let names: Vec<String> = match args.configs.as_deref() {
         Some(list) => list.split(',').map(|s| s.trim().to_uppercase()).collect(),
@@ -158,6 +178,24 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
                 jobs.push((name.clone(), index, mi, *mode, trial_seed(index, mi, k)));
             }
         }
+    }
+    // A shard: every N-th trial of that order.
+    let jobs: Vec<_> = jobs
+        .into_iter()
+        .enumerate()
+        .filter(|(j, _)| shard.is_none_or(|s| s.contains(*j)))
+        .map(|(_, job)| job)
+        .collect();
+    if let Some(dir) = &args.export {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::Input(format!("--export {}: {e}", dir.display())))?;
+        palletwin::provenance::Provenance::new(
+            "estimation",
+            BTreeMap::new(),
+            shard.map(|s| s.to_string()),
+        )
+        .write(dir)
+        .map_err(|e| Failure::Input(format!("--export: {e}")))?;
     }
     let bar = indicatif::ProgressBar::new(jobs.len() as u64).with_style(
         indicatif::ProgressStyle::with_template("{spinner} trials {bar:30} {pos}/{len} ETA {eta}")
@@ -202,13 +240,132 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
     let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());
     results.sort_by_key(|(j, _)| *j);
     let trials_done: Vec<Trial> = results.into_iter().map(|(_, t)| t).collect();
+    if let Some(f) = &export {
+        write_trials(f, &trials_done)
+            .map_err(|e| Failure::Input(format!("--export {}: {e}", f.display())))?;
+        eprintln!("contact data set: {}", f.display());
+    }
+    let s = estimation_tables(&trials_done, &names, trials, [shrink(0.25), shrink(1.6)]);
+    write_estimation(&s, &trials_done, &names, trials, out, plot.as_deref())?;
+    Ok(s)
+}
 
+/// `study estimation --from`: the tables and the plot of the trials in shards' trials.jsonl,
+/// in the order one run of them all gives (configuration, mode, seed).
+fn estimation_from(
+    args: &EstimationArgs,
+    out: Option<&Path>,
+    plot: Option<&Path>,
+) -> Result<String, Failure> {
+    palletwin::provenance::common(&args.from)
+        .map_err(|e| Failure::Input(format!("--from: {e}")))?;
+    let mut all: Vec<Trial> = Vec::new();
+    let mut seen = std::collections::HashMap::new();
+    for f in &args.from {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| Failure::Input(format!("--from {}: {e}", f.display())))?;
+        for (i, line) in text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
+            let t: Trial = serde_json::from_str(line).map_err(|e| {
+                Failure::Input(format!(
+                    "--from {}: line {}: not a trial of `study estimation --export`: {e}",
+                    f.display(),
+                    i + 1
+                ))
+            })?;
+            let key = (t.configuration.clone(), t.mode.clone(), t.seed);
+            if let Some((g, l)) = seen.insert(key, (f.clone(), i + 1)) {
+                return Err(Failure::Input(format!(
+                    "--from {}: line {}: trial {} {} seed {} is also in {} line {l}; merge each \
+                     shard once",
+                    f.display(),
+                    i + 1,
+                    t.configuration,
+                    t.mode,
+                    t.seed,
+                    g.display()
+                )));
+            }
+            all.push(t);
+        }
+    }
+    if all.is_empty() {
+        return Err(Failure::Input("--from: the files hold no trial".into()));
+    }
+    let config_index = |c: &str| c[1..].parse::<usize>().unwrap_or(usize::MAX);
+    let mode_index = |m: &str| {
+        MODES
+            .iter()
+            .position(|x| x.as_str() == m)
+            .unwrap_or(usize::MAX)
+    };
+    all.sort_by_key(|t| (config_index(&t.configuration), mode_index(&t.mode), t.seed));
+    let mut names: Vec<String> = all.iter().map(|t| t.configuration.clone()).collect();
+    names.dedup();
+    let mut per_cell: BTreeMap<(String, String), usize> = BTreeMap::new();
+    for t in &all {
+        *per_cell
+            .entry((t.configuration.clone(), t.mode.clone()))
+            .or_default() += 1;
+    }
+    let trials = per_cell.values().copied().max().unwrap_or(0);
+    let shrink_of = |mass_mode: &[GraspOffsetMode]| {
+        all.iter()
+            .find(|t| mass_mode.iter().any(|m| m.as_str() == t.mode))
+            .map_or([0.0; 2], |t| t.shrink)
+    };
+    let shrinks = [
+        shrink_of(&[GraspOffsetMode::EDet, GraspOffsetMode::EMan]),
+        shrink_of(&[GraspOffsetMode::HDet, GraspOffsetMode::HMan]),
+    ];
+    let s = estimation_tables(&all, &names, trials, shrinks);
+    write_estimation(&s, &all, &names, trials, out, plot)?;
+    Ok(s)
+}
+
+/// Write the tables to `out` and the plot to `plot`.
+fn write_estimation(
+    s: &str,
+    trials_done: &[Trial],
+    names: &[String],
+    trials: usize,
+    out: Option<&Path>,
+    plot: Option<&Path>,
+) -> Result<(), Failure> {
+    if let Some(p) = plot {
+        let series = by_contacts(trials_done, names);
+        draw_plot(p, &series, trials)
+            .map_err(|e| Failure::Job(format!("--plot {}: {e}", p.display())))?;
+        eprintln!("plot: {}", p.display());
+    }
+    if let Some(p) = out {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
+        }
+        std::fs::write(p, s).map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
+    }
+    Ok(())
+}
+
+/// Tables 4.1 and 4.2 of `trials_done` (in the order one run gives them) over the
+/// configurations `names`, `trials` per configuration and mode, the outline shrunk by
+/// `[empty, heavy]`.
+fn estimation_tables(
+    trials_done: &[Trial],
+    names: &[String],
+    trials: usize,
+    [empty, heavy]: [[f64; 2]; 2],
+) -> String {
     let mut s = format!(
         "Trials per configuration and mode: {trials}; outline shrunk by the twin's calibration: empty f_x {:.1} mm, f_y {:.1} mm; heavy f_x {:.1} mm, f_y {:.1} mm.\n\n",
-        shrink(0.25)[0] * 1e3,
-        shrink(0.25)[1] * 1e3,
-        shrink(1.6)[0] * 1e3,
-        shrink(1.6)[1] * 1e3
+        empty[0] * 1e3,
+        empty[1] * 1e3,
+        heavy[0] * 1e3,
+        heavy[1] * 1e3
     );
     s += "Table 4.1, ground-truth offsets of the picks that sealed (twin / thesis):\n\n| | E-DET | H-DET | E-MAN | H-MAN |\n|---|---|---|---|---|\n";
     let thesis_41 = [(7.04, 0.55), (3.92, 0.76), (28.05, 6.17), (31.62, 7.84)];
@@ -241,7 +398,7 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
         s += &format!(" {} / {:.2} |", fmt(gt(*m).1), thesis_41[i].1);
     }
     s += "\n\nTable 4.2, residual error r_xy (mm) and r_theta (deg), twin / thesis; `n` = completed trials:\n\n| config | E-DET r_xy | r_th | H-DET r_xy | r_th | E-MAN r_xy | r_th | H-MAN r_xy | r_th | n |\n|---|---|---|---|---|---|---|---|---|---|\n";
-    for name in &names {
+    for name in names {
         let index = name[1..].parse::<usize>().unwrap_or(1);
         let mut row = format!("| {name} |");
         let mut n = Vec::new();
@@ -287,25 +444,7 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
             .join("; ");
     }
     s += ".\n";
-    if let Some(f) = &export {
-        write_trials(f, &trials_done)
-            .map_err(|e| Failure::Input(format!("--export {}: {e}", f.display())))?;
-        eprintln!("contact data set: {}", f.display());
-    }
-    if let Some(p) = &plot {
-        let series = by_contacts(&trials_done, &names);
-        draw_plot(p, &series, trials)
-            .map_err(|e| Failure::Job(format!("--plot {}: {e}", p.display())))?;
-        eprintln!("plot: {}", p.display());
-    }
-    if let Some(p) = out {
-        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
-        }
-        std::fs::write(p, &s).map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
-    }
-    Ok(s)
+    s
 }
 
 /// One JSON line per trial (`palletwin::study::Trial`, docs/contact-datasets.md).
