@@ -119,41 +119,55 @@ pub fn detect_boxes(frame: &DepthFrame, opts: &DetectOptions) -> Vec<DetectedBox
             up_from_normals(&normals)
         }
     };
-    let height: Vec<f64> = (0..w * h)
-        .map(|i| {
-            if z[i].is_finite() {
-                point(i).dot(&up)
+    // Row by row: `point(i)` without the division per pixel that recovers (u, v) from i.
+    let mut height = Vec::with_capacity(w * h);
+    for (v, y) in ys.iter().enumerate() {
+        for (u, x) in xs.iter().enumerate() {
+            let zi = z[v * w + u];
+            height.push(if zi.is_finite() {
+                Vector3::new(x * zi, y * zi, zi).dot(&up)
             } else {
                 f64::NAN
-            }
-        })
-        .collect();
+            });
+        }
+    }
     // Regions of pixels at one height: each neighbour within the tolerance of the region's
     // mean height so far (a side face, whose height runs away, is left out). A face's heights
     // stay within 4 sigma of a D435's depth noise at the point's depth, 1 cm at least.
     // The regions grow on a grid of 2 x 2 cells (a quarter of the work), then take their
     // pixels at full resolution.
     const NONE: u32 = u32::MAX;
-    let tolerance: Vec<f64> = z.iter().map(|z| 0.01 + 0.015 * z * z).collect();
+    let tolerance = |i: usize| 0.01 + 0.015 * z[i] * z[i];
     let (cw, ch) = (w / 2, h / 2);
     // A cell whose four pixels all have a depth, at one height within the noise (a cell
     // across a gap between boxes would join their faces): its first pixel stands for it.
-    let cell_pixel: Vec<Option<usize>> = (0..cw * ch)
+    // (NONE: no such pixel; `u32` halves the table of a full-resolution frame.)
+    let cell_pixel: Vec<u32> = (0..cw * ch)
         .map(|c| {
             let (u, v) = (2 * (c % cw), 2 * (c / cw));
             let px = [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(du, dv)| (v + dv) * w + u + du);
             if px.iter().any(|&i| !z[i].is_finite()) {
-                return None;
+                return NONE;
             }
             let hs = px.map(|i| height[i]);
             let spread = hs.iter().fold(f64::MIN, |a, b| a.max(*b))
                 - hs.iter().fold(f64::MAX, |a, b| a.min(*b));
-            (spread < tolerance[px[0]]).then_some(px[0])
+            if spread < tolerance(px[0]) {
+                px[0] as u32
+            } else {
+                NONE
+            }
         })
         .collect();
     let cell_height: Vec<f64> = cell_pixel
         .iter()
-        .map(|p| p.map_or(f64::NAN, |i| height[i]))
+        .map(|&p| {
+            if p == NONE {
+                f64::NAN
+            } else {
+                height[p as usize]
+            }
+        })
         .collect();
     let mut cell_label = vec![NONE; cw * ch];
     let mut stack: Vec<usize> = Vec::new();
@@ -170,7 +184,11 @@ pub fn detect_boxes(frame: &DepthFrame, opts: &DetectOptions) -> Vec<DetectedBox
         stack.push(seed);
         while let Some(c) = stack.pop() {
             let hc = cell_height[c];
-            let i = cell_pixel[c].unwrap_or(0);
+            let i = if cell_pixel[c] == NONE {
+                0
+            } else {
+                cell_pixel[c] as usize
+            };
             sum += hc;
             depth_sum += z[i];
             count += 1;
@@ -188,9 +206,13 @@ pub fn detect_boxes(frame: &DepthFrame, opts: &DetectOptions) -> Vec<DetectedBox
                     continue;
                 }
                 let hd = cell_height[d];
-                let j = cell_pixel[d].unwrap_or(0);
+                let j = if cell_pixel[d] == NONE {
+                    0
+                } else {
+                    cell_pixel[d] as usize
+                };
                 // (NaN fails both tests.)
-                if (hd - hc).abs() < opts.max_step && (hd - mean).abs() < tolerance[j] {
+                if (hd - hc).abs() < opts.max_step && (hd - mean).abs() < tolerance(j) {
                     cell_label[d] = region;
                     stack.push(d);
                 }
@@ -262,7 +284,7 @@ pub fn detect_boxes(frame: &DepthFrame, opts: &DetectOptions) -> Vec<DetectedBox
             if let Some(&l) = choices.iter().find(|&&l| {
                 l != NONE
                     && slot[l as usize] != NONE
-                    && (hi - means[l as usize]).abs() < tolerance[i]
+                    && (hi - means[l as usize]).abs() < tolerance(i)
             }) {
                 label[i] = l;
                 members[slot[l as usize] as usize].push(i);
