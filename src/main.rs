@@ -305,6 +305,16 @@ enum StudyCommand {
         /// Write the Markdown table here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Only shard I of N (1 <= I <= N) of the configurations; needs --export, whose
+        /// cycles.jsonl --from merges. Left out inside a Slurm array task, the task's shard.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Write the cycles' rows to DIR/cycles.jsonl (and study.json).
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
+        /// Run nothing: the table of the rows in these cycles.jsonl files (comma separated).
+        #[arg(long, value_delimiter = ',', value_name = "JSONL")]
+        from: Vec<PathBuf>,
     },
 }
 
@@ -550,9 +560,19 @@ fn main() -> ExitCode {
             StudyCommand::Detection { frames, seed, out } => {
                 commands::study::detection(frames, seed, &out)
             }
-            StudyCommand::Cycle { configs, out } => {
-                commands::study::cycle(configs.as_deref(), out.as_deref())
-            }
+            StudyCommand::Cycle {
+                configs,
+                out,
+                shard,
+                export,
+                from,
+            } => commands::study::cycle(&commands::study::CycleArgs {
+                configs,
+                out,
+                shard,
+                export,
+                from,
+            }),
         },
         Some(Command::Bench { command }) => match command {
             BenchCommand::Twin => commands::bench::twin(),

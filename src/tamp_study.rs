@@ -80,6 +80,51 @@ pub struct RunSpec {
     pub objects: usize,
 }
 
+/// What tells runs apart: experiment, task, planner, task planner, settings, boxes, seed.
+pub type RowKey = (String, String, String, String, String, usize, u64);
+
+impl RunSpec {
+    /// PROTAMP-RRT's task planner (`hybrid`, `best-first`), or `-` for the other planners.
+    pub fn task_planner(&self) -> &'static str {
+        if self.planner == PlannerKind::Protamp {
+            match self.protamp.task_strategy {
+                Strategy::Hybrid => "hybrid",
+                Strategy::BestFirst => "best-first",
+            }
+        } else {
+            "-"
+        }
+    }
+
+    /// The key of the row this run gives.
+    pub fn key(&self) -> RowKey {
+        (
+            self.experiment.as_str().to_string(),
+            self.task.clone(),
+            self.planner.as_str().to_string(),
+            self.task_planner().to_string(),
+            self.params.clone(),
+            self.objects,
+            self.seed,
+        )
+    }
+}
+
+impl TampRow {
+    /// Its run's key ([`RunSpec::key`]).
+    pub fn key(&self) -> RowKey {
+        (
+            self.experiment.clone(),
+            self.task.clone(),
+            self.planner.clone(),
+            self.task_planner.clone(),
+            self.params.clone(),
+            self.objects,
+            self.seed,
+        )
+    }
+}
+
 /// What a run came to: a row of runs.csv.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TampRow {
@@ -352,15 +397,7 @@ pub fn run(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, String> {
         experiment: spec.experiment.as_str().to_string(),
         task: spec.task.clone(),
         planner: spec.planner.as_str().to_string(),
-        task_planner: if spec.planner == PlannerKind::Protamp {
-            match spec.protamp.task_strategy {
-                Strategy::Hybrid => "hybrid",
-                Strategy::BestFirst => "best-first",
-            }
-        } else {
-            "-"
-        }
-        .to_string(),
+        task_planner: spec.task_planner().to_string(),
         params: spec.params.clone(),
         objects: spec.objects,
         seed: spec.seed,

@@ -435,6 +435,40 @@ fn the_estimation_study_writes_its_tables() {
         assert!(export.join("study.json").exists());
         files.push(jsonl.to_str().unwrap().to_string());
     }
+    // Shard 1 killed after its first trial, with half a line written, then run again: it
+    // resumes from the journal and ends with the same trials.
+    let killed = dir.join("killed");
+    std::fs::create_dir_all(&killed).unwrap();
+    let done = std::fs::read_to_string(&files[0]).unwrap();
+    let first = done.lines().next().unwrap();
+    std::fs::write(
+        killed.join("trials.partial.jsonl"),
+        format!("{first}\n{}", &first[..first.len() / 2]),
+    )
+    .unwrap();
+    let o = palletwin(&[
+        "study",
+        "estimation",
+        "--trials",
+        "1",
+        "--configs",
+        "M8",
+        "--shard",
+        "1/2",
+        "--export",
+        killed.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 2 trials already done"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(killed.join("trials.jsonl")).unwrap(),
+        done
+    );
+    assert!(!killed.join("trials.partial.jsonl").exists());
     let merged = dir.join("merged.md");
     let o = palletwin(&[
         "study",
@@ -824,6 +858,45 @@ fn the_cycle_study_writes_table_4_3() {
         "{row}"
     );
     assert_eq!(cells[7], "3 of 3", "{row}");
+    // The same configuration as shard 2 of 2 of "M3,M2", merged with --from: the same row
+    // (shard 1, M3, is left out of the merge: --from takes the shards given).
+    let dir = std::env::temp_dir().join(format!("palletwin-t43-shards-{}", std::process::id()));
+    let export = dir.join("shard2");
+    let o = palletwin(&[
+        "study",
+        "cycle",
+        "--configs",
+        "m3,m2",
+        "--shard",
+        "2/2",
+        "--export",
+        export.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(export.join("study.json").exists());
+    let jsonl = export.join("cycles.jsonl");
+    let o = palletwin(&["study", "cycle", "--from", jsonl.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let merged = String::from_utf8_lossy(&o.stdout).into_owned();
+    // The cycle and detection times hold wall-clock planning and detection: compare the rest.
+    let simulated = |l: &str| {
+        let c: Vec<&str> = l.split('|').map(str::trim).collect();
+        [c[1], c[2], c[5], c[6], c[7]].join("|")
+    };
+    assert!(
+        merged
+            .lines()
+            .any(|l| l.starts_with("| M2 |") && simulated(l) == simulated(row)),
+        "{row}\n{merged}"
+    );
+    let twice = format!("{},{}", jsonl.display(), jsonl.display());
+    let o = palletwin(&["study", "cycle", "--from", &twice]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("also in"), "{}", stderr(&o));
+    let o = palletwin(&["study", "cycle", "--shard", "1/2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--export"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
     let o = palletwin(&["study", "cycle", "--configs", "M5"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--configs: `M5`"), "{}", stderr(&o));
@@ -998,6 +1071,49 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
         assert!(out.join("study.json").exists());
         shards.push(out.join("runs.csv"));
     }
+    // Shard 1 killed after its first run (half the next line written), run again: it resumes
+    // from its journal and gives the same runs.
+    let killed = dir.join("killed");
+    std::fs::create_dir_all(&killed).unwrap();
+    let first = &palletwin::tamp_study::read_rows(&shards[0]).unwrap()[0];
+    let line = serde_json::to_string(first).unwrap();
+    std::fs::write(
+        killed.join("runs.partial.jsonl"),
+        format!("{line}\n{}", &line[..line.len() / 2]),
+    )
+    .unwrap();
+    let o = palletwin(&[
+        "study",
+        "tamp",
+        "--experiments",
+        "compare,scaling",
+        "--tasks",
+        "transfer1",
+        "--planners",
+        "protamp,planet",
+        "--objects",
+        "2",
+        "--runs",
+        "2",
+        "--grid-runs",
+        "1",
+        "--time-limit",
+        "60",
+        "--threads",
+        "2",
+        "--shard",
+        "1/2",
+        "--out",
+        killed.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 3 runs already done"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(runs(&killed.join("runs.csv")), runs(&shards[0]));
+    assert!(!killed.join("runs.partial.jsonl").exists());
     let (a, b) = (shards[0].to_str().unwrap(), shards[1].to_str().unwrap());
     let merged = dir.join("merged");
     let o = palletwin(&[

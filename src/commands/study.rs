@@ -186,17 +186,63 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
         .filter(|(j, _)| shard.is_none_or(|s| s.contains(*j)))
         .map(|(_, job)| job)
         .collect();
-    if let Some(dir) = &args.export {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::Input(format!("--export {}: {e}", dir.display())))?;
-        palletwin::provenance::Provenance::new(
-            "estimation",
-            BTreeMap::new(),
-            shard.map(|s| s.to_string()),
-        )
-        .write(dir)
-        .map_err(|e| Failure::Input(format!("--export: {e}")))?;
-    }
+    // With --export, finished trials go to a journal at once; a rerun with the same --export
+    // takes them from it instead of running them again (a killed Slurm task, resubmitted).
+    let mut resumed: std::collections::HashMap<(String, String, u64), Trial> = Default::default();
+    let journal = match &args.export {
+        None => None,
+        Some(dir) => {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::Input(format!("--export {}: {e}", dir.display())))?;
+            let this = palletwin::provenance::Provenance::new(
+                "estimation",
+                BTreeMap::new(),
+                shard.map(|s| s.to_string()),
+            );
+            let path = dir.join("trials.partial.jsonl");
+            if path.exists() {
+                if let Some(old) =
+                    palletwin::provenance::Provenance::read(dir).map_err(Failure::Input)?
+                    && let Some(why) = old.difference(&this)
+                {
+                    return Err(Failure::Input(format!(
+                        "--export {}: its journal's trials were run differently ({why}); fix: \
+                         give another --export, or delete {}",
+                        dir.display(),
+                        path.display()
+                    )));
+                }
+                let text = std::fs::read_to_string(&path)
+                    .map_err(|e| Failure::Input(format!("--export {}: {e}", path.display())))?;
+                // A line cut short by a kill is the trial that was being written: run it again.
+                for t in text
+                    .lines()
+                    .filter_map(|l| serde_json::from_str::<Trial>(l).ok())
+                {
+                    resumed.insert((t.configuration.clone(), t.mode.clone(), t.seed), t);
+                }
+                let known = jobs
+                    .iter()
+                    .filter(|(n, _, _, m, seed)| {
+                        resumed.contains_key(&(n.clone(), m.as_str().to_string(), *seed))
+                    })
+                    .count();
+                eprintln!(
+                    "study estimation: resuming from {}: {known} of {} trials already done",
+                    path.display(),
+                    jobs.len()
+                );
+            }
+            this.write(dir)
+                .map_err(|e| Failure::Input(format!("--export: {e}")))?;
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&path)
+                .map_err(|e| Failure::Input(format!("--export {}: {e}", path.display())))?;
+            Some((path, Mutex::new(file)))
+        }
+    };
     let bar = indicatif::ProgressBar::new(jobs.len() as u64).with_style(
         indicatif::ProgressStyle::with_template("{spinner} trials {bar:30} {pos}/{len} ETA {eta}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
@@ -219,14 +265,28 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
                     let Some((name, _, _, mode, seed)) = jobs.get(j) else {
                         break;
                     };
-                    let t = trial(
-                        &base,
-                        name,
-                        *mode,
-                        *seed,
-                        shrink(mode_mass(*mode)),
-                        export.is_some(),
-                    );
+                    let key = (name.clone(), mode.as_str().to_string(), *seed);
+                    let t = match resumed.get(&key) {
+                        Some(t) => t.clone(),
+                        None => {
+                            let t = trial(
+                                &base,
+                                name,
+                                *mode,
+                                *seed,
+                                shrink(mode_mass(*mode)),
+                                export.is_some(),
+                            );
+                            if let Some((_, file)) = &journal
+                                && let Ok(line) = serde_json::to_string(&t)
+                            {
+                                let mut f = file.lock().unwrap_or_else(|e| e.into_inner());
+                                // A journal that cannot be written costs only the resume.
+                                let _ = writeln!(f, "{line}").and_then(|()| f.flush());
+                            }
+                            t
+                        }
+                    };
                     results
                         .lock()
                         .unwrap_or_else(|e| e.into_inner())
@@ -244,6 +304,12 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
         write_trials(f, &trials_done)
             .map_err(|e| Failure::Input(format!("--export {}: {e}", f.display())))?;
         eprintln!("contact data set: {}", f.display());
+        // trials.jsonl holds every trial now: the journal has done its job.
+        if let Some((path, file)) = journal {
+            drop(file);
+            std::fs::remove_file(&path)
+                .map_err(|e| Failure::Input(format!("--export {}: {e}", path.display())))?;
+        }
     }
     let s = estimation_tables(&trials_done, &names, trials, [shrink(0.25), shrink(1.6)]);
     write_estimation(&s, &trials_done, &names, trials, out, plot.as_deref())?;
@@ -649,13 +715,75 @@ const THESIS_TABLE_4_3: [(&str, f64, f64); 8] = [
     ("M24", 49.41, 17.01),
 ];
 
+/// `palletwin study cycle`.
+#[derive(Debug, Clone, Default)]
+pub struct CycleArgs {
+    /// Configurations, comma separated (`None`: the eight of Table 4.3).
+    pub configs: Option<String>,
+    /// The Markdown table.
+    pub out: Option<PathBuf>,
+    /// `I/N`: only these configurations (`None`: all, or the Slurm array task's shard).
+    pub shard: Option<String>,
+    /// Folder for `cycles.jsonl` (a shard's rows) and `study.json`.
+    pub export: Option<PathBuf>,
+    /// Run nothing: tabulate the rows of these `cycles.jsonl` files (shards).
+    pub from: Vec<PathBuf>,
+}
+
+/// One row of Table 4.3: the cycle of one configuration, per box.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct CycleRow {
+    /// Configuration.
+    config: String,
+    /// Its contact points.
+    points: usize,
+    /// Scenario seed.
+    seed: u64,
+    /// The outline shrink (m).
+    shrink: [f64; 2],
+    /// Cycle time per box (s); None when no box finished.
+    cycle_s: Option<f64>,
+    /// Detection per box (s); None when not modelled (no frame taken).
+    detection_s: Option<f64>,
+    /// Estimation per box (s).
+    estimation_s: Option<f64>,
+    /// Mean placement error of the boxes placed (m, rad).
+    error_xy_m: f64,
+    /// As above, rad.
+    error_theta_rad: f64,
+    /// Boxes placed, of `boxes`.
+    placed: usize,
+    /// Boxes of the cycle.
+    boxes: usize,
+    /// How the episode ended, when not completed.
+    ended: Option<String>,
+}
+
 /// `palletwin study cycle`: thesis Table 4.3 in the twin. The palletization cycle of the default
 /// scenario (three boxes, source to destination pallet) in the E-DET mode (the camera looks at
 /// the boxes first, as in the thesis' cycle) for each bold configuration, with the cycle time,
 /// the detection and the estimation time per box (simulated s, Fig. 4.11 split) and the
-/// placement errors.
-pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failure> {
-    let rows: Vec<(&str, f64, f64)> = match configs {
+/// placement errors. With a shard, every N-th configuration, its rows to `--export`; with
+/// `--from`, the table of shards' rows.
+pub fn cycle(args: &CycleArgs) -> Result<String, Failure> {
+    if let Some(p) = &args.out {
+        check_writable("--out", p)?;
+    }
+    let rows = if args.from.is_empty() {
+        run_cycles(args)?
+    } else {
+        read_cycles(&args.from)?
+    };
+    let s = cycle_table(&rows);
+    if let Some(p) = &args.out {
+        std::fs::write(p, &s).map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
+    }
+    Ok(s)
+}
+
+/// Run the cycles of `args`' configurations (or shard).
+fn run_cycles(args: &CycleArgs) -> Result<Vec<CycleRow>, Failure> {
+    let selected: Vec<(&str, f64, f64)> = match args.configs.as_deref() {
         None => THESIS_TABLE_4_3.to_vec(),
         Some(list) => list
             .split(',')
@@ -674,9 +802,25 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
             })
             .collect::<Result<_, _>>()?,
     };
-    if let Some(p) = out {
-        check_writable("--out", p)?;
+    let shard = match args.shard.as_deref() {
+        Some(s) => Some(
+            s.parse::<palletwin::shard::Shard>()
+                .map_err(Failure::Input)?,
+        ),
+        None => palletwin::shard::Shard::from_slurm_env(|k| std::env::var(k).ok())
+            .map_err(Failure::Input)?,
+    };
+    if shard.is_some() && args.export.is_none() {
+        return Err(Failure::Input(
+            "--shard: a shard's cycles are merged from its cycles.jsonl; give --export DIR".into(),
+        ));
     }
+    let selected: Vec<_> = selected
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| shard.is_none_or(|s| s.contains(*k)))
+        .map(|(_, r)| r)
+        .collect();
     let mut scenario = world::default_scenario().map_err(|e| Failure::Job(e.to_string()))?;
     scenario.grasp_offset = Some(world::GraspOffsetConfig::Mode {
         mode: GraspOffsetMode::EDet,
@@ -686,24 +830,14 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
     let shrink = calibrate(&scenario, &[mass])
         .map_err(Failure::Job)?
         .shrink(mass);
-    let bar = indicatif::ProgressBar::new(rows.len() as u64).with_style(
+    let bar = indicatif::ProgressBar::new(selected.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
             "{spinner} cycles {bar:30} {pos}/{len} {msg} [{elapsed_precise}, ETA {eta}]",
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let mut s = format!(
-        "Table 4.3, palletization cycle per box in the twin (scenario `{}` in the E-DET mode, \
-         seed {}, 3 boxes, outline shrunk by {:.1} / {:.1} mm), twin / thesis; detection is the \
-         twin's share per box of the Detection step (Fig. 4.11 gives it only as a bar):\n\n\
-         | config | points | cycle time (s) | detection (s) | estimation (s) | placement error (mm, deg) | boxes placed |\n\
-         |---|---|---|---|---|---|---|\n",
-        scenario.name,
-        scenario.seed,
-        shrink[0] * 1e3,
-        shrink[1] * 1e3
-    );
-    for (name, cycle_thesis, estimation_thesis) in rows {
+    let mut rows = Vec::new();
+    for (name, _, _) in selected {
         bar.set_message(name);
         let points = control::contacts::configuration(name)
             .ok_or_else(|| Failure::Job(format!("unknown configuration {name}")))?;
@@ -724,40 +858,133 @@ pub fn cycle(configs: Option<&str>, out: Option<&Path>) -> Result<String, Failur
             .filter(|p| p.failure.is_none() && p.error_xy_m < 0.02)
             .collect();
         let n = timing.len().max(1) as f64;
-        let cycle = timing.iter().map(|t| t.total_s).sum::<f64>() / n;
-        let estimation = timing.iter().map(|t| t.estimation_s).sum::<f64>() / n;
-        let detection = timing
-            .iter()
-            .map(|t| t.detection_s)
-            .sum::<Option<f64>>()
-            .map_or("not modelled".to_string(), |d| format!("{:.1}", d / n));
         let m = placed.len().max(1) as f64;
-        let err_xy = placed.iter().map(|p| p.error_xy_m).sum::<f64>() / m;
-        let err_th = placed.iter().map(|p| p.error_theta_rad).sum::<f64>() / m;
-        let (cycle, estimation) = if timing.is_empty() {
-            ("-".to_string(), "-".to_string())
-        } else {
-            (format!("{cycle:.1}"), format!("{estimation:.1}"))
-        };
-        s += &format!(
-            "| {name} | {} | {cycle} / {cycle_thesis:.2} | {detection} | {estimation} / {estimation_thesis:.2} | {:.1}, {:.2} | {} of {}{} |\n",
-            points.len(),
-            err_xy * 1e3,
-            err_th.to_degrees(),
-            placed.len(),
-            placements.len(),
-            match report.outcome {
-                palletwin::episode::Outcome::Completed => String::new(),
-                other => format!(" ({other:?}: {})", report.failure.unwrap_or_default()),
-            }
-        );
+        let any = !timing.is_empty();
+        rows.push(CycleRow {
+            config: name.to_string(),
+            points: points.len(),
+            seed: scenario.seed,
+            shrink,
+            cycle_s: any.then(|| timing.iter().map(|t| t.total_s).sum::<f64>() / n),
+            detection_s: timing
+                .iter()
+                .map(|t| t.detection_s)
+                .sum::<Option<f64>>()
+                .filter(|_| any)
+                .map(|d| d / n),
+            estimation_s: any.then(|| timing.iter().map(|t| t.estimation_s).sum::<f64>() / n),
+            error_xy_m: placed.iter().map(|p| p.error_xy_m).sum::<f64>() / m,
+            error_theta_rad: placed.iter().map(|p| p.error_theta_rad).sum::<f64>() / m,
+            placed: placed.len(),
+            boxes: placements.len(),
+            ended: match report.outcome {
+                palletwin::episode::Outcome::Completed => None,
+                other => Some(format!("{other:?}: {}", report.failure.unwrap_or_default())),
+            },
+        });
         bar.inc(1);
     }
     bar.finish_and_clear();
-    if let Some(p) = out {
-        std::fs::write(p, &s).map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
+    if let Some(dir) = &args.export {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::Input(format!("--export {}: {e}", dir.display())))?;
+        palletwin::provenance::Provenance::new(
+            "cycle",
+            BTreeMap::new(),
+            shard.map(|s| s.to_string()),
+        )
+        .write(dir)
+        .map_err(|e| Failure::Input(format!("--export: {e}")))?;
+        let path = dir.join("cycles.jsonl");
+        let mut text = String::new();
+        for r in &rows {
+            text += &serde_json::to_string(r).map_err(|e| Failure::Job(e.to_string()))?;
+            text.push('\n');
+        }
+        std::fs::write(&path, text)
+            .map_err(|e| Failure::Input(format!("--export {}: {e}", path.display())))?;
     }
-    Ok(s)
+    Ok(rows)
+}
+
+/// The rows of shards' cycles.jsonl, in Table 4.3's order; a configuration found twice, or
+/// shards of different revisions, are refused.
+fn read_cycles(files: &[PathBuf]) -> Result<Vec<CycleRow>, Failure> {
+    palletwin::provenance::common(files).map_err(|e| Failure::Input(format!("--from: {e}")))?;
+    let mut rows: Vec<CycleRow> = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| Failure::Input(format!("--from {}: {e}", f.display())))?;
+        for (i, line) in text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
+            let r: CycleRow = serde_json::from_str(line).map_err(|e| {
+                Failure::Input(format!(
+                    "--from {}: line {}: not a row of `study cycle --export`: {e}",
+                    f.display(),
+                    i + 1
+                ))
+            })?;
+            if rows.iter().any(|x| x.config == r.config) {
+                return Err(Failure::Input(format!(
+                    "--from {}: line {}: configuration {} is also in an earlier file; merge each \
+                     shard once",
+                    f.display(),
+                    i + 1,
+                    r.config
+                )));
+            }
+            rows.push(r);
+        }
+    }
+    let order = |c: &str| THESIS_TABLE_4_3.iter().position(|(n, _, _)| *n == c);
+    rows.sort_by_key(|r| order(&r.config));
+    if rows.is_empty() {
+        return Err(Failure::Input("--from: the files hold no cycle".into()));
+    }
+    Ok(rows)
+}
+
+/// Table 4.3 of `rows`, twin / thesis.
+fn cycle_table(rows: &[CycleRow]) -> String {
+    let (seed, shrink) = rows.first().map_or((0, [0.0; 2]), |r| (r.seed, r.shrink));
+    let mut s = format!(
+        "Table 4.3, palletization cycle per box in the twin (scenario `default` in the E-DET mode, \
+         seed {}, 3 boxes, outline shrunk by {:.1} / {:.1} mm), twin / thesis; detection is the \
+         twin's share per box of the Detection step (Fig. 4.11 gives it only as a bar):\n\n\
+         | config | points | cycle time (s) | detection (s) | estimation (s) | placement error (mm, deg) | boxes placed |\n\
+         |---|---|---|---|---|---|---|\n",
+        seed,
+        shrink[0] * 1e3,
+        shrink[1] * 1e3
+    );
+    for r in rows {
+        let (cycle_thesis, estimation_thesis) = THESIS_TABLE_4_3
+            .iter()
+            .find(|(n, _, _)| *n == r.config)
+            .map_or((f64::NAN, f64::NAN), |t| (t.1, t.2));
+        let f1 = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1}"));
+        let detection = r
+            .detection_s
+            .map_or("not modelled".to_string(), |d| format!("{d:.1}"));
+        s += &format!(
+            "| {} | {} | {} / {cycle_thesis:.2} | {detection} | {} / {estimation_thesis:.2} | {:.1}, {:.2} | {} of {}{} |\n",
+            r.config,
+            r.points,
+            f1(r.cycle_s),
+            f1(r.estimation_s),
+            r.error_xy_m * 1e3,
+            r.error_theta_rad.to_degrees(),
+            r.placed,
+            r.boxes,
+            r.ended
+                .as_ref()
+                .map_or(String::new(), |e| format!(" ({e})")),
+        );
+    }
+    s
 }
 
 /// `palletwin study detection`.

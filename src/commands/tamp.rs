@@ -298,15 +298,7 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
                 .into_iter()
                 .enumerate()
             {
-                let key = (
-                    row.experiment.clone(),
-                    row.task.clone(),
-                    row.planner.clone(),
-                    row.task_planner.clone(),
-                    row.params.clone(),
-                    row.objects,
-                    row.seed,
-                );
+                let key = row.key();
                 if let Some((g, l)) = seen.insert(key, (f.clone(), line + 2)) {
                     return Err(Failure::Input(format!(
                         "--from: {}: line {}: run {} {} {} seed {} is also in {} line {l}; merge \
@@ -429,16 +421,59 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| Failure::Input(format!("--out {}: {e}", args.out.display())))?;
     // Which rows a merge may mix with these: the time limit changes them (a run cut at it).
-    palletwin::provenance::Provenance::new(
+    let provenance = palletwin::provenance::Provenance::new(
         "tamp",
         std::collections::BTreeMap::from([(
             "time_limit_s".to_string(),
             args.time_limit.to_string(),
         )]),
         shard.map(|s| s.to_string()),
-    )
-    .write(&args.out)
-    .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    );
+    // Finished runs go to a journal at once; a rerun with the same --out takes them from it
+    // (a killed Slurm task, resubmitted) instead of planning them again.
+    let journal_path = args.out.join("runs.partial.jsonl");
+    let mut resumed: std::collections::HashMap<ts::RowKey, ts::TampRow> = Default::default();
+    if journal_path.exists() {
+        if let Some(old) =
+            palletwin::provenance::Provenance::read(&args.out).map_err(Failure::Input)?
+            && let Some(why) = old.difference(&provenance)
+        {
+            return Err(Failure::Input(format!(
+                "--out {}: its journal's runs were planned differently ({why}); fix: give \
+                 another --out, or delete {}",
+                args.out.display(),
+                journal_path.display()
+            )));
+        }
+        let text = std::fs::read_to_string(&journal_path)
+            .map_err(|e| Failure::Input(format!("--out {}: {e}", journal_path.display())))?;
+        // A line cut short by a kill is the run that was being written: plan it again.
+        for row in text
+            .lines()
+            .filter_map(|l| serde_json::from_str::<ts::TampRow>(l).ok())
+        {
+            resumed.insert(row.key(), row);
+        }
+        let known = specs
+            .iter()
+            .filter(|s| resumed.contains_key(&s.key()))
+            .count();
+        eprintln!(
+            "study tamp: resuming from {}: {known} of {} runs already done",
+            journal_path.display(),
+            specs.len()
+        );
+    }
+    provenance
+        .write(&args.out)
+        .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    let journal = std::sync::Mutex::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&journal_path)
+            .map_err(|e| Failure::Input(format!("--out {}: {e}", journal_path.display())))?,
+    );
     let limit = Duration::from_secs_f64(args.time_limit);
     let bar = indicatif::ProgressBar::new(specs.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
@@ -457,7 +492,21 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
         specs
             .par_iter()
             .map(|s| {
-                let row = ts::run_caught(s, limit);
+                let row = match resumed.get(&s.key()) {
+                    Some(r) => Ok(r.clone()),
+                    None => {
+                        let row = ts::run_caught(s, limit);
+                        if let Ok(r) = &row
+                            && let Ok(line) = serde_json::to_string(r)
+                        {
+                            use std::io::Write;
+                            let mut f = journal.lock().unwrap_or_else(|e| e.into_inner());
+                            // A journal that cannot be written costs only the resume.
+                            let _ = writeln!(f, "{line}").and_then(|()| f.flush());
+                        }
+                        row
+                    }
+                };
                 bar.inc(1);
                 super::report_progress(&bar, "study tamp", 0, t0);
                 row
@@ -480,6 +529,10 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
         rows.len(),
     );
     let written = ts::write_outputs(&args.out, &rows, &preamble).map_err(Failure::Job)?;
+    // runs.csv holds every run now: the journal has done its job.
+    drop(journal);
+    std::fs::remove_file(&journal_path)
+        .map_err(|e| Failure::Input(format!("--out {}: {e}", journal_path.display())))?;
     let mut out = format!("{} runs in {wall:.1} s on {threads} threads\n", rows.len());
     for p in written {
         out += &format!("wrote {}\n", p.display());
