@@ -8,7 +8,9 @@
 #    run of the same subset, the wall-clock columns aside;
 # 3. run the subset as one task, cancel it once its journal holds a finished run, submit it
 #    again, and check it resumes (no finished run redone) and ends with every run once;
-# 4. stop what it started.
+# 4. run two Table 4.3 cycles (`study cycle`) as a 2-task array plus its merge through the same
+#    job files, against a local run;
+# 5. stop what it started.
 #
 #   bash scripts/slurm_check.sh          # PALLETWIN: the binary (default target/release/palletwin)
 set -euo pipefail
@@ -131,9 +133,9 @@ fi
 echo "slurm_check: 4-task array + merge = local run ($(($(wc -l < "$work/local/runs.csv") - 1)) runs)"
 
 # 3. One task cancelled once its journal holds a finished run, then submitted again.
-export STUDY_OUT=$work/kill SHARDS=1 STUDY_ARGS="${subset[*]}"
+export STUDY=depal STUDY_OUT=$work/kill SHARDS=1 STUDY_ARGS="${subset[*]}"
 mkdir -p "$STUDY_OUT"
-job=$(sbatch --parsable --array=0 --cpus-per-task=1 --time=20 --chdir="$STUDY_OUT" deploy/slurm/depal-array.sbatch)
+job=$(sbatch --parsable --array=0 --cpus-per-task=1 --time=20 --chdir="$STUDY_OUT" deploy/slurm/study-array.sbatch)
 journal=$STUDY_OUT/shard-1-of-1/runs.partial-max10.csv
 for _ in $(seq 600); do
     [[ -f $journal && $(wc -l < "$journal") -ge 2 ]] && break
@@ -144,7 +146,7 @@ wait_jobs 60 "$job"
 done_before=$(($(wc -l < "$journal") - 1))
 [[ ! -f $STUDY_OUT/shard-1-of-1/runs.csv && $done_before -ge 1 && $done_before -lt 8 ]] \
     || { echo "slurm_check: the task was not cut mid-study ($done_before runs journaled)"; exit 1; }
-job=$(sbatch --parsable --array=0 --cpus-per-task=1 --time=20 --chdir="$STUDY_OUT" deploy/slurm/depal-array.sbatch)
+job=$(sbatch --parsable --array=0 --cpus-per-task=1 --time=20 --chdir="$STUDY_OUT" deploy/slurm/study-array.sbatch)
 wait_jobs 300 "$job"
 grep -q "resuming from .*: $done_before of 8 runs already done" "$STUDY_OUT"/slurm-*_0.out \
     || { echo "slurm_check: the resubmitted task did not resume"; cat "$STUDY_OUT"/slurm-*.out; exit 1; }
@@ -152,4 +154,19 @@ if ! diff <(runs "$work/local/runs.csv") <(runs "$STUDY_OUT/shard-1-of-1/runs.cs
     echo "slurm_check: the resumed task differs from the local run:"; cat "$work/diff"; exit 1
 fi
 echo "slurm_check: a task cancelled after $done_before of 8 runs resumed and finished with each run once"
+
+# 4. Another study through the same job files: two Table 4.3 cycles as a 2-task array and its
+# merge, against a local run (the columns of simulated time and placements; cycle and
+# detection times hold wall-clock planning).
+"$palletwin" study cycle --configs m2,m3 --out "$work/cycle-local.md" > /dev/null 2>&1
+line=$(CPUS_PER_TASK=1 TIME_LIMIT_MIN=20 bash scripts/slurm_submit.sh cycle "$work/cycle" 2 --configs m2,m3)
+[[ $line =~ ^array\ ([0-9]+):.*merge\ ([0-9]+)\  ]] || { echo "slurm_check: no job ids in \`$line\`"; exit 1; }
+wait_jobs 300 "${BASH_REMATCH[1]}" "${BASH_REMATCH[2]}"
+cycles() { awk -F'|' '/^\| M/ {print $2 $3 $6 $7 $8}' "$1"; }
+[[ -f $work/cycle/merged/table43.md ]] || { echo "slurm_check: no merged Table 4.3"; cat "$work"/cycle/slurm-*.out; exit 1; }
+if ! diff <(cycles "$work/cycle-local.md") <(cycles "$work/cycle/merged/table43.md") > "$work/diff" \
+    || [[ $(cycles "$work/cycle-local.md" | wc -l) != 2 ]]; then
+    echo "slurm_check: the merged cycles differ from the local run:"; cat "$work/diff"; exit 1
+fi
+echo "slurm_check: study cycle as a 2-task array + merge = local run (2 configurations)"
 echo "slurm_check: OK"

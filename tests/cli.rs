@@ -7,6 +7,19 @@ use std::process::{Command, Output};
 use robots::{RobotModel, pose_distance};
 use world::RobotModelId;
 
+/// The episodes over RTDE keep a real-time servo loop that a late client breaks (0.02 rad of
+/// tracking error): they run alone, holding the write side, while the tests that load both
+/// cores share the read side and still run beside one another.
+static CORES: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    CORES.write().unwrap_or_else(|e| e.into_inner())
+}
+
+fn busy() -> std::sync::RwLockReadGuard<'static, ()> {
+    CORES.read().unwrap_or_else(|e| e.into_inner())
+}
+
 fn palletwin(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_palletwin"))
         .args(args)
@@ -29,6 +42,7 @@ fn repo(p: &str) -> PathBuf {
 
 #[test]
 fn no_arguments_runs_and_records_the_default_episode() {
+    let _cores = busy();
     let o = palletwin(&[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
@@ -376,6 +390,7 @@ fn contacts_lists_the_configurations_and_plans_one() {
 
 #[test]
 fn run_with_a_contact_plan_estimates_the_grasp_offset() {
+    let _cores = busy();
     let o = palletwin(&["run", "--contacts", "M8", "--seed", "3", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
@@ -391,6 +406,7 @@ fn run_with_a_contact_plan_estimates_the_grasp_offset() {
 
 #[test]
 fn the_estimation_study_writes_its_tables() {
+    let _cores = busy();
     let dir = std::env::temp_dir().join(format!("palletwin-study-{}", std::process::id()));
     let out = dir.join("tables.md");
     let o = palletwin(&[
@@ -498,6 +514,7 @@ fn the_estimation_study_writes_its_tables() {
 
 #[test]
 fn the_estimation_study_plots_and_exports_its_trials() {
+    let _cores = busy();
     let dir = std::env::temp_dir().join(format!("palletwin-study-data-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.join("tables.md");
@@ -625,6 +642,7 @@ fn the_estimation_study_plots_and_exports_its_trials() {
 
 #[test]
 fn the_palletization_cycle_places_boxes_corrected_by_the_estimate_with_planned_transfers() {
+    let _cores = busy();
     let dir = std::env::temp_dir().join(format!("palletwin-cycle-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scenario = dir.join("h-man.toml");
@@ -759,6 +777,7 @@ fn serve_and_run(scenario: Option<&str>, speedup: &str) -> (Output, serde_json::
 
 #[test]
 fn run_drives_palletwin_serve_over_rtde() {
+    let _alone = alone();
     // Real time (speedup 1): the planned transfers are followed with speedj, and at 2x a
     // client late by a period under the parallel tests' load drifted past the follower's
     // 0.02 rad tracking limit (twice in four runs).
@@ -775,6 +794,7 @@ fn run_drives_palletwin_serve_over_rtde() {
 
 #[test]
 fn a_tamp_plan_runs_over_rtde_and_the_server_judges_its_goal() {
+    let _alone = alone();
     let (o, truth, _) = serve_and_run(Some("scenarios/tamp/culprit.toml"), "1");
     let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(j["outcome"], "completed", "{j}");
@@ -830,6 +850,7 @@ fn rtde_runs_reject_bad_addresses_and_missing_servers_clearly() {
 
 #[test]
 fn the_cycle_study_writes_table_4_3() {
+    let _cores = busy();
     let out = std::env::temp_dir().join(format!("palletwin-t43-{}.md", std::process::id()));
     let o = palletwin(&[
         "study",
@@ -904,6 +925,7 @@ fn the_cycle_study_writes_table_4_3() {
 
 #[test]
 fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
+    let _cores = busy();
     let file = repo("scenarios/tamp/transfer1.toml");
     let o = palletwin(&[
         "tamp",
@@ -975,6 +997,7 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
 
 #[test]
 fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
+    let _cores = busy();
     let dir = std::env::temp_dir().join(format!("palletwin-study-tamp-{}", std::process::id()));
     let o = palletwin(&[
         "study",
@@ -1151,6 +1174,7 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
 
 #[test]
 fn run_on_a_rack_cell_depalletizes_with_planned_motions_and_records_the_plans() {
+    let _cores = busy();
     let dir = std::env::temp_dir().join(format!("palletwin-depal-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let report = dir.join("report.json");
@@ -1246,6 +1270,7 @@ fn scenario_files(dir: &Path) -> Vec<PathBuf> {
 /// physics and its goal holds in the twin's final state.
 #[test]
 fn every_shipped_scenario_runs_and_does_its_job() {
+    let _cores = busy();
     let files = scenario_files(&repo("scenarios"));
     assert!(files.len() >= 20, "{files:?}");
     for path in files {
