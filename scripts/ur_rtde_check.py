@@ -193,8 +193,8 @@ def main():
         check(c.servoStop(), "servoStop returned False")
         log(f"servoStop -> True, isSteady {c.isSteady()}")
 
-        # speedJ: joint 5 to 0.2 rad/s at 0.5 rad/s^2 (a 0.4 s ramp), run for 0.5 s in all,
-        # then speedStop(10): 0.04 + 0.02 + 0.002 = 0.062 rad on a UR. The twin brakes no
+        # speedJ: joint 5 to 0.2 rad/s at 0.5 rad/s^2 (a 0.4 s ramp), run for 1 s in all,
+        # then speedStop(10): 0.04 + 0.12 + 0.002 = 0.162 rad on a UR. The twin brakes no
         # harder than its joint acceleration limit (robots/src/model.rs: the speed limit per
         # second, pi rad/s^2 for the wrist), which adds 4 mrad.
         # Times are the controller's (getTimestamp): a loaded machine may run it slower than
@@ -205,7 +205,7 @@ def main():
         check(c.speedJ(qd, 0.5, 0.0), "speedJ returned False")
         time.sleep(0.2)
         qd_ramp, ts_ramp = finite6(r.getActualQd(), "getActualQd"), r.getTimestamp()
-        time.sleep(0.3)
+        time.sleep(0.8)
         qd_full = finite6(r.getActualQd(), "getActualQd")
         check(c.speedStop(), "speedStop returned False")
         ts_stop = r.getTimestamp()  # speedStop returns once the script has taken it
@@ -219,7 +219,7 @@ def main():
         twin = expected - 0.2 ** 2 / (2 * 10) + 0.2 ** 2 / (2 * math.pi)
         log(f"speedJ({fmt(qd, 1)}, 0.5): joint 5 at {qd_ramp[5]:.3f} rad/s after "
             f"{ts_ramp - ts_start:.3f} s (UR: {ramp_expected:.3f}), {qd_full[5]:.3f} rad/s "
-            f"after ~0.5 s; speedStop at {ran:.3f} s -> moved {moved:.4f} rad (UR: {expected:.4f}, "
+            f"after ~1 s; speedStop at {ran:.3f} s -> moved {moved:.4f} rad (UR: {expected:.4f}, "
             f"twin's braking limit: {twin:.4f}), "
             f"now {max(abs(v) for v in qd_after):.1e} rad/s")
         # Tolerances: ~40 ms of command latency on a loaded machine; without the ramp the
