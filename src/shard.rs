@@ -56,6 +56,15 @@ impl Shard {
         }))
     }
 
+    /// A study's shard: `--shard I/N` where given (`flag`), else the Slurm array task's
+    /// (this process's environment, [`Shard::from_slurm_env`]), else None (the whole study).
+    pub fn of_study(flag: Option<&str>) -> Result<Option<Shard>, String> {
+        match flag {
+            Some(s) => s.parse().map(Some),
+            None => Shard::from_slurm_env(|k| std::env::var(k).ok()),
+        }
+    }
+
     /// Whether the run at `i` (0-based, canonical order) belongs to this shard.
     pub fn contains(&self, i: usize) -> bool {
         i % self.count == self.index - 1

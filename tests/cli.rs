@@ -995,11 +995,10 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-#[test]
-fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
-    let _cores = busy();
-    let dir = std::env::temp_dir().join(format!("palletwin-study-tamp-{}", std::process::id()));
-    let o = palletwin(&[
+/// `study tamp` on Transfer 1 (PROTAMP-RRT and Planet, 2 runs each) and the 2-box scaling
+/// task (1 run per task planner), 60 s a run, 2 threads, with `extra` flags, into `out`.
+fn small_tamp_study(extra: &[&str], out: &Path) -> Output {
+    let mut args = vec![
         "study",
         "tamp",
         "--experiments",
@@ -1018,9 +1017,17 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
         "60",
         "--threads",
         "2",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    ];
+    args.extend(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    palletwin(&args)
+}
+
+#[test]
+fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
+    let _cores = busy();
+    let dir = std::env::temp_dir().join(format!("palletwin-study-tamp-{}", std::process::id()));
+    let o = small_tamp_study(&[], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
     // No terminal here, so the progress bar is hidden and progress comes as lines.
     assert!(
@@ -1066,30 +1073,7 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
     let mut shards = Vec::new();
     for k in ["1/2", "2/2"] {
         let out = dir.join(format!("shard{}", &k[..1]));
-        let o = palletwin(&[
-            "study",
-            "tamp",
-            "--experiments",
-            "compare,scaling",
-            "--tasks",
-            "transfer1",
-            "--planners",
-            "protamp,planet",
-            "--objects",
-            "2",
-            "--runs",
-            "2",
-            "--grid-runs",
-            "1",
-            "--time-limit",
-            "60",
-            "--threads",
-            "2",
-            "--shard",
-            k,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = small_tamp_study(&["--shard", k], &out);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(out.join("study.json").exists());
         shards.push(out.join("runs.csv"));
@@ -1105,30 +1089,7 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
         format!("{line}\n{}", &line[..line.len() / 2]),
     )
     .unwrap();
-    let o = palletwin(&[
-        "study",
-        "tamp",
-        "--experiments",
-        "compare,scaling",
-        "--tasks",
-        "transfer1",
-        "--planners",
-        "protamp,planet",
-        "--objects",
-        "2",
-        "--runs",
-        "2",
-        "--grid-runs",
-        "1",
-        "--time-limit",
-        "60",
-        "--threads",
-        "2",
-        "--shard",
-        "1/2",
-        "--out",
-        killed.to_str().unwrap(),
-    ]);
+    let o = small_tamp_study(&["--shard", "1/2"], &killed);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("1 of 3 runs already done"),

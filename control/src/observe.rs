@@ -23,15 +23,16 @@ const SETTLE: f64 = 0.2;
 /// observation pose to count as seeing it.
 const VIEW_MARGIN: f64 = 20.0;
 
-/// Where an eye-in-hand camera looks from: the heights above the highest top face tried, nearest
-/// first (m; the D435 gives depth from 0.28 m, its noise grows with the square of the distance),
-/// and the camera yaws about the vertical (rad).
+/// Where an eye-in-hand camera looks from: the heights above the highest top face, in the order
+/// tried (m): 0.6 m first (the D435 gives depth from 0.28 m and its noise grows with the square
+/// of the distance), then farther up, 0.5 m, and farther still; and the camera yaws about the
+/// vertical.
 const HEIGHTS: [f64; 6] = [0.6, 0.7, 0.8, 0.5, 0.9, 1.0];
 const YAW_STEPS: usize = 12;
 
 /// The observation pose of a camera at `flange_from_camera` with `intrinsics` that sees the
 /// whole top face of every box in `base_from_boxes` (centres, sizes): the camera looking
-/// straight down from above their middle, the nearest height of [`HEIGHTS`] at which some yaw
+/// straight down from above their middle, the first height of [`HEIGHTS`] at which some yaw
 /// is reachable, and of those yaws the one whose IK lies nearest `seed`. Returns
 /// `base_from_flange`; None where no candidate is reachable.
 pub fn observation_pose(

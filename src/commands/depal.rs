@@ -84,11 +84,7 @@ impl SelectionFlags {
                 .map(|s| study::parse_values("--d", s, D_RANGE, "the distance to the pallet d"))
                 .transpose()
                 .map_err(input)?,
-            shard: match self.shard.as_deref() {
-                Some(s) => Some(s.parse::<study::Shard>().map_err(input)?),
-                // Inside a Slurm array task: its shard.
-                None => study::Shard::from_slurm_env(|k| std::env::var(k).ok()).map_err(input)?,
-            },
+            shard: study::Shard::of_study(self.shard.as_deref()).map_err(input)?,
         })
     }
 }

@@ -132,14 +132,7 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
     if !args.from.is_empty() {
         return estimation_from(args, out, plot.as_deref());
     }
-    let shard = match args.shard.as_deref() {
-        Some(s) => Some(
-            s.parse::<palletwin::shard::Shard>()
-                .map_err(Failure::Input)?,
-        ),
-        None => palletwin::shard::Shard::from_slurm_env(|k| std::env::var(k).ok())
-            .map_err(Failure::Input)?,
-    };
+    let shard = palletwin::shard::Shard::of_study(args.shard.as_deref()).map_err(Failure::Input)?;
     if shard.is_some() && args.export.is_none() {
         return Err(Failure::Input(
             "--shard: a shard's trials are merged from its trials.jsonl; give --export DIR".into(),
@@ -323,40 +316,24 @@ fn estimation_from(
     out: Option<&Path>,
     plot: Option<&Path>,
 ) -> Result<String, Failure> {
-    palletwin::provenance::common(&args.from)
-        .map_err(|e| Failure::Input(format!("--from: {e}")))?;
     let mut all: Vec<Trial> = Vec::new();
     let mut seen = std::collections::HashMap::new();
-    for f in &args.from {
-        let text = std::fs::read_to_string(f)
-            .map_err(|e| Failure::Input(format!("--from {}: {e}", f.display())))?;
-        for (i, line) in text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-        {
-            let t: Trial = serde_json::from_str(line).map_err(|e| {
-                Failure::Input(format!(
-                    "--from {}: line {}: not a trial of `study estimation --export`: {e}",
-                    f.display(),
-                    i + 1
-                ))
-            })?;
-            let key = (t.configuration.clone(), t.mode.clone(), t.seed);
-            if let Some((g, l)) = seen.insert(key, (f.clone(), i + 1)) {
-                return Err(Failure::Input(format!(
-                    "--from {}: line {}: trial {} {} seed {} is also in {} line {l}; merge each \
-                     shard once",
-                    f.display(),
-                    i + 1,
-                    t.configuration,
-                    t.mode,
-                    t.seed,
-                    g.display()
-                )));
-            }
-            all.push(t);
+    for (f, line, t) in
+        read_shard_rows::<Trial>(&args.from, "a trial of `study estimation --export`")?
+    {
+        let key = (t.configuration.clone(), t.mode.clone(), t.seed);
+        if let Some((g, l)) = seen.insert(key, (f.clone(), line)) {
+            return Err(Failure::Input(format!(
+                "--from {}: line {line}: trial {} {} seed {} is also in {} line {l}; merge each \
+                 shard once",
+                f.display(),
+                t.configuration,
+                t.mode,
+                t.seed,
+                g.display()
+            )));
         }
+        all.push(t);
     }
     if all.is_empty() {
         return Err(Failure::Input("--from: the files hold no trial".into()));
@@ -390,6 +367,35 @@ fn estimation_from(
     let s = estimation_tables(&all, &names, trials, shrinks);
     write_estimation(&s, &all, &names, trials, out, plot)?;
     Ok(s)
+}
+
+/// The rows of shards' JSONL files (`what` each line must be), with their file and line, after
+/// checking that the shards were run alike (`palletwin::provenance::common`).
+fn read_shard_rows<T: serde::de::DeserializeOwned>(
+    files: &[PathBuf],
+    what: &str,
+) -> Result<Vec<(PathBuf, usize, T)>, Failure> {
+    palletwin::provenance::common(files).map_err(|e| Failure::Input(format!("--from: {e}")))?;
+    let mut rows = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| Failure::Input(format!("--from {}: {e}", f.display())))?;
+        for (i, line) in text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
+            let row = serde_json::from_str(line).map_err(|e| {
+                Failure::Input(format!(
+                    "--from {}: line {}: not {what}: {e}",
+                    f.display(),
+                    i + 1
+                ))
+            })?;
+            rows.push((f.clone(), i + 1, row));
+        }
+    }
+    Ok(rows)
 }
 
 /// Write the tables to `out` and the plot to `plot`.
@@ -802,14 +808,7 @@ fn run_cycles(args: &CycleArgs) -> Result<Vec<CycleRow>, Failure> {
             })
             .collect::<Result<_, _>>()?,
     };
-    let shard = match args.shard.as_deref() {
-        Some(s) => Some(
-            s.parse::<palletwin::shard::Shard>()
-                .map_err(Failure::Input)?,
-        ),
-        None => palletwin::shard::Shard::from_slurm_env(|k| std::env::var(k).ok())
-            .map_err(Failure::Input)?,
-    };
+    let shard = palletwin::shard::Shard::of_study(args.shard.as_deref()).map_err(Failure::Input)?;
     if shard.is_some() && args.export.is_none() {
         return Err(Failure::Input(
             "--shard: a shard's cycles are merged from its cycles.jsonl; give --export DIR".into(),
@@ -910,34 +909,17 @@ fn run_cycles(args: &CycleArgs) -> Result<Vec<CycleRow>, Failure> {
 /// The rows of shards' cycles.jsonl, in Table 4.3's order; a configuration found twice, or
 /// shards of different revisions, are refused.
 fn read_cycles(files: &[PathBuf]) -> Result<Vec<CycleRow>, Failure> {
-    palletwin::provenance::common(files).map_err(|e| Failure::Input(format!("--from: {e}")))?;
     let mut rows: Vec<CycleRow> = Vec::new();
-    for f in files {
-        let text = std::fs::read_to_string(f)
-            .map_err(|e| Failure::Input(format!("--from {}: {e}", f.display())))?;
-        for (i, line) in text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-        {
-            let r: CycleRow = serde_json::from_str(line).map_err(|e| {
-                Failure::Input(format!(
-                    "--from {}: line {}: not a row of `study cycle --export`: {e}",
-                    f.display(),
-                    i + 1
-                ))
-            })?;
-            if rows.iter().any(|x| x.config == r.config) {
-                return Err(Failure::Input(format!(
-                    "--from {}: line {}: configuration {} is also in an earlier file; merge each \
-                     shard once",
-                    f.display(),
-                    i + 1,
-                    r.config
-                )));
-            }
-            rows.push(r);
+    for (f, line, r) in read_shard_rows::<CycleRow>(files, "a row of `study cycle --export`")? {
+        if rows.iter().any(|x| x.config == r.config) {
+            return Err(Failure::Input(format!(
+                "--from {}: line {line}: configuration {} is also in an earlier file; merge each \
+                 shard once",
+                f.display(),
+                r.config
+            )));
         }
+        rows.push(r);
     }
     let order = |c: &str| THESIS_TABLE_4_3.iter().position(|(n, _, _)| *n == c);
     rows.sort_by_key(|r| order(&r.config));

@@ -393,14 +393,7 @@ pub fn study_cmd(args: &StudyArgs) -> Result<String, Failure> {
         runs: args.runs,
         grid_runs: args.grid_runs,
     };
-    let shard = match args.shard.as_deref() {
-        Some(s) => Some(
-            s.parse::<palletwin::shard::Shard>()
-                .map_err(Failure::Input)?,
-        ),
-        None => palletwin::shard::Shard::from_slurm_env(|k| std::env::var(k).ok())
-            .map_err(Failure::Input)?,
-    };
+    let shard = palletwin::shard::Shard::of_study(args.shard.as_deref()).map_err(Failure::Input)?;
     let specs: Vec<ts::RunSpec> = ts::specs(&plan, &root)
         .into_iter()
         .enumerate()
