@@ -236,6 +236,31 @@ fn a_settled_high_pallet_sinks_less_than_1_mm() {
     );
 }
 
+#[test]
+fn a_settled_high_pallet_creeps_less_than_1_mm_in_60_s() {
+    // Issue 21's quality bar for every speed lever: at rest, no box drifts.
+    let scenario = Scenario::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/bench-high-pallet.toml"
+    )))
+    .unwrap();
+    let mut twin = Twin::build(&scenario).unwrap();
+    hold(&mut twin, 0, 1.5);
+    let settled: Vec<_> = twin.boxes().iter().map(|b| b.world_from_box).collect();
+    hold(&mut twin, 0, 60.0);
+    let (creep, name) = settled
+        .iter()
+        .zip(twin.boxes())
+        .map(|(a, b)| {
+            (
+                (a.translation.vector - b.world_from_box.translation.vector).norm(),
+                b.name,
+            )
+        })
+        .fold((0.0, String::new()), |m, c| if c.0 > m.0 { c } else { m });
+    assert!(creep <= 1e-3, "{name} crept {creep} m in 60 s");
+}
+
 fn report_json(seed: u64) -> serde_json::Value {
     let mut scenario = default_with("[grasp_offset]\nmode = \"e-det\"\n");
     scenario.seed = seed;

@@ -537,7 +537,9 @@ struct Fast {
     obbs8: Vec<batch::Obb8>,
     /// Built from the enabled solids by the first query after the solids changed; disabling
     /// a solid keeps it (its entries are skipped), enabling one it lacks drops it.
-    grid: std::cell::OnceCell<Grid>,
+    /// Shared by clones: the planner clones a kept model per query, and the grid is most of
+    /// its memory (megabytes).
+    grid: std::cell::OnceCell<std::sync::Arc<Grid>>,
     /// Disabled solids the next grid keeps anyway (they were enabled again once).
     keep: std::cell::RefCell<Vec<bool>>,
     /// The largest sphere radius any primitive gets.
@@ -698,11 +700,11 @@ impl Fast {
     fn grid(&self, env: &[EnvShape], margin: f64) -> &Grid {
         self.grid.get_or_init(|| {
             let keep = self.keep.borrow();
-            Grid::build(
+            std::sync::Arc::new(Grid::build(
                 &self.obbs,
                 |k| env[k].enabled || keep.get(k).copied().unwrap_or(false),
                 self.reach(margin),
-            )
+            ))
         })
     }
 

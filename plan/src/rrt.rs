@@ -599,14 +599,28 @@ impl<'a> RrtConnect<'a> {
         stats.raw_waypoints = raw.len();
         let raw_path = JointPath { waypoints: raw };
         stats.raw_length = raw_path.length();
-        let short = self.shortcut(raw_path.clone(), cfg, rng);
-        // Every edge was checked when it was made; the last pass re-checks the result as a whole
-        // so a shortcutting bug can never hand out a colliding path.
-        let path = if self.path_free(&short, cfg.edge_resolution) {
-            short
-        } else {
-            raw_path
-        };
+        let (short, unchecked) = self.shortcut(raw_path.clone(), cfg, rng);
+        // Every edge of the raw path was checked when the trees grew, and every shortcut when it
+        // was made; what neither checked are the pieces of old edges a shortcut cut at a new
+        // waypoint: those are checked now, and should one fail the raw path is handed out.
+        let pieces_free = unchecked.iter().all(|&k| {
+            self.edge_free(
+                &short.waypoints[k],
+                &short.waypoints[k + 1],
+                cfg.edge_resolution,
+            )
+        });
+        let path = if pieces_free { short } else { raw_path };
+        if cfg!(debug_assertions) {
+            // Tests build with debug assertions: there every edge is checked again (the count of
+            // checks left as a release build reports it).
+            let checks = self.checks.get();
+            assert!(
+                self.path_free(&path, cfg.edge_resolution),
+                "a path with a colliding edge"
+            );
+            self.checks.set(checks);
+        }
         stats.collision_checks = self.checks.get();
         stats.seconds = t0.elapsed().as_secs_f64();
         (path, stats)
@@ -723,7 +737,16 @@ impl<'a> RrtConnect<'a> {
 
     /// Random partial shortcuts: two random points on two different segments, joined by a
     /// straight edge when it is free (the points lie on checked edges, so they are free).
-    fn shortcut(&self, mut path: JointPath, cfg: &RrtConfig, rng: &mut ChaCha8Rng) -> JointPath {
+    /// Returns the path and the indices of its segments that no check has seen as they stand:
+    /// the pieces of old edges between an old waypoint and a new one.
+    fn shortcut(
+        &self,
+        mut path: JointPath,
+        cfg: &RrtConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> (JointPath, Vec<usize>) {
+        // Per segment: whether it was checked exactly as it stands.
+        let mut checked = vec![true; path.waypoints.len().saturating_sub(1)];
         for _ in 0..cfg.shortcut_attempts {
             let segments = path.waypoints.len() - 1;
             if segments < 2 {
@@ -740,15 +763,30 @@ impl<'a> RrtConnect<'a> {
             let pa = lerp(&w[i], &w[i + 1], ti);
             let pb = lerp(&w[j], &w[j + 1], tj);
             if self.edge_free(&pa, &pb, cfg.edge_resolution) {
-                let mut next = w[..=i].to_vec();
-                next.push(pa);
-                next.push(pb);
-                next.extend_from_slice(&w[j + 1..]);
-                next.dedup();
+                // w[..=i], pa, pb, w[j + 1..], a waypoint equal to the one before dropped (as
+                // `dedup` does), each with whether the segment ending at it was checked as it
+                // stands: not the pieces w[i] -> pa and pb -> w[j + 1].
+                let old = |k: usize| (w[k], k.checked_sub(1).is_none_or(|s| checked[s]));
+                let items = (0..=i)
+                    .map(old)
+                    .chain([(pa, false), (pb, true), (w[j + 1], false)])
+                    .chain((j + 2..w.len()).map(old));
+                let mut next: Vec<Joints> = Vec::with_capacity(w.len() + 2);
+                let mut flags = Vec::with_capacity(w.len() + 1);
+                for (q, flag) in items {
+                    if next.last() != Some(&q) {
+                        if !next.is_empty() {
+                            flags.push(flag);
+                        }
+                        next.push(q);
+                    }
+                }
                 path.waypoints = next;
+                checked = flags;
             }
         }
-        path
+        let unchecked = (0..checked.len()).filter(|&k| !checked[k]).collect();
+        (path, unchecked)
     }
 
     /// Whether every state along `path` at `resolution` is free (the first included).

@@ -389,15 +389,32 @@ pub(crate) struct Grid {
     inv_cell: f64,
     reach: f64,
     dims: [usize; 3],
-    /// `items[offsets[c]..offsets[c + 1]]`: the solids of cell c.
-    offsets: Vec<u32>,
+    /// `dims` as f64 (the bounds test of every query would convert them otherwise).
+    dims_f: [f64; 3],
+    /// Per cell: where its solids lie in `items`, and the nearest of them (one load per query).
+    cells: Vec<Cell>,
     items: Vec<Entry>,
-    /// Per cell, the smallest of its entries' distance bounds (infinite when it has none).
-    nearest: Vec<f32>,
     /// Solids every query tests (too large for the grid).
     global: Vec<Entry>,
     /// Which solids the grid was built with.
     pub included: Vec<bool>,
+}
+
+/// One cell of a [`Grid`]: `items[start..end]` are its solids, `nearest` the smallest of their
+/// distance bounds (infinite when it has none).
+#[derive(Debug, Clone, Copy, Default)]
+struct Cell {
+    start: u32,
+    end: u32,
+    nearest: f32,
+}
+
+impl Cell {
+    const EMPTY: Cell = Cell {
+        start: 0,
+        end: 0,
+        nearest: f32::INFINITY,
+    };
 }
 
 /// A solid listed in a cell: its index and a lower bound on its distance from the cell.
@@ -443,9 +460,9 @@ impl Grid {
             return Grid {
                 global,
                 included,
-                offsets: vec![0, 0],
-                nearest: vec![f32::INFINITY],
+                cells: vec![Cell::EMPTY],
                 dims: [1, 1, 1],
+                dims_f: [1.0; 3],
                 cell: CELL,
                 inv_cell: 1.0 / CELL,
                 reach,
@@ -467,6 +484,7 @@ impl Grid {
             inv_cell: 1.0 / cell,
             reach,
             dims,
+            dims_f: dims.map(|d| d as f64),
             global,
             included,
             ..Grid::default()
@@ -506,9 +524,14 @@ impl Grid {
                 nearest[c] = nearest[c].min(distance);
             });
         }
-        grid.offsets = offsets;
+        grid.cells = (0..n_cells)
+            .map(|c| Cell {
+                start: offsets[c],
+                end: offsets[c + 1],
+                nearest: nearest[c],
+            })
+            .collect();
         grid.items = items;
-        grid.nearest = nearest;
         grid
     }
 
@@ -545,10 +568,12 @@ impl Grid {
         let mut index = 0;
         for i in 0..3 {
             let v = (p[i] - self.origin[i]) * self.inv_cell;
-            if !(v >= 0.0 && v < self.dims[i] as f64) {
+            if !(v >= 0.0 && v < self.dims_f[i]) {
                 return None;
             }
-            index = index * self.dims[i] + v as usize;
+            // 0 <= v < dims <= MAX_CELLS: the u32 conversion is exact and, unlike one to
+            // usize, a single instruction on x86-64 (this runs for every sphere of a check).
+            index = index * self.dims[i] + v as u32 as usize;
         }
         Some(index)
     }
@@ -564,8 +589,13 @@ impl Grid {
     #[inline]
     pub fn near(&self, p: &Vector3<f64>, reach: f32) -> (&[Entry], &[Entry]) {
         let cell = match self.cell_of(p) {
-            Some(c) if self.nearest[c] <= reach => {
-                &self.items[self.offsets[c] as usize..self.offsets[c + 1] as usize]
+            Some(c) => {
+                let cell = self.cells[c];
+                if cell.nearest <= reach {
+                    &self.items[cell.start as usize..cell.end as usize]
+                } else {
+                    &[]
+                }
             }
             _ => &[],
         };
@@ -577,7 +607,8 @@ impl Grid {
     /// [`Grid::reach`]).
     #[inline]
     pub fn nearest(&self, p: &Vector3<f64>) -> f32 {
-        self.cell_of(p).map_or(f32::INFINITY, |c| self.nearest[c])
+        self.cell_of(p)
+            .map_or(f32::INFINITY, |c| self.cells[c].nearest)
     }
 
     /// The solids too large for the grid, which every query tests.
@@ -589,7 +620,8 @@ impl Grid {
     /// coarse test of a primitive's bounding sphere. The global solids are not counted.
     #[inline]
     pub fn clear(&self, p: &Vector3<f64>, reach: f32) -> bool {
-        self.cell_of(p).is_none_or(|c| self.nearest[c] > reach)
+        self.cell_of(p)
+            .is_none_or(|c| self.cells[c].nearest > reach)
     }
 }
 

@@ -289,6 +289,9 @@ impl Twin {
         params.contact_softness.damping_ratio = 5.0;
         params.static_contact_softness.natural_frequency = 240.0;
         params.static_contact_softness.damping_ratio = 5.0;
+        // Speculative contacts reach this far (Rapier's default 0.02 m is sized for 60 Hz
+        // steps; at 2 ms a solid moves a few millimetres per step at most).
+        params.normalized_prediction_distance = scenario.sim.prediction_distance as f32;
 
         // Floor: a thick slab whose top is z = 0.
         let floor = world.insert_body(RigidBodyBuilder::fixed());
@@ -890,7 +893,9 @@ impl Twin {
             if b.taken || held == Some(i) {
                 continue;
             }
-            let body = &mut self.world.bodies[b.body];
+            // Read through `&`: a `&mut` access marks the body modified for Rapier, which then
+            // re-processes it (168 boxes every tick cost the rack episode a tenth of its time).
+            let body = &self.world.bodies[b.body];
             let p = to_iso(body.position());
             let at_rest =
                 body.linvel().length() < REST_SPEED && body.angvel().length() < REST_SPEED;
@@ -903,7 +908,7 @@ impl Twin {
             let bottom = p.translation.z - half_height - base_top;
             if at_rest && offset.xy().norm() < DELIVERY_XY && bottom.abs() < DELIVERY_Z {
                 b.taken = true;
-                body.set_body_type(RigidBodyType::Fixed, false);
+                self.world.bodies[b.body].set_body_type(RigidBodyType::Fixed, false);
                 if let Some(c) = self.world.colliders.get_mut(b.collider) {
                     c.set_enabled(false);
                 }
@@ -1308,7 +1313,9 @@ impl Twin {
             if b.taken {
                 continue;
             }
-            let body = &mut self.world.bodies[b.body];
+            // Read through `&`, changed through `&mut` only when something changes: a `&mut`
+            // access marks a body or collider modified, and Rapier re-processes it that step.
+            let body = &self.world.bodies[b.body];
             let p = to_vector3(body.position().translation);
             let d = active
                 .iter()
@@ -1319,16 +1326,22 @@ impl Twin {
             // test per arm part and box every step.
             if body.is_fixed() {
                 if d < WAKE_DISTANCE {
-                    body.set_body_type(RigidBodyType::Dynamic, true);
+                    self.world.bodies[b.body].set_body_type(RigidBodyType::Dynamic, true);
                     if let Some(c) = self.world.colliders.get_mut(b.collider) {
                         c.set_enabled(true);
                         c.set_collision_groups(groups(BOXES, ARM | BOXES | FIXED));
                     }
-                } else if let Some(c) = self.world.colliders.get_mut(b.collider) {
+                } else {
                     // Deep inside the frozen zone no live box can touch it: take its collider
                     // out of the broad phase, whose pairs cost time even between fixed bodies.
                     let enabled = d < DISABLE_DISTANCE;
-                    if c.is_enabled() != enabled {
+                    if self
+                        .world
+                        .colliders
+                        .get(b.collider)
+                        .is_some_and(|c| c.is_enabled() != enabled)
+                        && let Some(c) = self.world.colliders.get_mut(b.collider)
+                    {
                         c.set_enabled(enabled);
                     }
                 }
@@ -1337,7 +1350,7 @@ impl Twin {
                 && body.linvel().length() < REST_SPEED
                 && body.angvel().length() < REST_SPEED
             {
-                body.set_body_type(RigidBodyType::Fixed, false);
+                self.world.bodies[b.body].set_body_type(RigidBodyType::Fixed, false);
                 if let Some(c) = self.world.colliders.get_mut(b.collider) {
                     c.set_collision_groups(groups(BOXES, BOXES | FIXED));
                 }

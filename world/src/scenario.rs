@@ -330,6 +330,11 @@ pub struct SimConfig {
     pub substeps: u32,
     /// Let resting boxes sleep (faster; a sleeping box wakes when touched).
     pub sleeping: bool,
+    /// Distance (m) within which the solver already treats two solids as in contact
+    /// (Rapier's speculative contacts). It must exceed what a solid travels in one 2 ms step;
+    /// beyond the gaps between boxes it makes every pair of neighbours a contact pair for the
+    /// solver and the narrow phase. Default: Rapier's 0.02 m.
+    pub prediction_distance: f64,
     /// Payload configured on the robot's F/T compensation (kg, 0-50). `None`: the gripper's own
     /// mass, which only the sim crate knows.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -340,6 +345,11 @@ pub struct SimConfig {
 pub const DEFAULT_SUBSTEPS: u32 = 4;
 /// Valid [`SimConfig::substeps`], inclusive.
 pub const SUBSTEPS_RANGE: (u32, u32) = (1, 32);
+/// Default of [`SimConfig::prediction_distance`] (m): Rapier's.
+pub const DEFAULT_PREDICTION_DISTANCE: f64 = 0.02;
+/// Valid [`SimConfig::prediction_distance`] (m), inclusive: from what a box falling 1 m travels
+/// in one step (9 mm at 4.4 m/s) divided by four, to five times the default.
+pub const PREDICTION_DISTANCE_RANGE: (f64, f64) = (0.002, 0.1);
 /// Largest [`SimConfig::payload_mass`] (kg).
 pub const PAYLOAD_MASS_MAX: f64 = 50.0;
 
@@ -348,6 +358,7 @@ impl Default for SimConfig {
         SimConfig {
             substeps: DEFAULT_SUBSTEPS,
             sleeping: true,
+            prediction_distance: DEFAULT_PREDICTION_DISTANCE,
             payload_mass: None,
         }
     }
@@ -862,12 +873,15 @@ mod tests {
             assert_eq!(s.grasp_offset, Some(GraspOffsetConfig::Mode { mode }));
             round_trips(&s);
         }
-        let sim = cart_with("[sim]\nsubsteps = 8\npayload_mass = 30.0\n").unwrap();
+        let sim =
+            cart_with("[sim]\nsubsteps = 8\npayload_mass = 30.0\nprediction_distance = 0.004\n")
+                .unwrap();
         assert_eq!(
             sim.sim,
             SimConfig {
                 substeps: 8,
                 sleeping: true,
+                prediction_distance: 0.004,
                 payload_mass: Some(30.0)
             }
         );
@@ -963,6 +977,14 @@ mod tests {
             ("[grasp_offset]\nz = 0.0\n", "unknown field `z`"),
             ("[sim]\nsubsteps = 0\n", "field `sim.substeps`"),
             ("[sim]\nsubsteps = 33\n", "field `sim.substeps`"),
+            (
+                "[sim]\nprediction_distance = 0.0\n",
+                "field `sim.prediction_distance`",
+            ),
+            (
+                "[sim]\nprediction_distance = nan\n",
+                "field `sim.prediction_distance`",
+            ),
             ("[sim]\npayload_mass = 60.0\n", "field `sim.payload_mass`"),
             ("[sim]\npayload_mass = -1.0\n", "field `sim.payload_mass`"),
         ];

@@ -9,8 +9,9 @@ use crate::error::{Location, ScenarioError, line_col};
 use crate::geometry::{OrientedBox, PoseConfig};
 use crate::load::{LoadConfig, PalletConfig};
 use crate::scenario::{
-    DEFAULT_SUBSTEPS, GRASP_OFFSET_MAX_ROTATION, GRASP_OFFSET_MAX_TRANSLATION, GraspOffsetConfig,
-    PAYLOAD_MASS_MAX, SUBSTEPS_RANGE, Scenario, SimConfig,
+    DEFAULT_PREDICTION_DISTANCE, DEFAULT_SUBSTEPS, GRASP_OFFSET_MAX_ROTATION,
+    GRASP_OFFSET_MAX_TRANSLATION, GraspOffsetConfig, PAYLOAD_MASS_MAX, PREDICTION_DISTANCE_RANGE,
+    SUBSTEPS_RANGE, Scenario, SimConfig,
 };
 use crate::scene::Scene;
 
@@ -251,6 +252,17 @@ impl<'a> Validator<'a> {
                 format!("substeps = {} is outside {lo}-{hi}", sim.substeps),
                 format!(
                     "use {lo} to {hi} solver substeps per 2 ms physics step (default {DEFAULT_SUBSTEPS})"
+                ),
+            ));
+        }
+        let (lo, hi) = PREDICTION_DISTANCE_RANGE;
+        let d = sim.prediction_distance;
+        if !(d.is_finite() && (lo..=hi).contains(&d)) {
+            return Err(self.invalid(
+                "sim.prediction_distance",
+                format!("prediction_distance = {d} m is outside [{lo}, {hi}] m"),
+                format!(
+                    "give the speculative contact distance in metres, {lo} to {hi} (default {DEFAULT_PREDICTION_DISTANCE})"
                 ),
             ));
         }
