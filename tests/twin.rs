@@ -211,14 +211,19 @@ fn a_push_on_the_peg_tilts_the_box_and_the_torque_passes_1_nm() {
     );
 }
 
-#[test]
-fn a_settled_high_pallet_sinks_less_than_1_mm() {
+/// The twin of the 168-box benchmark rack (`scenarios/bench-high-pallet.toml`).
+fn high_pallet_twin() -> Twin {
     let scenario = Scenario::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/scenarios/bench-high-pallet.toml"
     )))
     .unwrap();
-    let mut twin = Twin::build(&scenario).unwrap();
+    Twin::build(&scenario).unwrap()
+}
+
+#[test]
+fn a_settled_high_pallet_sinks_less_than_1_mm() {
+    let mut twin = high_pallet_twin();
     let before: Vec<_> = twin.boxes().iter().map(|b| b.world_from_box).collect();
     hold(&mut twin, 0, 1.5);
     let after = twin.boxes();
@@ -239,12 +244,7 @@ fn a_settled_high_pallet_sinks_less_than_1_mm() {
 #[test]
 fn a_settled_high_pallet_creeps_less_than_1_mm_in_60_s() {
     // Issue 21's quality bar for every speed lever: at rest, no box drifts.
-    let scenario = Scenario::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/bench-high-pallet.toml"
-    )))
-    .unwrap();
-    let mut twin = Twin::build(&scenario).unwrap();
+    let mut twin = high_pallet_twin();
     hold(&mut twin, 0, 1.5);
     let settled: Vec<_> = twin.boxes().iter().map(|b| b.world_from_box).collect();
     hold(&mut twin, 0, 60.0);
