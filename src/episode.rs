@@ -262,6 +262,9 @@ pub struct EpisodeReport {
     pub max_penetration_m: f64,
     /// The two objects of that contact.
     pub max_penetration_between: Option<(String, String)>,
+    /// Boxes the solver simulated per control period, on average (dynamic and awake; the
+    /// twin freezes and puts to sleep the others). None over RTDE.
+    pub live_boxes_mean: Option<f64>,
     /// Box displacement in the gripper the scenario asked for (x m, y m, theta rad).
     pub grasp_offset_planned: Option<[f64; 3]>,
     /// Box displacement in the gripper at the end of the pick, measured in the twin.
@@ -1401,6 +1404,7 @@ pub fn run<R: EpisodeRobot>(
         events: twin.map(|t| t.events().to_vec()).unwrap_or_default(),
         max_penetration_m: twin.map_or(0.0, |t| t.max_penetration()),
         max_penetration_between: twin.and_then(|t| t.deepest_contact().cloned()),
+        live_boxes_mean: twin.and_then(|t| t.live_boxes_mean()),
         grasp_offset_planned: twin
             .and_then(|t| t.planned_grasp_offset(target))
             .map(|(x, y, t)| [x, y, t]),

@@ -336,6 +336,26 @@ enum BenchCommand {
         #[arg(long, default_value_t = 50)]
         frames: usize,
     },
+    /// The 168-box high rack (bench-high-pallet) with the arm parked: it stands, the front row
+    /// of the top layer is taken away box by box, it stands again. Prints JSON (time per
+    /// phase, settling depth); scripts/mujoco_side_by_side.py runs the same scene in MuJoCo.
+    Settle {
+        /// Seconds it stands before the first box goes.
+        #[arg(long, default_value_t = 2.0)]
+        settle: f64,
+        /// Seconds between two boxes taken away.
+        #[arg(long, default_value_t = 0.5)]
+        interval: f64,
+        /// Seconds it stands after the last box.
+        #[arg(long, default_value_t = 2.0)]
+        rest: f64,
+        /// Every box a dynamic body: no freezing, no sleeping.
+        #[arg(long)]
+        no_sleep: bool,
+        /// Write the scene and the schedule as JSON here (for another engine).
+        #[arg(long)]
+        scene_out: Option<std::path::PathBuf>,
+    },
     /// Period jitter of the RTDE loop on loopback at 500 Hz and CPU use of `palletwin serve`.
     Rtde {
         /// Seconds of servoing to time.
@@ -579,6 +599,19 @@ fn main() -> ExitCode {
             BenchCommand::Plan { rounds } => commands::bench::plan(rounds),
             BenchCommand::Rtde { seconds } => commands::bench::rtde(seconds),
             BenchCommand::Camera { frames } => commands::bench::camera(frames),
+            BenchCommand::Settle {
+                settle,
+                interval,
+                rest,
+                no_sleep,
+                scene_out,
+            } => commands::bench::settle(&commands::bench::SettleOptions {
+                settle_s: settle,
+                removal_interval_s: interval,
+                rest_s: rest,
+                sleeping: !no_sleep,
+                scene_out,
+            }),
         },
         Some(Command::Scenario { command }) => match command {
             ScenarioCommand::Check { file } => commands::scenario::check(&file),

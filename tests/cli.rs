@@ -846,6 +846,64 @@ fn rtde_runs_reject_bad_addresses_and_missing_servers_clearly() {
     assert!(stderr(&o).contains("--rounds"), "{}", stderr(&o));
     let o = palletwin(&["study", "depal", "--edges", "sideways"]);
     assert_eq!(o.status.code(), Some(2));
+    let o = palletwin(&["bench", "settle", "--interval", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--interval 0"), "{}", stderr(&o));
+}
+
+/// The scene of the MuJoCo side by side: what palletwin simulated, written for the other
+/// engine, and the front row of the top layer taken away on schedule.
+#[test]
+fn bench_settle_takes_the_top_row_away_and_writes_its_scene() {
+    let _cores = busy();
+    let scene = std::env::temp_dir().join(format!("palletwin-settle-{}.json", std::process::id()));
+    let o = palletwin(&[
+        "bench",
+        "settle",
+        "--settle",
+        "0.1",
+        "--interval",
+        "0.02",
+        "--rest",
+        "0.1",
+        "--no-sleep",
+        "--scene-out",
+        scene.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&scene).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&scene);
+    assert_eq!(report["boxes"], 168);
+    let removed = report["removed"].as_array().unwrap();
+    assert_eq!(removed.len(), 7, "a row of the 4 x 7 layer");
+    let boxes = written["boxes"].as_array().unwrap();
+    assert_eq!(boxes.len(), 168);
+    let z = |name: &serde_json::Value| {
+        boxes.iter().find(|b| &b["name"] == name).unwrap()["pose"]["pos"][2]
+            .as_f64()
+            .unwrap()
+    };
+    let top = boxes
+        .iter()
+        .map(|b| b["pose"]["pos"][2].as_f64().unwrap())
+        .fold(f64::MIN, f64::max);
+    assert!(
+        removed.iter().all(|n| (z(n) - top).abs() < 1e-6),
+        "all from the top layer"
+    );
+    assert_eq!(written["schedule"]["removal"].as_array().unwrap().len(), 7);
+    assert!((written["timestep_s"].as_f64().unwrap() - 0.002).abs() < 1e-12);
+    let phases = report["phases"].as_array().unwrap();
+    let simulated: f64 = phases.iter().map(|p| p["sim_s"].as_f64().unwrap()).sum();
+    assert!(
+        (simulated - (0.1 + 7.0 * 0.02 + 0.1)).abs() < 1e-9,
+        "{simulated}"
+    );
+    // Every box dynamic: the stack settles into its contacts, by less than a millimetre.
+    let sink = report["sink_max_m"].as_f64().unwrap();
+    assert!(sink > 0.0 && sink < 1e-3, "{sink}");
 }
 
 #[test]

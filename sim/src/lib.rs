@@ -13,7 +13,10 @@ pub mod suction;
 mod twin;
 pub mod virtual_ur;
 
-pub use twin::{BoxState, ContactPoint, Event, GRAVITY, PHYSICS_DT, Twin};
+pub use twin::{
+    BOX_EDGE_RADIUS, BOX_RESTITUTION, BoxState, CARDBOARD_FRICTION, ContactPoint, Event, GRAVITY,
+    PHYSICS_DT, Twin, WOOD_FRICTION,
+};
 
 /// What can go wrong building a twin.
 #[derive(Debug, thiserror::Error)]

@@ -37,15 +37,16 @@ const FIXED: Group = Group::GROUP_3;
 
 /// Friction of each material; Rapier averages the two of a pair (physics-model.md §3):
 /// cardboard-cardboard 0.45, cardboard-steel 0.30.
-const CARDBOARD_FRICTION: f32 = 0.45;
-const WOOD_FRICTION: f32 = 0.45;
+pub const CARDBOARD_FRICTION: f32 = 0.45;
+/// Friction of wood (pallets, tables) and the floor.
+pub const WOOD_FRICTION: f32 = 0.45;
 const STEEL_FRICTION: f32 = 0.15;
 /// Radius of a cardboard box's edges (m): corrugated board bends round its folds. With sharp
 /// cuboid edges a box pulled out over the layer below caught the next box's back edge in the
 /// 5 mm gap and pushed it out of the rack (docs/results/chapter1-physics.md).
-const BOX_EDGE_RADIUS: f64 = 0.004;
+pub const BOX_EDGE_RADIUS: f64 = 0.004;
 /// Corrugated board barely bounces.
-const BOX_RESTITUTION: f32 = 0.05;
+pub const BOX_RESTITUTION: f32 = 0.05;
 /// An arm or gripper collider this deep in fixed geometry raises a protective stop (m).
 const STOP_PENETRATION: f32 = 0.002;
 /// An arm link (not the gripper) this deep in a box raises a protective stop (m): the box is
@@ -139,6 +140,11 @@ pub struct BoxState {
     pub name: String,
     /// Full size (m).
     pub size: Vector3<f64>,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Principal moments of inertia about the centre, along the box's axes (kg m^2), as the
+    /// solver has them.
+    pub inertia: Vector3<f64>,
     /// `world_from_box`.
     pub world_from_box: Isometry3<f64>,
     /// Resting and asleep in the solver.
@@ -229,6 +235,8 @@ pub struct Twin {
     camera: Option<crate::camera::TwinCamera>,
     last: Observation,
     max_penetration: f64,
+    /// Dynamic, awake boxes summed over the physics steps run (the solver's load).
+    live_box_steps: u64,
     deepest_contact: Option<(String, String)>,
     /// The joints the arm bodies were last posed at.
     posed_q: Option<Joints>,
@@ -591,6 +599,7 @@ impl Twin {
             }),
             last: placeholder_observation(),
             max_penetration: 0.0,
+            live_box_steps: 0,
             deepest_contact: None,
             posed_q: Some(q),
         };
@@ -637,6 +646,13 @@ impl Twin {
     /// Everything that happened so far.
     pub fn events(&self) -> &[Event] {
         &self.events
+    }
+
+    /// Boxes the solver simulated per control period, on average so far: dynamic and awake,
+    /// neither frozen nor asleep (None before the first step).
+    pub fn live_boxes_mean(&self) -> Option<f64> {
+        let steps = self.time_ns / self.spec.period_ns();
+        (steps > 0).then(|| self.live_box_steps as f64 / steps as f64)
     }
 
     /// Deepest contact penetration seen between boxes, pallets and fixtures so far (m).
@@ -689,6 +705,8 @@ impl Twin {
                 BoxState {
                     name: b.name.clone(),
                     size: b.size,
+                    mass: b.mass,
+                    inertia: b.inertia,
                     world_from_box: to_iso(body.position()),
                     sleeping: body.is_sleeping() || body.is_fixed(),
                     held: held == Some(i),
@@ -916,6 +934,34 @@ impl Twin {
             }
         }
         taken
+    }
+
+    /// Take a box out of the world at once, as a hand lifting it away would: like a delivered
+    /// box, its body is fixed where it stands and its collider disabled, so nothing touches it
+    /// from the next step on. Used by scripted scenes (`palletwin bench settle`). Err when no
+    /// box has that name, or it is held or already gone.
+    pub fn remove_box(&mut self, name: &str) -> Result<(), SimError> {
+        let held = self.grasp.as_ref().map(|g| g.box_index);
+        let Some(i) = self.boxes.iter().position(|b| b.name == name) else {
+            return Err(SimError::Cell(format!(
+                "no box named {name:?} in this cell"
+            )));
+        };
+        if held == Some(i) {
+            return Err(SimError::Cell(format!("box {name:?} is in the gripper")));
+        }
+        let b = &mut self.boxes[i];
+        if b.taken {
+            return Err(SimError::Cell(format!(
+                "box {name:?} was already taken away"
+            )));
+        }
+        b.taken = true;
+        self.world.bodies[b.body].set_body_type(RigidBodyType::Fixed, false);
+        if let Some(c) = self.world.colliders.get_mut(b.collider) {
+            c.set_enabled(false);
+        }
+        Ok(())
     }
 
     /// Arm and gripper parts touching (penetrating) something now: (part, object) pairs, the
@@ -1317,15 +1363,17 @@ impl Twin {
             // access marks a body or collider modified, and Rapier re-processes it that step.
             let body = &self.world.bodies[b.body];
             let p = to_vector3(body.position().translation);
-            let d = active
+            // Squared distances: 168 boxes times ~15 points every step, and a square root per
+            // pair was a tenth of an idle rack's step (perf).
+            let d2 = active
                 .iter()
-                .map(|a| (a - p).norm())
-                .fold(f64::INFINITY, f64::min);
+                .map(|a| (a - p).norm_squared())
+                .fold(f64::INFINITY, |m, x| if x < m { x } else { m });
             // A frozen box leaves the arm's collision filter too: the arm is never near one
             // (that is what thaws it), and kinematic-fixed pairs would cost a narrow-phase
             // test per arm part and box every step.
             if body.is_fixed() {
-                if d < WAKE_DISTANCE {
+                if d2 < WAKE_DISTANCE * WAKE_DISTANCE {
                     self.world.bodies[b.body].set_body_type(RigidBodyType::Dynamic, true);
                     if let Some(c) = self.world.colliders.get_mut(b.collider) {
                         c.set_enabled(true);
@@ -1334,7 +1382,7 @@ impl Twin {
                 } else {
                     // Deep inside the frozen zone no live box can touch it: take its collider
                     // out of the broad phase, whose pairs cost time even between fixed bodies.
-                    let enabled = d < DISABLE_DISTANCE;
+                    let enabled = d2 < DISABLE_DISTANCE * DISABLE_DISTANCE;
                     if self
                         .world
                         .colliders
@@ -1346,7 +1394,7 @@ impl Twin {
                     }
                 }
             } else if held != Some(i)
-                && d > FREEZE_DISTANCE
+                && d2 > FREEZE_DISTANCE * FREEZE_DISTANCE
                 && body.linvel().length() < REST_SPEED
                 && body.angvel().length() < REST_SPEED
             {
@@ -1627,6 +1675,14 @@ impl Robot for Twin {
         self.time_ns += self.spec.period_ns();
         self.update_penetration();
         self.update_activity();
+        self.live_box_steps += self
+            .boxes
+            .iter()
+            .filter(|b| {
+                let body = &self.world.bodies[b.body];
+                body.is_dynamic() && !body.is_sleeping()
+            })
+            .count() as u64;
         self.check_divergence()?;
         self.true_wrench = self.compute_true_wrench();
         let measured = self.ft.measure(&self.true_wrench, self.spec.period);

@@ -310,3 +310,246 @@ pub fn camera(frames: usize) -> Result<String, Failure> {
     }
     Ok(out)
 }
+
+/// The shortest `--interval`: one physics step.
+const PHYSICS_DT_MIN: f64 = sim::PHYSICS_DT;
+
+/// What `palletwin bench settle` runs: the scripted rack scene of the MuJoCo side by side
+/// (scripts/mujoco_side_by_side.py).
+pub struct SettleOptions {
+    /// Seconds the stack stands before the first box is taken away.
+    pub settle_s: f64,
+    /// Seconds between two boxes taken away.
+    pub removal_interval_s: f64,
+    /// Seconds the stack stands after the last box.
+    pub rest_s: f64,
+    /// The twin's freezing and Rapier's sleeping (`[sim] sleeping`); off, all 168 boxes stay
+    /// dynamic bodies, as in a MuJoCo model without sleep.
+    pub sleeping: bool,
+    /// Write the scene (solids, boxes, schedule) as JSON here, for the other engine.
+    pub scene_out: Option<std::path::PathBuf>,
+}
+
+/// The boxes of the top layer nearest the mobile base's placement, in a row (the first ones a
+/// depalletization takes), nearest the rack's middle first.
+fn front_row_of_top_layer(twin: &Twin) -> Vec<String> {
+    let boxes = &twin.scene().boxes;
+    let top = boxes
+        .iter()
+        .map(|b| b.world_from_box.translation.z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let layer: Vec<_> = boxes
+        .iter()
+        .filter(|b| b.world_from_box.translation.z > top - 0.01)
+        .collect();
+    let Some(placement) = twin.scenario().rack().map(|r| r.world_from_mobile_base()) else {
+        return Vec::new();
+    };
+    let centre = layer
+        .iter()
+        .map(|b| b.world_from_box.translation.vector)
+        .sum::<nalgebra::Vector3<f64>>()
+        / layer.len().max(1) as f64;
+    // The direction from the layer's middle to the base, level.
+    let mut towards = placement.translation.vector - centre;
+    towards.z = 0.0;
+    let towards = towards.normalize();
+    let depth = |b: &world::SceneBox| (b.world_from_box.translation.vector - centre).dot(&towards);
+    let front = layer
+        .iter()
+        .map(|b| depth(b))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut row: Vec<_> = layer
+        .into_iter()
+        .filter(|b| depth(b) > front - 0.01)
+        .collect();
+    let across = |b: &world::SceneBox| {
+        let v = b.world_from_box.translation.vector - centre;
+        (v - towards * v.dot(&towards)).norm()
+    };
+    row.sort_by(|a, b| across(a).total_cmp(&across(b)).then(a.name.cmp(&b.name)));
+    row.into_iter().map(|b| b.name.clone()).collect()
+}
+
+fn pose_json(p: &nalgebra::Isometry3<f64>) -> serde_json::Value {
+    let q = p.rotation.quaternion();
+    serde_json::json!({
+        "pos": [p.translation.x, p.translation.y, p.translation.z],
+        "quat_wxyz": [q.w, q.i, q.j, q.k],
+    })
+}
+
+/// The twin's solids as another engine needs them: the fixed ones (the floor's top is z = 0),
+/// the mobile base where it is parked, every box with its mass and inertia. The arm is left
+/// out: parked at its home facing away from the rack, it touches nothing.
+fn scene_json(twin: &Twin, schedule: &[(f64, String)], opts: &SettleOptions) -> serde_json::Value {
+    use world::{Role, Shape};
+    let mut statics = Vec::new();
+    for o in &twin.scene().objects {
+        if o.role == Role::MobileBase {
+            continue;
+        }
+        let shape = match o.shape {
+            Shape::Cuboid { half_extents: h } => {
+                serde_json::json!({"kind": "box", "half_extents": [h.x, h.y, h.z]})
+            }
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => {
+                serde_json::json!({"kind": "cylinder", "radius": radius, "half_height": half_height})
+            }
+        };
+        statics.push(serde_json::json!({"name": o.name, "shape": shape, "pose": pose_json(&o.world_from_object)}));
+    }
+    if let Some(world_from_mobile_base) = twin.world_from_mobile_base() {
+        for (k, (mobile_base_from_part, h)) in twin.mobile_base_parts().iter().enumerate() {
+            statics.push(serde_json::json!({
+                "name": format!("mobile_base/{k}"),
+                "shape": {"kind": "box", "half_extents": [h.x, h.y, h.z]},
+                "pose": pose_json(&(world_from_mobile_base * mobile_base_from_part)),
+            }));
+        }
+    }
+    let boxes: Vec<_> = twin
+        .boxes()
+        .iter()
+        .map(|b| {
+            serde_json::json!({
+                "name": b.name,
+                "size": [b.size.x, b.size.y, b.size.z],
+                "mass": b.mass,
+                "inertia": [b.inertia.x, b.inertia.y, b.inertia.z],
+                "pose": pose_json(&b.world_from_box),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "scenario": twin.scenario().name,
+        "timestep_s": sim::PHYSICS_DT,
+        "palletwin_substeps": twin.scenario().sim.substeps,
+        "palletwin_prediction_distance_m": twin.scenario().sim.prediction_distance,
+        "gravity": [0.0, 0.0, -sim::GRAVITY],
+        // Rapier averages a pair's two coefficients.
+        "friction": {"box": sim::CARDBOARD_FRICTION, "fixed": sim::WOOD_FRICTION},
+        "restitution": sim::BOX_RESTITUTION,
+        "box_edge_radius_m": sim::BOX_EDGE_RADIUS,
+        "statics": statics,
+        "boxes": boxes,
+        "schedule": {
+            "settle_s": opts.settle_s,
+            "removal": schedule.iter().map(|(t, n)| serde_json::json!({"t": t, "name": n})).collect::<Vec<_>>(),
+            "rest_s": opts.rest_s,
+        },
+    })
+}
+
+/// `palletwin bench settle`: the 168-box high rack of scenarios/bench-high-pallet.toml with the
+/// arm parked: it stands `settle_s`, the front row of the top layer is taken away one box every
+/// `removal_interval_s`, and it stands `rest_s` more. JSON: wall and simulated time per phase,
+/// how deep the stack settled and how far the boxes moved.
+pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
+    use robots::{Command, Robot};
+    for (flag, v, least) in [
+        ("--settle", opts.settle_s, 0.0),
+        ("--interval", opts.removal_interval_s, PHYSICS_DT_MIN),
+        ("--rest", opts.rest_s, 0.0),
+    ] {
+        if !v.is_finite() || v < least || v > 3600.0 {
+            return Err(Failure::Input(format!(
+                "{flag} {v}: give seconds from {least} to 3600"
+            )));
+        }
+    }
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bench-high-pallet.toml");
+    let mut scenario = world::Scenario::load(&path)?;
+    scenario.sim.sleeping = opts.sleeping;
+    let mut twin = Twin::build(&scenario).map_err(job)?;
+    let row = front_row_of_top_layer(&twin);
+    if row.is_empty() {
+        return Err(job("the bench scene has no rack and no top row"));
+    }
+    let schedule: Vec<(f64, String)> = row
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            (
+                opts.settle_s + k as f64 * opts.removal_interval_s,
+                n.clone(),
+            )
+        })
+        .collect();
+    if let Some(out) = &opts.scene_out {
+        let text =
+            serde_json::to_string_pretty(&scene_json(&twin, &schedule, opts)).map_err(job)?;
+        std::fs::write(out, text)
+            .map_err(|e| Failure::Input(format!("{}: cannot write: {e}", out.display())))?;
+    }
+    let layout: Vec<_> = twin.boxes().iter().map(|b| b.world_from_box).collect();
+    let hold = Command::servo(twin.observe().q, 0);
+    let dt = sim::PHYSICS_DT;
+    let end_of_removal =
+        schedule.last().map_or(opts.settle_s, |(t, _)| *t) + opts.removal_interval_s;
+    let ends = [
+        ("settle", opts.settle_s),
+        ("removal", end_of_removal),
+        ("rest", end_of_removal + opts.rest_s),
+    ];
+    let mut next = 0;
+    let mut phases = Vec::new();
+    let mut settled = Vec::new();
+    let mut step: u64 = 0;
+    for (name, end) in ends {
+        let started = std::time::Instant::now();
+        let first = step;
+        while (step as f64) * dt < end - 1e-9 {
+            while next < schedule.len() && schedule[next].0 <= step as f64 * dt + 1e-9 {
+                twin.remove_box(&schedule[next].1).map_err(job)?;
+                next += 1;
+            }
+            twin.step(&hold).map_err(job)?;
+            step += 1;
+        }
+        let wall = started.elapsed().as_secs_f64();
+        let sim_s = (step - first) as f64 * dt;
+        let awake = twin
+            .boxes()
+            .iter()
+            .filter(|b| !b.sleeping && !b.taken)
+            .count();
+        phases.push(serde_json::json!({"name": name, "sim_s": sim_s, "wall_s": wall, "real_time_factor": sim_s / wall, "awake_at_end": awake}));
+        if name == "settle" {
+            settled = twin.boxes().iter().map(|b| b.world_from_box).collect();
+        }
+    }
+    let end: Vec<_> = twin.boxes();
+    let kept: Vec<usize> = (0..end.len()).filter(|&i| !end[i].taken).collect();
+    let sink: Vec<f64> = kept
+        .iter()
+        .map(|&i| layout[i].translation.z - settled[i].translation.z)
+        .collect();
+    let moved_by_removal = kept
+        .iter()
+        .map(|&i| (end[i].world_from_box.translation.vector - settled[i].translation.vector).norm())
+        .fold(0.0, f64::max);
+    let wall: f64 = phases
+        .iter()
+        .map(|p| p["wall_s"].as_f64().unwrap_or(0.0))
+        .sum();
+    let sim_total = step as f64 * dt;
+    let report = serde_json::json!({
+        "engine": "palletwin (Rapier 0.36)",
+        "settings": if opts.sleeping { "the twin's own: freezing far from the arm, Rapier sleeping" } else { "sleeping and freezing off: every box a dynamic body" },
+        "boxes": end.len(),
+        "removed": schedule.iter().map(|(_, n)| n).collect::<Vec<_>>(),
+        "phases": phases,
+        "sim_s": sim_total,
+        "wall_s": wall,
+        "real_time_factor": sim_total / wall,
+        "sink_max_m": sink.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        "sink_mean_m": sink.iter().sum::<f64>() / sink.len().max(1) as f64,
+        "max_penetration_m": twin.max_penetration(),
+        "moved_by_removal_max_m": moved_by_removal,
+    });
+    serde_json::to_string_pretty(&report).map_err(job)
+}
