@@ -648,6 +648,12 @@ impl Twin {
         &self.events
     }
 
+    /// Bodies in Rapier's active set now: what its solver and integrator iterate over each
+    /// step (awake dynamic bodies, moving kinematic ones).
+    pub fn active_bodies(&self) -> usize {
+        self.world.islands.active_bodies().count()
+    }
+
     /// Boxes the solver simulated per control period, on average so far: dynamic and awake,
     /// neither frozen nor asleep (None before the first step).
     pub fn live_boxes_mean(&self) -> Option<f64> {
@@ -926,7 +932,10 @@ impl Twin {
             let bottom = p.translation.z - half_height - base_top;
             if at_rest && offset.xy().norm() < DELIVERY_XY && bottom.abs() < DELIVERY_Z {
                 b.taken = true;
-                self.world.bodies[b.body].set_body_type(RigidBodyType::Fixed, false);
+                let body = &mut self.world.bodies[b.body];
+                body.set_body_type(RigidBodyType::Fixed, false);
+                // Disabled, it leaves Rapier's active set (see `update_activity`).
+                body.set_enabled(false);
                 if let Some(c) = self.world.colliders.get_mut(b.collider) {
                     c.set_enabled(false);
                 }
@@ -957,7 +966,9 @@ impl Twin {
             )));
         }
         b.taken = true;
-        self.world.bodies[b.body].set_body_type(RigidBodyType::Fixed, false);
+        let body = &mut self.world.bodies[b.body];
+        body.set_body_type(RigidBodyType::Fixed, false);
+        body.set_enabled(false);
         if let Some(c) = self.world.colliders.get_mut(b.collider) {
             c.set_enabled(false);
         }
@@ -1374,14 +1385,19 @@ impl Twin {
             // test per arm part and box every step.
             if body.is_fixed() {
                 if d2 < WAKE_DISTANCE * WAKE_DISTANCE {
-                    self.world.bodies[b.body].set_body_type(RigidBodyType::Dynamic, true);
+                    let body = &mut self.world.bodies[b.body];
+                    body.set_enabled(true);
+                    body.set_body_type(RigidBodyType::Dynamic, true);
                     if let Some(c) = self.world.colliders.get_mut(b.collider) {
                         c.set_enabled(true);
                         c.set_collision_groups(groups(BOXES, ARM | BOXES | FIXED));
                     }
                 } else {
                     // Deep inside the frozen zone no live box can touch it: take its collider
-                    // out of the broad phase, whose pairs cost time even between fixed bodies.
+                    // out of the broad phase, whose pairs cost time even between fixed bodies,
+                    // and its body out of Rapier's active set. A body turned fixed stays in
+                    // that set (rapier 0.36 removes it only when disabled): 168 frozen boxes
+                    // were iterated by the solver and the integrator every step.
                     let enabled = d2 < DISABLE_DISTANCE * DISABLE_DISTANCE;
                     if self
                         .world
@@ -1391,6 +1407,7 @@ impl Twin {
                         && let Some(c) = self.world.colliders.get_mut(b.collider)
                     {
                         c.set_enabled(enabled);
+                        self.world.bodies[b.body].set_enabled(enabled);
                     }
                 }
             } else if held != Some(i)

@@ -517,7 +517,7 @@ pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
             .iter()
             .filter(|b| !b.sleeping && !b.taken)
             .count();
-        phases.push(serde_json::json!({"name": name, "sim_s": sim_s, "wall_s": wall, "real_time_factor": sim_s / wall, "awake_at_end": awake}));
+        phases.push(serde_json::json!({"name": name, "sim_s": sim_s, "wall_s": wall, "real_time_factor": sim_s / wall, "awake_at_end": awake, "solver_active_bodies_at_end": twin.active_bodies()}));
         if name == "settle" {
             settled = twin.boxes().iter().map(|b| b.world_from_box).collect();
         }
