@@ -1,7 +1,8 @@
 //! `study estimation`: the thesis' Table 4.1 / 4.2 experiment in the twin. For each contact
 //! configuration and execution mode, run trials (pick with the mode's grasp offset, touch the
 //! peg at the configuration's points, estimate) and average the ground-truth offsets and the
-//! residual errors. Trials are seeded by (configuration, mode, trial), independent of threads.
+//! residual errors. Trials are seeded by (mode, trial), independent of threads and shared by the
+//! configurations: paired trials.
 //!
 //! A [`Trial`] serialises to one line of the contact data set (`study estimation --export`,
 //! `docs/contact-datasets.md`): the contacts with the wrench around each, so estimators can be
@@ -24,7 +25,7 @@ pub const WINDOW_AFTER: f64 = 0.1;
 /// One trial; also one line of `trials.jsonl` (`study estimation --export`):
 ///
 /// ```text
-/// {"configuration":"M8","mode":"e-det","seed":8000025,
+/// {"configuration":"M8","mode":"e-det","seed":25,
 ///  "box_size":[0.315,0.23,0.2],"shrink":[fx,fy],
 ///  "truth":[x,y,theta] | null,
 ///  "contacts":[{"point":[x,y],"time":t,"torque":tau,
@@ -241,9 +242,12 @@ pub fn trial(
     }
 }
 
-/// Seed of a trial: independent of the order and the thread it runs on.
-pub fn trial_seed(config_index: usize, mode_index: usize, k: usize) -> u64 {
-    1_000_003 * config_index as u64 + 10_007 * mode_index as u64 + k as u64 + 1
+/// Seed of trial `k` of a mode: independent of the order and the thread it runs on, and of
+/// the configuration, so that every configuration is evaluated on the same trials (the same
+/// grasp offsets, the same camera and sensor noise): paired trials, as the thesis' equal
+/// columns across configurations suggest (issue 24).
+pub fn trial_seed(mode_index: usize, k: usize) -> u64 {
+    10_007 * mode_index as u64 + k as u64 + 1
 }
 
 #[cfg(test)]

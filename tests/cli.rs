@@ -601,6 +601,32 @@ fn the_estimation_study_plots_and_exports_its_trials() {
     }
     // All 8 complete today; a failed pick or a missed point leaves a line with its reason.
     assert!(completed > 0, "no trial completed: {text}");
+    // Paired trials: in each mode M2 and M8 ran the same trial, the same seed and the same
+    // grasp offset in the gripper.
+    for mode in ["e-det", "h-det", "e-man", "h-man"] {
+        let of = |config: &str| {
+            lines
+                .iter()
+                .find(|v| v["configuration"] == config && v["mode"] == mode)
+                .unwrap_or_else(|| panic!("no {config} {mode} line"))
+        };
+        let (a, b) = (of("M2"), of("M8"));
+        assert_eq!(a["seed"], b["seed"], "{mode}");
+        if !a["truth"].is_null() && !b["truth"].is_null() {
+            for k in 0..3 {
+                let (x, y) = (
+                    a["truth"][k].as_f64().unwrap(),
+                    b["truth"][k].as_f64().unwrap(),
+                );
+                assert!(
+                    (x - y).abs() < 1e-4,
+                    "{mode}: truth {} against {}",
+                    a["truth"],
+                    b["truth"]
+                );
+            }
+        }
+    }
 
     // Unwritable paths fail up front with one line and exit 2: a parent that is a file.
     let file = dir.join("a-file");

@@ -168,7 +168,7 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
         let index = name[1..].parse::<usize>().unwrap_or(ci + 1);
         for (mi, mode) in MODES.iter().enumerate() {
             for k in 0..trials {
-                jobs.push((name.clone(), index, mi, *mode, trial_seed(index, mi, k)));
+                jobs.push((name.clone(), index, mi, *mode, trial_seed(mi, k)));
             }
         }
     }
