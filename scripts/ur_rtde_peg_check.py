@@ -2,7 +2,7 @@
 """ur_rtde's forceMode pushes a held box against the peg, as an integrator writes it (issue 27).
 
 Run against `palletwin serve scenarios/ur-rtde-peg.toml` (scripts/ur_rtde_check.sh does): one
-empty box alone on the source pallet and a peg 4 cm from its +x side. With SDU's ur_rtde 1.6.5
+empty box alone on the source pallet and a peg 8 cm from its +x side. With SDU's ur_rtde 1.6.5
 the script sets the tool centre point (the PXT's cup plane), moves the arm over the box with a
 moveJ (the joint target from `palletwin kin ik`, the integrator's offline tool), descends with
 moveL until the cups touch, switches the vacuum on (DO0) and waits for "part present" (DI1),
@@ -27,7 +27,7 @@ import time
 BASE = (0.41, 0.0, 1.05)
 BOX_CENTRE = (0.5, -0.85, 0.144 + 0.1)
 BOX_SIZE = (0.315, 0.23, 0.2)
-PEG_XY = (0.7125, -0.85)
+PEG_XY = (0.7525, -0.85)
 PEG_RADIUS = 0.015
 # Schmalz PXT: flange to the cup plane (robots::PXT_CUP_PLANE).
 TCP_OFFSET = [0.0, 0.0, 0.10, 0.0, 0.0, 0.0]
