@@ -76,7 +76,8 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    let checker = RrtConnect::new(&model, limits);
+    // The rake explicitly: the checker's default is certified bisection (benched below).
+    let checker = RrtConnect::new(&model, limits).with_edge_validation(EdgeValidation::Rake);
     let resolution = RrtConfig::default().edge_resolution;
     let far = near
         .iter()
