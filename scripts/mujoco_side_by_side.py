@@ -82,8 +82,7 @@ def run_mujoco(scene: dict, sleep: bool) -> dict:
     mujoco.mj_forward(model, data)
     sched = scene["schedule"]
     removal = [(r["t"], r["name"]) for r in sched["removal"]]
-    interval = removal[1][0] - removal[0][0] if len(removal) > 1 else 0.5
-    end_removal = (removal[-1][0] + interval) if removal else sched["settle_s"]
+    end_removal = (removal[-1][0] + sched["removal_interval_s"]) if removal else sched["settle_s"]
     ends = [("settle", sched["settle_s"]), ("removal", end_removal), ("rest", end_removal + sched["rest_s"])]
     removed = set()
     nxt = 0

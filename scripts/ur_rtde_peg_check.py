@@ -22,6 +22,9 @@ import subprocess
 import sys
 import time
 
+# The helpers of the main check (same folder).
+from ur_rtde_check import CheckFailed, check, wait_for
+
 # The cell (scenarios/ur-rtde-peg.toml), world frame: the robot base is at (0.41, 0, 1.05),
 # not turned, so base = world - BASE.
 BASE = (0.41, 0.0, 1.05)
@@ -37,26 +40,8 @@ PUSH_FORCE = 20.0
 LIFT = 0.03
 
 
-class CheckFailed(Exception):
-    pass
-
-
 def log(msg):
     print(f"ur_rtde_peg_check: {msg}", flush=True)
-
-
-def check(cond, msg):
-    if not cond:
-        raise CheckFailed(msg)
-
-
-def wait_for(pred, timeout, period=0.002):
-    start = time.monotonic()
-    while time.monotonic() - start < timeout:
-        if pred():
-            return time.monotonic() - start
-        time.sleep(period)
-    return None
 
 
 def to_base(p):

@@ -254,6 +254,19 @@ struct MobileBaseBody {
     speed: f64,
 }
 
+/// Take box `b` out of the world where it stands (delivered, or removed by a script): its body
+/// fixed and disabled (so it leaves Rapier's active set, see `Twin::update_activity`), its
+/// collider off.
+fn take_out(world: &mut PhysicsWorld, b: &mut BoxBody) {
+    b.taken = true;
+    let body = &mut world.bodies[b.body];
+    body.set_body_type(RigidBodyType::Fixed, false);
+    body.set_enabled(false);
+    if let Some(c) = world.colliders.get_mut(b.collider) {
+        c.set_enabled(false);
+    }
+}
+
 fn groups(member: Group, filter: Group) -> InteractionGroups {
     InteractionGroups::new(member, filter, InteractionTestMode::And)
 }
@@ -931,14 +944,7 @@ impl Twin {
                 .sum();
             let bottom = p.translation.z - half_height - base_top;
             if at_rest && offset.xy().norm() < DELIVERY_XY && bottom.abs() < DELIVERY_Z {
-                b.taken = true;
-                let body = &mut self.world.bodies[b.body];
-                body.set_body_type(RigidBodyType::Fixed, false);
-                // Disabled, it leaves Rapier's active set (see `update_activity`).
-                body.set_enabled(false);
-                if let Some(c) = self.world.colliders.get_mut(b.collider) {
-                    c.set_enabled(false);
-                }
+                take_out(&mut self.world, b);
                 taken.push(b.name.clone());
             }
         }
@@ -965,13 +971,7 @@ impl Twin {
                 "box {name:?} was already taken away"
             )));
         }
-        b.taken = true;
-        let body = &mut self.world.bodies[b.body];
-        body.set_body_type(RigidBodyType::Fixed, false);
-        body.set_enabled(false);
-        if let Some(c) = self.world.colliders.get_mut(b.collider) {
-            c.set_enabled(false);
-        }
+        take_out(&mut self.world, b);
         Ok(())
     }
 

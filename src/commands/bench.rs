@@ -311,9 +311,6 @@ pub fn camera(frames: usize) -> Result<String, Failure> {
     Ok(out)
 }
 
-/// The shortest `--interval`: one physics step.
-const PHYSICS_DT_MIN: f64 = sim::PHYSICS_DT;
-
 /// What `palletwin bench settle` runs: the scripted rack scene of the MuJoCo side by side
 /// (scripts/mujoco_side_by_side.py).
 pub struct SettleOptions {
@@ -439,6 +436,7 @@ fn scene_json(twin: &Twin, schedule: &[(f64, String)], opts: &SettleOptions) -> 
         "schedule": {
             "settle_s": opts.settle_s,
             "removal": schedule.iter().map(|(t, n)| serde_json::json!({"t": t, "name": n})).collect::<Vec<_>>(),
+            "removal_interval_s": opts.removal_interval_s,
             "rest_s": opts.rest_s,
         },
     })
@@ -452,7 +450,8 @@ pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
     use robots::{Command, Robot};
     for (flag, v, least) in [
         ("--settle", opts.settle_s, 0.0),
-        ("--interval", opts.removal_interval_s, PHYSICS_DT_MIN),
+        // At least one physics step between two boxes.
+        ("--interval", opts.removal_interval_s, sim::PHYSICS_DT),
         ("--rest", opts.rest_s, 0.0),
     ] {
         if !v.is_finite() || v < least || v > 3600.0 {
@@ -499,6 +498,7 @@ pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
     let mut phases = Vec::new();
     let mut settled = Vec::new();
     let mut step: u64 = 0;
+    let mut wall_total = 0.0;
     for (name, end) in ends {
         let started = std::time::Instant::now();
         let first = step;
@@ -511,6 +511,7 @@ pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
             step += 1;
         }
         let wall = started.elapsed().as_secs_f64();
+        wall_total += wall;
         let sim_s = (step - first) as f64 * dt;
         let awake = twin
             .boxes()
@@ -532,10 +533,6 @@ pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
         .iter()
         .map(|&i| (end[i].world_from_box.translation.vector - settled[i].translation.vector).norm())
         .fold(0.0, f64::max);
-    let wall: f64 = phases
-        .iter()
-        .map(|p| p["wall_s"].as_f64().unwrap_or(0.0))
-        .sum();
     let sim_total = step as f64 * dt;
     let report = serde_json::json!({
         "engine": "palletwin (Rapier 0.36)",
@@ -544,8 +541,8 @@ pub fn settle(opts: &SettleOptions) -> Result<String, Failure> {
         "removed": schedule.iter().map(|(_, n)| n).collect::<Vec<_>>(),
         "phases": phases,
         "sim_s": sim_total,
-        "wall_s": wall,
-        "real_time_factor": sim_total / wall,
+        "wall_s": wall_total,
+        "real_time_factor": sim_total / wall_total,
         "sink_max_m": sink.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         "sink_mean_m": sink.iter().sum::<f64>() / sink.len().max(1) as f64,
         "max_penetration_m": twin.max_penetration(),
