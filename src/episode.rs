@@ -246,6 +246,8 @@ pub struct EpisodeReport {
     pub seed: u64,
     /// Controller.
     pub controller: String,
+    /// How the peg probe pushed (`line` or `force-mode`); None without a probe.
+    pub probe_push: Option<String>,
     /// Simulated time (s).
     pub sim_time_s: f64,
     /// Wall-clock time of the loop (s). Not reproducible, unlike everything else.
@@ -737,6 +739,32 @@ impl Controller {
             Controller::Cycle(routines, _, failures) => Some((routines, failures)),
             Controller::Observed(o) => o.inner.cycle(),
             _ => None,
+        }
+    }
+
+    /// How this controller's peg probes push; None without a probe.
+    pub fn probe_push(&self) -> Option<control::ProbePush> {
+        match self {
+            Controller::Probe(r) => Some(r.config().push),
+            Controller::Cycle(routines, _, _) => routines.first().map(|r| r.config().push),
+            Controller::Observed(o) => o.inner.probe_push(),
+            Controller::Depal(_) | Controller::Tamp(_) => None,
+        }
+    }
+
+    /// Make every peg probe of this controller push with `push`; false when it has none.
+    pub fn set_probe_push(&mut self, push: control::ProbePush) -> bool {
+        match self {
+            Controller::Probe(r) => {
+                r.set_push(push);
+                true
+            }
+            Controller::Cycle(routines, _, _) => {
+                routines.iter_mut().for_each(|r| r.set_push(push));
+                !routines.is_empty()
+            }
+            Controller::Observed(o) => o.inner.set_probe_push(push),
+            Controller::Depal(_) | Controller::Tamp(_) => false,
         }
     }
 
@@ -1396,6 +1424,7 @@ pub fn run<R: EpisodeRobot>(
         scenario: cell.scenario().name.clone(),
         seed: cell.scenario().seed,
         controller: routine.name().into(),
+        probe_push: routine.probe_push().map(|p| p.as_str().to_string()),
         sim_time_s: sim_time,
         wall_time_s: wall,
         real_time_factor: if wall > 0.0 { sim_time / wall } else { 0.0 },

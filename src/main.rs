@@ -73,6 +73,11 @@ enum Command {
         /// the peg with --contacts (default M8) and put on the destination pallet.
         #[arg(long)]
         palletize: bool,
+        /// How the probe pushes the box onto the peg: `line` (the controller's straight line
+        /// at 10 mm/s) or `force-mode` (UR force mode along the push, 40 N at up to 10 mm/s;
+        /// the twin and a UR only, not the kinematic backend).
+        #[arg(long, value_name = "HOW", default_value = "line")]
+        push: String,
         /// Drive a UR (or `palletwin serve`) over RTDE instead of the twin in-process:
         /// rtde://HOST[:PORT] (default: the scenario's `backend`).
         #[arg(long, value_name = "URL")]
@@ -493,6 +498,7 @@ fn main() -> ExitCode {
             json,
             contacts,
             palletize,
+            push,
             robot,
             max_boxes,
             planner,
@@ -509,6 +515,7 @@ fn main() -> ExitCode {
             json,
             contacts,
             palletize,
+            push: Some(push),
             robot,
             max_boxes,
             planner,

@@ -150,6 +150,7 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
         &["run", "/nonexistent/cell.toml", "--json"],
         "/nonexistent/cell.toml",
     );
+    bad_input(&["run", "--push", "sideways", "--json"], "--push");
     // A scenario error carries its file and field.
     let bad_field = dir.join("bad-field.toml");
     let default_text = std::fs::read_to_string(repo("scenarios/default.toml")).unwrap();

@@ -106,6 +106,56 @@ fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
     assert_eq!(names(&report), names(&report_rtde));
 }
 
+/// The probe pushing in UR force mode (issue 27), in-process and over RTDE, where the
+/// driver's control program runs `force_mode` and the virtual controller emulates it: the same
+/// contact, the same estimate within the sensor's noise.
+#[test]
+fn a_force_mode_probe_over_rtde_gives_the_in_process_estimate() {
+    let _one_at_a_time = real_time();
+    let scenario = scenario();
+    let cell = Cell::new(&scenario).unwrap();
+    let points = control::contacts::configuration("M2").unwrap();
+    let probe = || {
+        let (probe, target) = episode::estimation_controller(&cell, points).unwrap();
+        let mut c = Controller::Probe(probe);
+        assert!(c.set_probe_push(control::ProbePush::FORCE_MODE));
+        (c, target)
+    };
+    let estimate = |c: &Controller| {
+        let p = c.probe().unwrap();
+        assert_eq!(p.results().len(), 1);
+        p.estimate_with([0.0015, 0.0023]).unwrap().displacement
+    };
+
+    let mut twin = Twin::build(&scenario).unwrap();
+    let (mut local, target) = probe();
+    let report = episode::run(&mut twin, &cell, &mut local, &target, 300.0, None).unwrap();
+    assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+
+    let config = ServeConfig {
+        speedup: 4.0,
+        ..ServeConfig::ephemeral()
+    };
+    let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
+    let (mut remote, _) = probe();
+    let mut robot =
+        UrRobot::connect(cell.model(), &target_of(&server), UrOptions::default()).unwrap();
+    let report_rtde = episode::run(&mut robot, &cell, &mut remote, &target, 300.0, None).unwrap();
+    drop(robot);
+    server.shutdown();
+    assert_eq!(
+        report_rtde.outcome,
+        Outcome::Completed,
+        "{:?}",
+        report_rtde.failure
+    );
+    assert_eq!(report_rtde.probe_push.as_deref(), Some("force-mode"));
+    let (a, b) = (estimate(&local), estimate(&remote));
+    eprintln!("in-process {a:?}, over RTDE {b:?}");
+    // One contact determines x only.
+    assert!((a.x - b.x).abs() < 0.5e-3, "{a:?} vs {b:?}");
+}
+
 #[test]
 fn a_client_for_another_arm_is_refused_by_name() {
     let scenario = scenario();

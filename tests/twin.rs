@@ -379,6 +379,16 @@ fn estimation_trial(
     mode: &str,
     seed: u64,
 ) -> (control::estimate::Estimate, [f64; 3]) {
+    estimation_trial_pushing(config, mode, seed, control::ProbePush::Line)
+}
+
+/// [`estimation_trial`] with the pushes onto the peg commanded as `push`.
+fn estimation_trial_pushing(
+    config: &str,
+    mode: &str,
+    seed: u64,
+    push: control::ProbePush,
+) -> (control::estimate::Estimate, [f64; 3]) {
     let mut scenario = default_with(&format!("[grasp_offset]\nmode = \"{mode}\"\n"));
     scenario.seed = seed;
     let mut twin = Twin::build(&scenario).unwrap();
@@ -387,8 +397,10 @@ fn estimation_trial(
         episode::estimation_controller(&episode::Cell::of(&twin), points).unwrap();
     let cell = episode::Cell::of(&twin);
     let mut controller = episode::observed(&cell, episode::Controller::Probe(probe)).unwrap();
+    assert!(controller.set_probe_push(push));
     let report = episode::run(&mut twin, &cell, &mut controller, &target, 300.0, None).unwrap();
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
+    assert_eq!(report.probe_push.as_deref(), Some(push.as_str()));
     let probe = controller.probe().unwrap();
     assert_eq!(probe.results().len(), points.len());
     let e = probe.estimate_with([0.0016, 0.0023]).unwrap();
@@ -407,6 +419,31 @@ fn twelve_contacts_in_the_twin_recover_the_grasp_offset() {
         "{d:?} vs {truth:?}"
     );
     assert_eq!(e.determined, vec!["x", "y", "theta"]);
+}
+
+#[test]
+fn force_mode_pushes_give_the_line_pushes_estimate_within_the_noise() {
+    // The same trial (grasp offset and sensor noise from one seed), the pushes onto the peg
+    // commanded as the controller's own straight line and as UR force mode.
+    let (line, truth) = estimation_trial_pushing("M8", "e-man", 1, control::ProbePush::Line);
+    let (force, truth_force) =
+        estimation_trial_pushing("M8", "e-man", 1, control::ProbePush::FORCE_MODE);
+    assert_eq!(truth, truth_force);
+    let (a, b) = (line.displacement, force.displacement);
+    let apart = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt();
+    eprintln!(
+        "line {a:?}, force mode {b:?}, truth {truth:?}: {:.3} mm apart",
+        apart * 1e3
+    );
+    // Both stop at the same torque threshold at the same push speed: what separates them is
+    // the sensor's noise at the moment the threshold is passed (tenths of a millimetre).
+    assert!(apart < 0.5e-3, "{a:?} vs {b:?}: {apart} m");
+    assert!(
+        (a.theta - b.theta).abs() < 0.2f64.to_radians(),
+        "{a:?} vs {b:?}"
+    );
+    let err = ((b.x - truth[0]).powi(2) + (b.y - truth[1]).powi(2)).sqrt();
+    assert!(err < 3e-3, "{b:?} vs {truth:?}: {err} m");
 }
 
 #[test]

@@ -21,7 +21,7 @@ pub use detect::{DetectOptions, DetectedBox, detect_boxes};
 pub use follow::FollowTrajectory;
 pub use motion::{CartesianMove, JointMove, Routine, Step, lowpass_torque};
 pub use observe::{ObserveBoxes, Viewpoint, observation_pose};
-pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbeResult};
+pub use probe::{ContactTarget, PickAndProbe, ProbeConfig, ProbeFace, ProbePush, ProbeResult};
 pub use skill::GuardedLower;
 pub use tamp::{ExecuteTampPlan, ExecutedAction};
 pub use transfer::{Transfer, TransferPlanner};

@@ -10,7 +10,8 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use serde::Serialize;
 
 use robots::{
-    Command, IkOptions, Joints, Observation, RobotModel, Wrench, io, top_grasp_tcp_from_box,
+    Command, ForceMode, IkOptions, Joints, Motion, Observation, RobotModel, Wrench, io,
+    top_grasp_tcp_from_box,
 };
 
 use plan::Limits;
@@ -43,6 +44,8 @@ pub struct ProbeConfig {
     pub tau_max: f64,
     /// Push speed (m/s): slow, so the box is not damaged.
     pub probe_speed: f64,
+    /// How the arm pushes the box onto the peg.
+    pub push: ProbePush,
     /// Gap between box face and peg at the start of the push (m).
     pub start_gap: f64,
     /// Longest push before giving up (m).
@@ -108,6 +111,7 @@ impl ProbeConfig {
             approach: approach.try_normalize(1e-12).unwrap_or(Vector2::x()),
             tau_max,
             probe_speed: 0.01,
+            push: ProbePush::Line,
             start_gap: 0.03,
             max_travel: 0.06,
             standoff: 0.001,
@@ -116,6 +120,48 @@ impl ProbeConfig {
             lowering_margin: 0.0,
             place: None,
             shrink: [0.0, 0.0],
+        }
+    }
+}
+
+/// How the push onto the peg is commanded. Either way the contact is where the flange torque
+/// first passes `tau_max`, so both give the same contact points within the sensor's noise.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ProbePush {
+    /// The controller's own straight line at `probe_speed` (IK every period, joint speeds).
+    #[default]
+    Line,
+    /// UR force mode along the push, as an integrator would write it on the arm: the robot's
+    /// admittance moves the tool at up to `probe_speed` and presses with `force` (N) once it
+    /// meets the peg; the controller watches the torque as for `Line`. `force` must be above
+    /// the contact's force at `tau_max`, or the arm stops pressing before the detector fires
+    /// (the push then ends at its time limit).
+    ForceMode {
+        /// The force to press with (N).
+        force: f64,
+    },
+}
+
+impl ProbePush {
+    /// Force mode with a 40 N press: the admittance (2 mm/s per newton of error, robots::force)
+    /// keeps the tool at the 10 mm/s push speed until the contact takes 35 N, beyond what
+    /// either torque threshold needs on the cell's lever (physics-model.md §1.4).
+    pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 40.0 };
+
+    /// Parse `line` or `force-mode` (CLI and reports).
+    pub fn parse(s: &str) -> Option<ProbePush> {
+        match s {
+            "line" => Some(ProbePush::Line),
+            "force-mode" => Some(ProbePush::FORCE_MODE),
+            _ => None,
+        }
+    }
+
+    /// The name `parse` reads.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProbePush::Line => "line",
+            ProbePush::ForceMode { .. } => "force-mode",
         }
     }
 }
@@ -266,6 +312,11 @@ impl PickAndProbe {
     /// The configuration.
     pub fn config(&self) -> &ProbeConfig {
         &self.config
+    }
+
+    /// Push onto the peg with `push` from now on.
+    pub fn set_push(&mut self, push: ProbePush) {
+        self.config.push = push;
     }
 
     /// The first contact found.
@@ -729,7 +780,28 @@ impl PickAndProbe {
                         self.enter(Phase::BackOff(mv), t);
                         continue;
                     }
-                    match m.update(&self.model, obs, self.outputs) {
+                    let step = match self.config.push {
+                        ProbePush::Line => m.update(&self.model, obs, self.outputs),
+                        ProbePush::ForceMode { force } => {
+                            let start = m.pose_at(0.0).translation.vector;
+                            let travel = (obs.base_from_flange.translation.vector - start).norm();
+                            // The push's own time at its speed, and a second for the press.
+                            let limit = self.config.max_travel / self.config.probe_speed + 1.0;
+                            let entered = self.log.last().map_or(t, |l| l.0);
+                            let dir = m.direction();
+                            match ForceMode::push(&dir, force, self.config.probe_speed) {
+                                _ if travel >= self.config.max_travel || t - entered >= limit => {
+                                    Step::Done
+                                }
+                                Some(mode) => Step::Command(Command {
+                                    motion: Motion::Force(mode),
+                                    digital_outputs: self.outputs,
+                                }),
+                                None => Step::Failed("a push without a direction".into()),
+                            }
+                        }
+                    };
+                    match step {
                         Step::Done => {
                             return Step::Failed(format!(
                                 "no contact within {:.0} mm of push (torque {tau_h:.2} N m)",

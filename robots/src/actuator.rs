@@ -19,6 +19,8 @@ pub fn servo_speed(error: f64, current: f64, v_max: f64, a_max: f64, dt: f64) ->
 /// Joint positions and speeds after one period of `motion` from `(q, qd)`. Targets are clamped
 /// into the position limits; a speed command that runs into a limit stops there, as the
 /// controller would. `motion` must be finite (callers refuse non-finite commands first).
+/// `Motion::Force` needs the force-torque sensor: a backend turns it into joint speeds
+/// ([`crate::force`]) before this; one that reaches here brakes the arm as `Stop` does.
 pub fn actuate(spec: &RobotSpec, q: &Joints, qd: &Joints, motion: &Motion) -> (Joints, Joints) {
     let dt = spec.period;
     let mut q_next = *q;
@@ -35,7 +37,7 @@ pub fn actuate(spec: &RobotSpec, q: &Joints, qd: &Joints, motion: &Motion) -> (J
                 let wanted = wanted[i].clamp(-l.velocity, l.velocity);
                 wanted.clamp(qd[i] - a * dt, qd[i] + a * dt)
             }
-            Motion::Stop => 0.0_f64.clamp(qd[i] - a * dt, qd[i] + a * dt),
+            Motion::Stop | Motion::Force(_) => 0.0_f64.clamp(qd[i] - a * dt, qd[i] + a * dt),
         };
         let next = q[i] + v * dt;
         if next < l.lower || next > l.upper {

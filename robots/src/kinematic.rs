@@ -101,6 +101,11 @@ impl Robot for KinematicRobot {
                 "non-finite number in {command:?}"
             )));
         }
+        if let crate::robot::Motion::Force(_) = command.motion {
+            return Err(RobotError::InvalidCommand(
+                "force mode needs a force-torque sensor, which the kinematic backend does not model; run it on the twin or a UR".into(),
+            ));
+        }
         let motion = if self.safety == SafetyMode::ProtectiveStop {
             crate::robot::Motion::Stop
         } else {

@@ -17,6 +17,7 @@ pub mod chain;
 pub mod conformance;
 pub mod dynamics;
 mod error;
+pub mod force;
 pub mod gripper;
 pub mod ik;
 pub mod kinematic;
@@ -31,6 +32,7 @@ pub use chain::{
     LinkCollision, LinkInertial,
 };
 pub use error::{RobotError, RobotsError};
+pub use force::{Admittance, ForceMode};
 pub use gripper::{
     CupSpec, EndEffector, GripperPart, MountedCup, detected_box_pose, grasp_offsets,
     top_grasp_tcp_from_box,

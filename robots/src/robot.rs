@@ -162,6 +162,10 @@ pub enum Motion {
     },
     /// Decelerate to rest at the acceleration limit (UR `stopj`) and hold.
     Stop,
+    /// UR force mode ([`ForceMode`](crate::force::ForceMode)): along its compliant axes the
+    /// tool moves to apply the wrench, the other axes are held. Only backends with a
+    /// force-torque sensor carry it out; others refuse it with `RobotError::InvalidCommand`.
+    Force(crate::force::ForceMode),
 }
 
 /// One period's command.
@@ -196,6 +200,7 @@ impl Command {
             Motion::Servo { q } => q.iter().all(|v| v.is_finite()),
             Motion::Speed { qd } => qd.iter().all(|v| v.is_finite()),
             Motion::Stop => true,
+            Motion::Force(f) => f.is_finite(),
         }
     }
 }

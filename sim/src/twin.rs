@@ -234,6 +234,8 @@ pub struct Twin {
     /// The depth camera, once attached.
     camera: Option<crate::camera::TwinCamera>,
     last: Observation,
+    /// Force mode's admittance state while the arm runs `Motion::Force`.
+    admittance: Option<robots::Admittance>,
     max_penetration: f64,
     /// Dynamic, awake boxes summed over the physics steps run (the solver's load).
     live_box_steps: u64,
@@ -611,6 +613,7 @@ impl Twin {
                 )
             }),
             last: placeholder_observation(),
+            admittance: None,
             max_penetration: 0.0,
             live_box_steps: 0,
             deepest_contact: None,
@@ -1625,6 +1628,33 @@ impl Robot for Twin {
             Motion::Stop
         } else {
             command.motion
+        };
+        let motion = match motion {
+            Motion::Force(mode) => {
+                // Force mode at the flange, from the F/T load the controller saw last.
+                let o = &self.last;
+                let applied = robots::force::applied_wrench(
+                    &o.wrench,
+                    &o.base_from_flange,
+                    &o.base_from_flange,
+                );
+                let twist = self
+                    .admittance
+                    .get_or_insert_with(robots::Admittance::default)
+                    .twist(&mode, [0.0; 6], applied, self.spec.period);
+                Motion::Speed {
+                    qd: robots::force::joint_speeds_for_twist(
+                        &self.model.chain,
+                        &self.q,
+                        &Isometry3::identity(),
+                        &twist,
+                    ),
+                }
+            }
+            other => {
+                self.admittance = None;
+                other
+            }
         };
         let (q_next, qd_next) = if self.safety == SafetyMode::ProtectiveStop {
             (self.q, [0.0; DOF])

@@ -31,6 +31,8 @@ pub struct RunArgs {
     pub contacts: Option<String>,
     /// Run the palletization cycle (with the contact plan, M8 by default).
     pub palletize: bool,
+    /// How the probe pushes onto the peg: `line` or `force-mode`; None: `line`.
+    pub push: Option<String>,
     /// Drive this arm over RTDE (`rtde://HOST[:PORT]`) instead of the twin in-process; the
     /// scenario's `backend` when left out.
     pub robot: Option<String>,
@@ -166,6 +168,14 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
     } else if args.contacts.is_some() {
         super::require_peg(&scenario, args.scenario.as_deref(), "--contacts")?;
     }
+    let push = match args.push.as_deref() {
+        None => None,
+        Some(how) => Some(control::ProbePush::parse(how).ok_or_else(|| {
+            Failure::Input(format!(
+                "--push: `{how}` is not a way to push; give `line` or `force-mode`"
+            ))
+        })?),
+    };
     let mut cycle_targets = Vec::new();
     let (mut routine, target) = match &plan {
         _ if args.palletize => {
@@ -205,6 +215,15 @@ pub fn run(args: &RunArgs) -> Result<String, Failure> {
             )
         }
     };
+    if let Some(push) = push
+        && !routine.set_probe_push(push)
+        && push != control::ProbePush::Line
+    {
+        return Err(Failure::Input(format!(
+            "--push: `{}` applies to the peg probe (--contacts, --palletize or a cart cell's episode); this episode has no probe",
+            push.as_str()
+        )));
+    }
     if let Some(url) = remote {
         if args.capture.is_some() {
             return Err(Failure::Input(
@@ -307,6 +326,7 @@ fn run_tamp(args: &RunArgs, path: &Path) -> Result<String, Failure> {
         (args.contacts.is_some(), "--contacts"),
         (args.palletize, "--palletize"),
         (args.max_boxes.is_some(), "--max-boxes"),
+        (args.push.as_deref().is_some_and(|p| p != "line"), "--push"),
     ];
     if let Some((_, flag)) = flags.iter().find(|(given, _)| *given) {
         return Err(Failure::Input(format!(

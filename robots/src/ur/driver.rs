@@ -121,6 +121,9 @@ fn input_names() -> Vec<String> {
         protocol::ZERO_FT.to_string(),
     ];
     names.extend(protocol::TARGET.iter().map(|s| s.to_string()));
+    names.push(protocol::FORCE_SELECTION.to_string());
+    names.extend(protocol::FORCE_WRENCH.iter().map(|s| s.to_string()));
+    names.extend(protocol::FORCE_LIMITS.iter().map(|s| s.to_string()));
     names.push("standard_digital_output_mask".into());
     names.push("standard_digital_output".into());
     names
@@ -491,6 +494,7 @@ impl UrRobot {
     }
 
     fn send_command(&mut self, command: &Command) -> Result<(), RobotError> {
+        let mut force = (0_i32, [0.0; 6], [0.0; 6]);
         let (mode, target) = match command.motion {
             Motion::Servo { q } => (
                 protocol::mode::SERVO,
@@ -506,6 +510,17 @@ impl UrRobot {
                 }),
             ),
             Motion::Stop => (protocol::mode::STOP, self.last.q),
+            Motion::Force(f) => {
+                let p = &f.base_from_task;
+                let r = p.rotation.scaled_axis();
+                let t = p.translation.vector;
+                force = (
+                    (0..6).filter(|&k| f.selection[k]).map(|k| 1 << k).sum(),
+                    f.wrench,
+                    f.limits.map(f64::abs),
+                );
+                (protocol::mode::FORCE, [t.x, t.y, t.z, r.x, r.y, r.z])
+            }
         };
         self.tick = self.tick.wrapping_add(1);
         let mut values = vec![
@@ -514,6 +529,8 @@ impl UrRobot {
             Value::I32(self.zero_counter),
         ];
         values.extend(target.iter().map(|x: &f64| Value::F64(*x)));
+        values.push(Value::I32(force.0));
+        values.extend(force.1.iter().chain(&force.2).map(|x| Value::F64(*x)));
         values.push(Value::U8(0xff));
         values.push(Value::U8(command.digital_outputs));
         let fields = self

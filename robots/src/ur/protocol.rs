@@ -24,6 +24,27 @@ pub const TARGET: [&str; 6] = [
     "input_double_register_28",
     "input_double_register_29",
 ];
+/// `input_int_register_27`: force mode's compliant axes, bit k = axis k (x, y, z, rx, ry, rz
+/// of the task frame).
+pub const FORCE_SELECTION: &str = "input_int_register_27";
+/// `input_double_register_30..35`: force mode's wrench (N, N m, task frame).
+pub const FORCE_WRENCH: [&str; 6] = [
+    "input_double_register_30",
+    "input_double_register_31",
+    "input_double_register_32",
+    "input_double_register_33",
+    "input_double_register_34",
+    "input_double_register_35",
+];
+/// `input_double_register_36..41`: force mode's speed limits (m/s, rad/s, task frame).
+pub const FORCE_LIMITS: [&str; 6] = [
+    "input_double_register_36",
+    "input_double_register_37",
+    "input_double_register_38",
+    "input_double_register_39",
+    "input_double_register_40",
+    "input_double_register_41",
+];
 /// `output_int_register_24`: 1 while the program runs.
 pub const RUNNING: &str = "output_int_register_24";
 /// `output_int_register_25`: the last tick applied.
@@ -37,8 +58,14 @@ pub mod index {
     pub const TICK: usize = 25;
     /// Zero F/T counter.
     pub const ZERO_FT: usize = 26;
-    /// First target double.
+    /// Force mode's compliant axes (bits).
+    pub const FORCE_SELECTION: usize = 27;
+    /// First target double (in force mode: the task frame as a pose vector, x y z rx ry rz).
     pub const TARGET: usize = 24;
+    /// First double of force mode's wrench.
+    pub const FORCE_WRENCH: usize = 30;
+    /// First double of force mode's speed limits.
+    pub const FORCE_LIMITS: usize = 36;
     /// Running flag (output).
     pub const RUNNING: usize = 24;
     /// Tick applied (output).
@@ -53,6 +80,9 @@ pub mod mode {
     pub const SERVO: i32 = 1;
     /// Run at the joint speeds (`speedj`).
     pub const SPEED: i32 = 2;
+    /// Force mode (`force_mode` of type 2) in the task frame the target doubles give, the
+    /// other axes held (`speedl` of zero).
+    pub const FORCE: i32 = 3;
 }
 
 /// The program stops if no command arrives for 1 / WATCHDOG_HZ s (`rtde_set_watchdog`).
@@ -80,6 +110,21 @@ mod tests {
             assert!(name.ends_with(&(index::TARGET + k).to_string()));
             let read = format!("read_input_float_register({})", index::TARGET + k);
             assert!(CONTROL_SCRIPT.contains(&read));
+        }
+        assert!(FORCE_SELECTION.ends_with(&index::FORCE_SELECTION.to_string()));
+        assert!(CONTROL_SCRIPT.contains(&format!(
+            "read_input_integer_register({})",
+            index::FORCE_SELECTION
+        )));
+        for (first, names) in [
+            (index::FORCE_WRENCH, FORCE_WRENCH),
+            (index::FORCE_LIMITS, FORCE_LIMITS),
+        ] {
+            for (k, name) in names.iter().enumerate() {
+                assert!(name.ends_with(&(first + k).to_string()));
+                let read = format!("read_input_float_register({})", first + k);
+                assert!(CONTROL_SCRIPT.contains(&read), "{read}");
+            }
         }
         for (i, name) in [
             (index::RUNNING, RUNNING),

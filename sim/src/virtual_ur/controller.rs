@@ -648,37 +648,22 @@ impl Controller {
     /// squares on the Jacobian, so a pose near a singularity gets large but finite speeds
     /// (the joints' limits then clip them).
     pub fn joint_speeds_for(&self, twist: &[f64; 6]) -> Joints {
-        let frames = self.model.chain.frames(&self.obs.q);
-        let jac = self.model.chain.jacobian_from_frames(&frames);
-        let w = Vector3::new(twist[3], twist[4], twist[5]);
-        // The flange moves as the TCP does, less the rotation's share of the lever between.
-        let r = (frames.base_from_flange * self.flange_from_tcp)
-            .translation
-            .vector
-            - frames.base_from_flange.translation.vector;
-        let v = Vector3::new(twist[0], twist[1], twist[2]) - w.cross(&r);
-        let x = nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z);
-        const DAMPING: f64 = 1e-2;
-        let jjt = jac * jac.transpose() + nalgebra::Matrix6::identity() * DAMPING * DAMPING;
-        match jjt.cholesky() {
-            Some(ch) => {
-                let qd = jac.transpose() * ch.solve(&x);
-                std::array::from_fn(|i| qd[i])
-            }
-            None => [0.0; DOF],
-        }
+        robots::force::joint_speeds_for_twist(
+            &self.model.chain,
+            &self.obs.q,
+            &self.flange_from_tcp,
+            twist,
+        )
     }
 
     /// The wrench the tool applies on what it touches (base frame, moment about the TCP):
     /// the F/T sensor's load with the sign turned.
     pub fn applied_wrench(&self) -> [f64; 6] {
-        let o = &self.obs;
-        let tcp = self.base_from_tcp().translation.vector;
-        let lever = o.base_from_flange.translation.vector - tcp;
-        let moment = o.wrench.torque + lever.cross(&o.wrench.force);
-        let f = -o.wrench.force;
-        let m = -moment;
-        [f.x, f.y, f.z, m.x, m.y, m.z]
+        robots::force::applied_wrench(
+            &self.obs.wrench,
+            &self.obs.base_from_flange,
+            &self.base_from_tcp(),
+        )
     }
 
     /// Whether the tool feels a contact: the F/T sensor's load beyond `threshold` (N) along
@@ -726,6 +711,7 @@ fn finite(m: &Motion) -> bool {
         Motion::Servo { q } => q.iter().all(|x| x.is_finite()),
         Motion::Speed { qd } => qd.iter().all(|x| x.is_finite()),
         Motion::Stop => true,
+        Motion::Force(f) => f.is_finite(),
     }
 }
 

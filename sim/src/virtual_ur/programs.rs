@@ -4,7 +4,7 @@
 //! main loops do.
 
 use robots::ur::protocol;
-use robots::{DOF, Joints, Motion};
+use robots::{Admittance, DOF, ForceMode, Joints, Motion};
 
 use super::controller::{Controller, Watchdog, pose_from_vector, pose_vector, runtime};
 
@@ -66,6 +66,8 @@ impl Program {
 #[derive(Debug, Clone, Default)]
 pub struct PalletwinControl {
     zeroed: i32,
+    /// The admittance's state while the program is in force mode (mode 3).
+    force: Option<Admittance>,
 }
 
 impl PalletwinControl {
@@ -88,18 +90,45 @@ impl PalletwinControl {
             self.zeroed = zero;
         }
         let v: Joints = std::array::from_fn(|k| i.double[protocol::index::TARGET + k]);
-        let motion = match i.int[protocol::index::MODE] {
-            protocol::mode::SERVO => Motion::Servo { q: v },
-            protocol::mode::SPEED => Motion::Speed { qd: v },
-            _ => Motion::Stop,
-        };
+        let mode = i.int[protocol::index::MODE];
+        let force = (mode == protocol::mode::FORCE).then(|| {
+            let selection = i.int[protocol::index::FORCE_SELECTION];
+            ForceMode {
+                base_from_task: pose_from_vector(&v),
+                selection: std::array::from_fn(|k| selection & (1 << k) != 0),
+                wrench: std::array::from_fn(|k| i.double[protocol::index::FORCE_WRENCH + k]),
+                limits: std::array::from_fn(|k| i.double[protocol::index::FORCE_LIMITS + k].abs()),
+            }
+        });
         c.out_int[protocol::index::TICK_APPLIED] = i.int[protocol::index::TICK];
-        if !v.iter().all(|x| x.is_finite()) {
+        if !v.iter().all(|x| x.is_finite()) || force.is_some_and(|f| !f.is_finite()) {
             // URScript would raise a runtime error on a NaN target: the program stops.
-            c.stop_program("non-finite joint target");
+            c.stop_program("non-finite joint target or force-mode argument");
             return Motion::Stop;
         }
-        motion
+        match (mode, force) {
+            (_, Some(f)) => {
+                // force_mode, then speedl of zero: the compliant axes from the admittance, the
+                // others held (end_force_mode when the mode changes).
+                let admittance = self.force.get_or_insert_with(Admittance::default);
+                let twist = admittance.twist(&f, [0.0; 6], c.applied_wrench(), c.period());
+                Motion::Speed {
+                    qd: c.joint_speeds_for(&twist),
+                }
+            }
+            (protocol::mode::SERVO, None) => {
+                self.force = None;
+                Motion::Servo { q: v }
+            }
+            (protocol::mode::SPEED, None) => {
+                self.force = None;
+                Motion::Speed { qd: v }
+            }
+            _ => {
+                self.force = None;
+                Motion::Stop
+            }
+        }
     }
 }
 
@@ -179,67 +208,6 @@ struct UntilContact {
 /// Force change that counts as a tool contact (N): six times the F/T sensor's 1.7 N noise
 /// (`sim::ft`). A UR detects contact from its joint currents; the twin reads its sensor.
 const TOOL_CONTACT_FORCE: f64 = 10.0;
-
-/// Force mode (`force_mode(task_frame, selection, wrench, type, limits)`): along the
-/// selected axes of the task frame the arm moves to apply the wanted wrench (admittance:
-/// speed proportional to the wrench error, up to the limit); along the others it follows the
-/// running motion.
-#[derive(Debug, Clone)]
-pub struct ForceMode {
-    /// `base_from_task`.
-    pub base_from_task: nalgebra::Isometry3<f64>,
-    /// Compliant axes (x, y, z, rx, ry, rz of the task frame).
-    pub selection: [bool; 6],
-    /// The wrench to apply on the environment along the compliant axes (N, N m).
-    pub wrench: [f64; 6],
-    /// Largest TCP speed along the compliant axes (m/s, rad/s).
-    pub limits: [f64; 6],
-    /// The applied wrench low-passed (base frame), so the sensor's noise does not become
-    /// speed noise; None before the first cycle.
-    pub filtered: Option<[f64; 6]>,
-}
-
-impl ForceMode {
-    /// Speed per newton of wrench error (m/s/N) and per newton metre (rad/s/(N m)): 10 N of
-    /// error moves the tool at 2 cm/s (an estimate of a UR's default damping).
-    const ADMITTANCE: [f64; 2] = [0.002, 0.02];
-    /// Time constant of the wrench's low-pass filter (s).
-    const FILTER: f64 = 0.02;
-
-    /// The TCP twist (base frame) with the compliant axes of `twist` replaced by the
-    /// admittance's speed for `applied`, the wrench the tool applies now (base frame),
-    /// filtered over [`ForceMode::FILTER`]; `dt` is the period.
-    fn twist(&mut self, twist: [f64; 6], applied: [f64; 6], dt: f64) -> [f64; 6] {
-        let k = (dt / Self::FILTER).min(1.0);
-        let applied = match self.filtered {
-            Some(f) => std::array::from_fn(|i| f[i] + k * (applied[i] - f[i])),
-            None => applied,
-        };
-        self.filtered = Some(applied);
-        let r = self.base_from_task.rotation;
-        let to_task = |v: [f64; 3]| r.inverse() * nalgebra::Vector3::from(v);
-        let (mut lin, mut ang) = (
-            to_task([twist[0], twist[1], twist[2]]),
-            to_task([twist[3], twist[4], twist[5]]),
-        );
-        let (f, m) = (
-            to_task([applied[0], applied[1], applied[2]]),
-            to_task([applied[3], applied[4], applied[5]]),
-        );
-        for k in 0..3 {
-            if self.selection[k] {
-                let v = Self::ADMITTANCE[0] * (self.wrench[k] - f[k]);
-                lin[k] = v.clamp(-self.limits[k], self.limits[k]);
-            }
-            if self.selection[k + 3] {
-                let w = Self::ADMITTANCE[1] * (self.wrench[k + 3] - m[k]);
-                ang[k] = w.clamp(-self.limits[k + 3], self.limits[k + 3]);
-            }
-        }
-        let (lin, ang) = (r * lin, r * ang);
-        [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
-    }
-}
 
 /// The arm's trapezoidal profile along a path of length `distance`: speed `v`, acceleration
 /// `a` (UR movej/movel).
@@ -425,7 +393,8 @@ pub struct UrRtdeControl {
     executing: bool,
     activity: Activity,
     /// Force mode, while on.
-    force: Option<ForceMode>,
+    /// Force mode as the last `forceMode` set it, and its admittance's state.
+    force: Option<(ForceMode, Admittance)>,
 }
 
 impl UrRtdeControl {
@@ -527,13 +496,15 @@ impl UrRtdeControl {
                     ));
                     return;
                 }
-                self.force = Some(ForceMode {
+                let mode = ForceMode {
                     base_from_task: pose_from_vector(&Self::doubles(c, 0)),
                     selection: std::array::from_fn(|k| i.int[2 + k] != 0),
                     wrench: Self::doubles(c, 6),
                     limits: Self::doubles(c, 12).map(f64::abs),
-                    filtered: self.force.as_ref().and_then(|f| f.filtered),
-                });
+                };
+                // A new call updates the mode; the wrench filter goes on.
+                let admittance = self.force.map(|f| f.1).unwrap_or_default();
+                self.force = Some((mode, admittance));
             }
             cmd::TOOL_CONTACT => {
                 let direction = nalgebra::Vector3::new(
@@ -701,14 +672,14 @@ impl UrRtdeControl {
     }
 
     fn motion(&mut self, c: &mut Controller) -> Motion {
-        if let Some(f) = &mut self.force {
+        if let Some((mode, admittance)) = &mut self.force {
             // Force mode: the compliant axes from the admittance, the others from speedL.
             let s = c.speed_scaling();
             let twist = match &mut self.activity {
                 Activity::SpeedL(r) => r.step(c.period() * s).map(|v| v * s),
                 _ => [0.0; DOF],
             };
-            let twist = f.twist(twist, c.applied_wrench(), c.period());
+            let twist = admittance.twist(mode, twist, c.applied_wrench(), c.period());
             return Motion::Speed {
                 qd: c.joint_speeds_for(&twist),
             };
