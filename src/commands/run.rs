@@ -646,9 +646,13 @@ fn summarize(r: &EpisodeReport) -> String {
     }
     if let Some(p) = &r.probe {
         s += &format!(
-            "peg contact: {:.2} N m after {:.1} mm of push, contact at ({:.1}, {:.1}) mm in the gripper\n",
+            "peg contact: {:.2} N m after {:.1} mm of push ({}), contact at ({:.1}, {:.1}) mm in the gripper\n",
             p.torque,
             p.travel * 1e3,
+            match r.probe_push.as_deref() {
+                Some("force-mode") => "UR force mode",
+                _ => "straight line",
+            },
             p.contact_in_tcp[0] * 1e3,
             p.contact_in_tcp[1] * 1e3
         );
