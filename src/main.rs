@@ -277,6 +277,10 @@ enum StudyCommand {
         /// the wrench around each, truth, estimate, errors (docs/contact-datasets.md).
         #[arg(long, value_name = "DIR")]
         export: Option<PathBuf>,
+        /// With --export: leave the wrench windows out of trials.jsonl (about 1 kB a trial
+        /// instead of 80 kB), keeping everything the tables and the plot are made of.
+        #[arg(long, requires = "export")]
+        no_wrench: bool,
         /// Only shard I of N (1 <= I <= N) of the trials, in the order configuration, mode,
         /// trial; needs --export, whose trials.jsonl --from merges. Left out inside a Slurm
         /// array task, the task's shard.
@@ -310,6 +314,10 @@ enum StudyCommand {
         /// Write the Markdown table here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Plot the cycle split per configuration (Fig. 4.11, twin beside thesis) to this PNG
+        /// [default with --out: beside it, extension .png].
+        #[arg(long, value_name = "FILE.png")]
+        plot: Option<PathBuf>,
         /// Only shard I of N (1 <= I <= N) of the configurations; needs --export, whose
         /// cycles.jsonl --from merges. Left out inside a Slurm array task, the task's shard.
         #[arg(long, value_name = "I/N")]
@@ -573,6 +581,7 @@ fn main() -> ExitCode {
                 out,
                 plot,
                 export,
+                no_wrench,
                 shard,
                 from,
             } => commands::study::estimation(&commands::study::EstimationArgs {
@@ -581,6 +590,7 @@ fn main() -> ExitCode {
                 out,
                 plot,
                 export,
+                no_wrench,
                 shard,
                 from,
             }),
@@ -590,12 +600,14 @@ fn main() -> ExitCode {
             StudyCommand::Cycle {
                 configs,
                 out,
+                plot,
                 shard,
                 export,
                 from,
             } => commands::study::cycle(&commands::study::CycleArgs {
                 configs,
                 out,
+                plot,
                 shard,
                 export,
                 from,

@@ -512,6 +512,45 @@ fn the_estimation_study_writes_its_tables() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// docs/results/chapter4.md's tables are what the committed raw data gives: Tables 4.1 and 4.2
+/// from `chapter4/estimation/trials.jsonl` (written with --no-wrench: no wrench windows), Table
+/// 4.3 from `chapter4/cycle/cycles.jsonl`; nothing is simulated.
+#[test]
+fn chapter4s_tables_come_from_its_committed_raw_data() {
+    let doc = std::fs::read_to_string(repo("docs/results/chapter4.md")).unwrap();
+    let trials = repo("docs/results/chapter4/estimation/trials.jsonl");
+    let text = std::fs::read_to_string(&trials).unwrap();
+    assert_eq!(
+        text.lines().count(),
+        24 * 4 * 10,
+        "24 configurations x 4 modes x 10 trials"
+    );
+    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert!(
+        first["contacts"][0]["wrench"]["time"]
+            .as_array()
+            .is_some_and(|t| t.is_empty()),
+        "written without the wrench windows: {first}"
+    );
+    for (study, file) in [
+        ("estimation", trials),
+        ("cycle", repo("docs/results/chapter4/cycle/cycles.jsonl")),
+    ] {
+        let o = palletwin(&["study", study, "--from", file.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let tables = String::from_utf8_lossy(&o.stdout).into_owned();
+        let rows: Vec<&str> = tables.lines().filter(|l| l.starts_with("| M")).collect();
+        assert!(rows.len() >= 8, "{tables}");
+        for row in rows {
+            assert!(
+                doc.contains(row),
+                "chapter4.md lacks `{row}` of {}",
+                file.display()
+            );
+        }
+    }
+}
+
 #[test]
 fn the_estimation_study_plots_and_exports_its_trials() {
     let _cores = busy();
@@ -947,6 +986,13 @@ fn the_cycle_study_writes_table_4_3() {
     assert!(o.status.success(), "{}", stderr(&o));
     let table = std::fs::read_to_string(&out).unwrap();
     let _ = std::fs::remove_file(&out);
+    // Fig. 4.11's split beside the table.
+    let png = std::fs::read(out.with_extension("png")).expect("the plot beside --out");
+    let _ = std::fs::remove_file(out.with_extension("png"));
+    assert!(
+        png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 5_000,
+        "not a plot"
+    );
     let row = table
         .lines()
         .find(|l| l.starts_with("| M2 |"))

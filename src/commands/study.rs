@@ -69,6 +69,9 @@ pub struct EstimationArgs {
     pub plot: Option<PathBuf>,
     /// Folder for `trials.jsonl`.
     pub export: Option<PathBuf>,
+    /// With `export`: leave out the wrench windows (about 27 kB per contact), keeping what the
+    /// tables and the plot are made of.
+    pub no_wrench: bool,
     /// `I/N`: only these trials (`None`: all, or the Slurm array task's shard).
     pub shard: Option<String>,
     /// Run nothing: tabulate the trials of these `trials.jsonl` files (shards).
@@ -268,7 +271,7 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
                                 *mode,
                                 *seed,
                                 shrink(mode_mass(*mode)),
-                                export.is_some(),
+                                export.is_some() && !args.no_wrench,
                             );
                             if let Some((_, file)) = &journal
                                 && let Ok(line) = serde_json::to_string(&t)
@@ -728,6 +731,8 @@ pub struct CycleArgs {
     pub configs: Option<String>,
     /// The Markdown table.
     pub out: Option<PathBuf>,
+    /// The Fig. 4.11 split as a PNG (`None`: beside `out`, if given).
+    pub plot: Option<PathBuf>,
     /// `I/N`: only these configurations (`None`: all, or the Slurm array task's shard).
     pub shard: Option<String>,
     /// Folder for `cycles.jsonl` (a shard's rows) and `study.json`.
@@ -784,7 +789,159 @@ pub fn cycle(args: &CycleArgs) -> Result<String, Failure> {
     if let Some(p) = &args.out {
         std::fs::write(p, &s).map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
     }
+    if let Some(p) = png_beside(args.plot.as_deref(), args.out.as_deref())? {
+        draw_cycle_split(&p, &rows)
+            .map_err(|e| Failure::Job(format!("--plot {}: {e}", p.display())))?;
+        eprintln!("plot: {}", p.display());
+    }
     Ok(s)
+}
+
+/// The plot's path: `plot`, else `out` with the extension .png; a name that does not end in
+/// .png is refused.
+fn png_beside(plot: Option<&Path>, out: Option<&Path>) -> Result<Option<PathBuf>, Failure> {
+    let Some(path) = plot.map(Path::to_path_buf).or_else(|| {
+        out.map(|o| {
+            let p = o.with_extension("png");
+            if p == o {
+                o.with_extension("plot.png")
+            } else {
+                p
+            }
+        })
+    }) else {
+        return Ok(None);
+    };
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        return Err(Failure::Input(format!(
+            "--plot {}: the plot is a PNG; give a file name ending in .png",
+            path.display()
+        )));
+    }
+    Ok(Some(path))
+}
+
+/// Fig. 4.11 from Table 4.3's rows: per configuration, the cycle time per box split into
+/// detection (when the twin modelled it), estimation and the rest, twin beside thesis (the
+/// thesis' split from Table 4.3's cycle and estimation times; its detection is inside "rest").
+fn draw_cycle_split(path: &Path, rows: &[CycleRow]) -> Result<(), String> {
+    use plotters::prelude::*;
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    // (label, [detection, estimation, rest]) per bar, twin then thesis per configuration.
+    let mut bars: Vec<(String, bool, [f64; 3])> = Vec::new();
+    for r in rows {
+        let Some(cycle) = r.cycle_s else { continue };
+        let detection = r.detection_s.unwrap_or(0.0);
+        let estimation = r.estimation_s.unwrap_or(0.0);
+        bars.push((
+            r.config.clone(),
+            true,
+            [
+                detection,
+                estimation,
+                (cycle - detection - estimation).max(0.0),
+            ],
+        ));
+        if let Some(t) = THESIS_TABLE_4_3.iter().find(|t| t.0 == r.config) {
+            bars.push((r.config.clone(), false, [0.0, t.2, t.1 - t.2]));
+        }
+    }
+    if bars.is_empty() {
+        return Err("no configuration finished a box".into());
+    }
+    let top = bars
+        .iter()
+        .map(|b| b.2.iter().sum::<f64>())
+        .fold(0.0f64, f64::max)
+        * 1.15;
+    let root = BitMapBackend::new(path, (1200, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let n = rows.len() as i32;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Palletization cycle per box, twin (left bar) and thesis (right bar): Fig. 4.11's split",
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((0..2 * n - 1).into_segmented(), 0.0..top)
+        .map_err(e)?;
+    let names: Vec<String> = rows.iter().map(|r| r.config.clone()).collect();
+    // Segment 2k is configuration k in the twin, 2k + 1 in the thesis.
+    let name_at = |v: &SegmentValue<i32>| match v {
+        SegmentValue::CenterOf(i) if i % 2 == 0 => names
+            .get((*i / 2) as usize)
+            .map_or(String::new(), |c| format!("{c} twin")),
+        SegmentValue::CenterOf(_) => "thesis".to_string(),
+        _ => String::new(),
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .max_light_lines(0)
+        .x_labels(2 * n as usize)
+        .x_label_formatter(&name_at)
+        .x_desc("configuration (contact points: Table 4.3)")
+        .y_desc("time per box (s, simulated for the twin)")
+        .axis_desc_style(("sans-serif", 16))
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    let colours = [
+        RGBColor(120, 120, 200),
+        RGBColor(220, 120, 60),
+        RGBColor(150, 150, 150),
+    ];
+    let parts = ["detection", "estimation", "rest of the cycle"];
+    for (part, (colour, name)) in colours.into_iter().zip(parts).enumerate() {
+        let rects: Vec<_> = bars
+            .iter()
+            .filter_map(|(config, twin, split)| {
+                let k = names.iter().position(|c| c == config)? as i32;
+                let i = 2 * k + i32::from(!*twin);
+                let y0: f64 = split[..part].iter().sum();
+                let y1 = y0 + split[part];
+                // The thesis' bars in the same colour, paler (opaque, so no grid shows through).
+                let pale = |c: u8| c + ((255 - c) as f64 * 0.55) as u8;
+                let style = if *twin {
+                    colour.filled()
+                } else {
+                    RGBColor(pale(colour.0), pale(colour.1), pale(colour.2)).filled()
+                };
+                (split[part] > 0.0).then(|| {
+                    let mut r = Rectangle::new(
+                        [
+                            (SegmentValue::Exact(i), y0),
+                            (SegmentValue::Exact(i + 1), y1),
+                        ],
+                        style,
+                    );
+                    // A gap after each configuration's pair.
+                    let (left, right) = if *twin { (10, 1) } else { (1, 10) };
+                    r.set_margin(0, 0, left, right);
+                    r
+                })
+            })
+            .collect();
+        chart
+            .draw_series(rects)
+            .map_err(e)?
+            .label(name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], colour.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)
 }
 
 /// Run the cycles of `args`' configurations (or shard).
