@@ -28,7 +28,9 @@ pub struct Recorder {
     /// Box poses and held flags as last logged: unchanged boxes are not logged again (the
     /// viewer shows the latest value), which keeps a 168-box recording affordable.
     last_boxes: Vec<([f32; 3], [f32; 4], bool)>,
+    /// The joints as the arm was last logged, and as the last tick saw them.
     last_q: Option<robots::Joints>,
+    prev_q: Option<robots::Joints>,
     /// `world_from_mobile_base` as last logged (rack cells).
     last_base: Option<Isometry3<f64>>,
     /// The arm's capsules: chain frame, `frame_from_capsule` (base of the +z capsule), length,
@@ -73,6 +75,9 @@ struct Series {
     held_quaternions: Vec<Quaternion>,
 }
 
+/// The arm's capsules are logged every this many ticks while it moves (100 Hz at 500 Hz
+/// control): 70 % of a tick's data, for a picture no viewer shows faster than 60 Hz.
+const ARM_LOG_EVERY: u64 = 5;
 /// Ticks of signals sent at once (1 s at 500 Hz).
 const SERIES_FLUSH_TICKS: usize = 500;
 
@@ -244,6 +249,7 @@ impl Recorder {
             events_logged: 0,
             last_boxes: Vec::new(),
             last_q: None,
+            prev_q: None,
             last_base: None,
             capsules: Vec::new(),
             series: Series::default(),
@@ -429,8 +435,9 @@ impl Recorder {
         rec.set_time_sequence("tick", tick as i64);
         rec.set_duration_secs("sim_time", twin.sim_time());
         let base = twin.world_from_mobile_base();
+        let base_moved = base.is_some() && self.last_base != base;
         if let Some(b) = base
-            && self.last_base != base
+            && base_moved
         {
             self.last_base = base;
             rec.log(
@@ -440,7 +447,12 @@ impl Recorder {
             // The arm rides on the base: its links move even with still joints.
             self.last_q = None;
         }
-        if self.last_q != Some(obs.q) {
+        // The arm's geometry at 100 Hz while it moves (the signals stay at every tick), and the
+        // tick it comes to rest, so the viewer always ends on the pose it stopped in.
+        let came_to_rest = self.prev_q == Some(obs.q) && !base_moved;
+        let due = tick.is_multiple_of(ARM_LOG_EVERY) || came_to_rest;
+        self.prev_q = Some(obs.q);
+        if self.last_q != Some(obs.q) && due {
             self.last_q = Some(obs.q);
             let frames = twin.link_frames();
             if let Some(f) = frames.last() {
