@@ -868,23 +868,16 @@ fn draw_cycle_split(path: &Path, rows: &[CycleRow]) -> Result<(), String> {
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d((0..2 * n - 1).into_segmented(), 0.0..top)
+        .build_cartesian_2d(0.0..(2 * n) as f64, 0.0..top)
         .map_err(e)?;
     let names: Vec<String> = rows.iter().map(|r| r.config.clone()).collect();
-    // Segment 2k is configuration k in the twin, 2k + 1 in the thesis.
-    let name_at = |v: &SegmentValue<i32>| match v {
-        SegmentValue::CenterOf(i) if i % 2 == 0 => names
-            .get((*i / 2) as usize)
-            .map_or(String::new(), |c| format!("{c} twin")),
-        SegmentValue::CenterOf(_) => "thesis".to_string(),
-        _ => String::new(),
-    };
+    // Unit 2k..2k+1 is configuration k in the twin, 2k+1..2k+2 in the thesis; the bars are
+    // named below the axis by hand (plotters' integer key points overflow on one or two bars).
     chart
         .configure_mesh()
         .disable_x_mesh()
         .max_light_lines(0)
-        .x_labels(2 * n as usize)
-        .x_label_formatter(&name_at)
+        .x_label_formatter(&|_| String::new())
         .x_desc("configuration (contact points: Table 4.3)")
         .y_desc("time per box (s, simulated for the twin)")
         .axis_desc_style(("sans-serif", 16))
@@ -913,17 +906,10 @@ fn draw_cycle_split(path: &Path, rows: &[CycleRow]) -> Result<(), String> {
                     RGBColor(pale(colour.0), pale(colour.1), pale(colour.2)).filled()
                 };
                 (split[part] > 0.0).then(|| {
-                    let mut r = Rectangle::new(
-                        [
-                            (SegmentValue::Exact(i), y0),
-                            (SegmentValue::Exact(i + 1), y1),
-                        ],
-                        style,
-                    );
                     // A gap after each configuration's pair.
-                    let (left, right) = if *twin { (10, 1) } else { (1, 10) };
-                    r.set_margin(0, 0, left, right);
-                    r
+                    let (left, right) = if *twin { (0.1, 0.98) } else { (0.02, 0.9) };
+                    let x = i as f64;
+                    Rectangle::new([(x + left, y0), (x + right, y1)], style)
                 })
             })
             .collect();
@@ -941,6 +927,14 @@ fn draw_cycle_split(path: &Path, rows: &[CycleRow]) -> Result<(), String> {
         .label_font(("sans-serif", 15))
         .draw()
         .map_err(e)?;
+    let font = ("sans-serif", 14).into_font().color(&BLACK);
+    for (k, name) in names.iter().enumerate() {
+        for (offset, text) in [(0.25, format!("{name} twin")), (1.3, "thesis".to_string())] {
+            let (x, y) = chart.backend_coord(&(2.0 * k as f64 + offset, 0.0));
+            root.draw(&Text::new(text, (x, y + 8), font.clone()))
+                .map_err(e)?;
+        }
+    }
     root.present().map_err(e)
 }
 
