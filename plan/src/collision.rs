@@ -431,7 +431,10 @@ impl SelfCollisionPairs {
         samples: usize,
         seed: u64,
     ) -> SelfCollisionPairs {
-        let (bodies, shapes) = robot_bodies(&robot.chain, gripper);
+        let (bodies, mut shapes) = robot_bodies(&robot.chain, gripper);
+        // Capsules and balls grown by the margin: "within the margin" becomes an intersection
+        // test (`RobotShape::within`), cheaper than a distance.
+        shapes.iter_mut().for_each(|s| s.inflate(margin));
         let limits = robot.chain.limits();
         let candidates: Vec<(usize, usize)> = (0..bodies.len())
             .flat_map(|a| (a + 1..bodies.len()).map(move |b| (a, b)))
@@ -440,21 +443,30 @@ impl SelfCollisionPairs {
         let mut hits = vec![0usize; candidates.len()];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut poses = Vec::new();
+        // Each body's shapes that take part in self pairs, listed once.
+        let of_body: Vec<Vec<usize>> = (0..bodies.len())
+            .map(|b| {
+                (0..shapes.len())
+                    .filter(|&i| shapes[i].body == b && shapes[i].role.self_pairs())
+                    .collect()
+            })
+            .collect();
         let colliding_at = |q: &Joints, poses: &mut Vec<Pose>| -> Vec<bool> {
             shape_poses(&robot.chain, &Isometry3::identity(), &shapes, q, poses);
+            // Two shapes whose bounding spheres are more than the margin apart are: the
+            // exact distance is asked only of the others (the same answers, far fewer queries).
+            let within = |i: usize, j: usize| {
+                let (a, b) = (&poses[i].translation, &poses[j].translation);
+                let r = shapes[i].bound + shapes[j].bound + margin;
+                let d2 = (a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2);
+                d2 <= r * r && shapes[i].within(&poses[i], &shapes[j].shape, &poses[j], margin)
+            };
             candidates
                 .iter()
                 .map(|&(a, b)| {
-                    shapes.iter().enumerate().any(|(i, si)| {
-                        si.body == a
-                            && si.role.self_pairs()
-                            && shapes.iter().enumerate().any(|(j, sj)| {
-                                sj.body == b
-                                    && sj.role.self_pairs()
-                                    && pair_distance(&poses[i], &si.shape, &poses[j], &sj.shape)
-                                        <= margin
-                            })
-                    })
+                    of_body[a]
+                        .iter()
+                        .any(|&i| of_body[b].iter().any(|&j| within(i, j)))
                 })
                 .collect()
         };
