@@ -76,7 +76,7 @@ struct Series {
 }
 
 /// The arm's capsules are logged every this many ticks while it moves (100 Hz at 500 Hz
-/// control): 70 % of a tick's data, for a picture no viewer shows faster than 60 Hz.
+/// control): most of a tick's data by size, for a picture no viewer shows faster than 60 Hz.
 const ARM_LOG_EVERY: u64 = 5;
 /// Ticks of signals sent at once (1 s at 500 Hz).
 const SERIES_FLUSH_TICKS: usize = 500;

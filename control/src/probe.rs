@@ -144,8 +144,9 @@ pub enum ProbePush {
 
 impl ProbePush {
     /// Force mode with a 40 N press: the admittance (2 mm/s per newton of error, robots::force)
-    /// keeps the tool at the 10 mm/s push speed until the contact takes 35 N, beyond what
-    /// either torque threshold needs on the cell's lever (physics-model.md §1.4).
+    /// keeps the tool at the 10 mm/s push speed until the contact takes 35 N. The contact sits
+    /// about 0.2 m below the flange (the cup plane 0.1 m down, the peg's rim half a 0.2 m box
+    /// below it), so the 1 and 3 N m thresholds fire near 5 and 15 N, well before.
     pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 40.0 };
 
     /// Parse `line` or `force-mode` (CLI and reports).

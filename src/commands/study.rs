@@ -98,32 +98,6 @@ fn check_writable(flag: &str, path: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-/// The plot's path: `--plot`, else the tables' path with the extension `.png`.
-fn plot_path(args: &EstimationArgs) -> Result<Option<PathBuf>, Failure> {
-    let Some(path) = args.plot.clone().or_else(|| {
-        args.out.as_ref().map(|o| {
-            let p = o.with_extension("png");
-            if &p == o {
-                o.with_extension("plot.png")
-            } else {
-                p
-            }
-        })
-    }) else {
-        return Ok(None);
-    };
-    let png = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if !png {
-        return Err(Failure::Input(format!(
-            "--plot {}: the plot is a PNG; give a file name ending in .png",
-            path.display()
-        )));
-    }
-    Ok(Some(path))
-}
-
 /// Run the study; write the Markdown tables to `out` (and return them), the plot, the data set.
 pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
     let trials = args.trials;
@@ -131,7 +105,7 @@ pub fn estimation(args: &EstimationArgs) -> Result<String, Failure> {
     if trials == 0 {
         return Err(Failure::Input("--trials: at least 1".into()));
     }
-    let plot = plot_path(args)?;
+    let plot = png_beside(args.plot.as_deref(), args.out.as_deref())?;
     if !args.from.is_empty() {
         return estimation_from(args, out, plot.as_deref());
     }
@@ -780,6 +754,8 @@ pub fn cycle(args: &CycleArgs) -> Result<String, Failure> {
     if let Some(p) = &args.out {
         check_writable("--out", p)?;
     }
+    // A bad --plot is refused before the cycles run.
+    let plot = png_beside(args.plot.as_deref(), args.out.as_deref())?;
     let rows = if args.from.is_empty() {
         run_cycles(args)?
     } else {
@@ -789,7 +765,7 @@ pub fn cycle(args: &CycleArgs) -> Result<String, Failure> {
     if let Some(p) = &args.out {
         std::fs::write(p, &s).map_err(|e| Failure::Input(format!("--out {}: {e}", p.display())))?;
     }
-    if let Some(p) = png_beside(args.plot.as_deref(), args.out.as_deref())? {
+    if let Some(p) = plot {
         draw_cycle_split(&p, &rows)
             .map_err(|e| Failure::Job(format!("--plot {}: {e}", p.display())))?;
         eprintln!("plot: {}", p.display());
