@@ -504,6 +504,41 @@ impl SelfCollisionPairs {
     }
 }
 
+/// A sphere's centre in its frame and its radius (m).
+pub type SphereAt = (Vector3<f64>, f64);
+
+/// The fast stage's geometry as plain data: what another checker needs to test the same
+/// spheres against the same boxes (`scripts/ompl_side_by_side.py` gives it to OMPL). Frame k
+/// is `world_from_base * prod(origin_i * rot(axis_i, q_i))` over joints i < k, as
+/// [`robots::KinematicChain`] places it; frame `DOF + 1` is frame `DOF` times the flange
+/// offset.
+#[derive(Debug, Clone)]
+pub struct SphereModel {
+    /// `world_from_base` (frame 0).
+    pub world_from_base: Isometry3<f64>,
+    /// `previous_frame_from_joint_frame` at q = 0, per joint.
+    pub joint_origins: [Isometry3<f64>; DOF],
+    /// Rotation axis of each joint in its own frame.
+    pub joint_axes: [Vector3<f64>; DOF],
+    /// `last_joint_frame_from_flange`.
+    pub flange_offset: Isometry3<f64>,
+    /// Per robot primitive (link capsule, gripper part, held box): its frame and its spheres
+    /// (centre in that frame, radius), whose union holds the primitive.
+    pub prims: Vec<(usize, Vec<SphereAt>)>,
+    /// Per primitive, parallel to `prims`: for a cuboid (gripper part, held box),
+    /// `frame_from_box` and its half extents, for a checker that tests boxes exactly.
+    pub cuboids: Vec<Option<(Isometry3<f64>, Vector3<f64>)>>,
+    /// The primitives tested against the environment (those that move with the arm).
+    pub environment_prims: Vec<usize>,
+    /// The primitive pairs tested against each other (the checked self pairs').
+    pub self_pairs: Vec<(usize, usize)>,
+    /// The enabled solids as boxes: `world_from_box` and half extents (a cylinder as the
+    /// square prism that holds it).
+    pub boxes: Vec<(Isometry3<f64>, Vector3<f64>)>,
+    /// Clearance every test keeps (m).
+    pub margin: f64,
+}
+
 /// Robot + end effector + held box against a scene and against itself.
 #[derive(Debug, Clone)]
 pub struct CollisionModel {
@@ -1048,6 +1083,55 @@ impl CollisionModel {
             .iter()
             .map(|&(a, b)| (self.bodies[a].name.clone(), self.bodies[b].name.clone()))
             .collect()
+    }
+    /// The fast stage's spheres, frames and boxes as plain data ([`SphereModel`]).
+    pub fn sphere_model(&self) -> SphereModel {
+        let fast = &self.fast;
+        let chain = &self.chain;
+        let mut self_pairs = Vec::new();
+        for &(a, b) in &self.self_pairs {
+            let (la, lb) = self.pair_shapes(a, b);
+            for &i in la {
+                for &j in lb {
+                    self_pairs.push((i, j));
+                }
+            }
+        }
+        SphereModel {
+            world_from_base: self.world_from_base,
+            joint_origins: std::array::from_fn(|i| chain.joints[i].origin),
+            joint_axes: std::array::from_fn(|i| chain.joints[i].axis.into_inner()),
+            flange_offset: chain.flange_offset,
+            prims: fast
+                .prims
+                .iter()
+                .map(|p| {
+                    let spheres = fast.spheres[p.spheres.clone()]
+                        .iter()
+                        .map(|s| (s.centre, s.radius))
+                        .collect();
+                    (p.frame, spheres)
+                })
+                .collect(),
+            cuboids: self
+                .shapes
+                .iter()
+                .map(|s| {
+                    s.shape
+                        .as_cuboid()
+                        .map(|c| (s.mount_from_shape, vec3(c.half_extents)))
+                })
+                .collect(),
+            environment_prims: self.environment_prims().collect(),
+            self_pairs,
+            boxes: self
+                .env
+                .iter()
+                .filter(|e| e.enabled)
+                .map(|e| (pose_to_isometry(&e.pose), box_half_extents(&e.shape)))
+                .collect(),
+            margin: self.margin,
+        }
     }
 
     /// Names of the robot's bodies (links with collision geometry, `gripper`, `held box`).

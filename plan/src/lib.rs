@@ -28,7 +28,7 @@ pub mod tamp;
 pub mod timing;
 
 pub use cartesian::{LineConfig, check_line, line_states, straight_line};
-pub use collision::{CollisionModel, FLOOR, HELD_BOX, HeldBox, SelfCollisionPairs};
+pub use collision::{CollisionModel, FLOOR, HELD_BOX, HeldBox, SelfCollisionPairs, SphereModel};
 pub use constraint::UprightConstraint;
 pub use error::PlanError;
 pub use rrt::{

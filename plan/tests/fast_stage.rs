@@ -202,3 +202,92 @@ fn the_fast_stage_is_conservative_in_the_cart_and_table_cells() {
         assert!(t.exact_free > 10, "{label}: {} free", t.exact_free);
     }
 }
+
+/// `CollisionModel::sphere_model` hands another checker (scripts/ompl_side_by_side.py) the fast
+/// stage's geometry: its frames, placed from the exported chain, put the flange where the
+/// robot's chain does; and whenever the exported spheres are all clear of the exported boxes and
+/// of each other's (self pairs) by the margin, the exact model finds no pair within it.
+#[test]
+fn the_exported_sphere_model_places_the_robot_and_holds_its_shapes() {
+    use nalgebra::{Translation3, UnitQuaternion};
+    let cell = DepalCell::new(&DepalSpec::BENCHMARK_CELL, &DepalOptions::default()).unwrap();
+    let target = cell.first_target().unwrap();
+    let home = cell.home().unwrap();
+    let mut model = cell.planning_model(target).unwrap();
+    model.hold_box(HeldBox {
+        flange_from_box: Isometry3::translation(0.0, 0.0, 0.25),
+        size: Vector3::new(0.3, 0.2, 0.24),
+    });
+    let m = model.sphere_model();
+    assert_eq!(m.prims.len(), m.cuboids.len());
+    assert!(
+        m.cuboids.iter().filter(|c| c.is_some()).count() >= 1,
+        "the held box is a cuboid"
+    );
+    assert!(!m.boxes.is_empty() && !m.self_pairs.is_empty());
+    let limits = cell.robot.chain.limits();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut sphere_free, mut exact_free) = (0, 0);
+    for k in 0..600 {
+        let q: Joints = std::array::from_fn(|i| {
+            if k % 2 == 0 {
+                home[i] + rng.random_range(-0.6..0.6)
+            } else {
+                rng.random_range(limits[i].lower..limits[i].upper)
+            }
+        });
+        let mut frames = vec![m.world_from_base];
+        for i in 0..robots::DOF {
+            let turn = UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(m.joint_axes[i]),
+                q[i],
+            );
+            let next = frames[i]
+                * m.joint_origins[i]
+                * Isometry3::from_parts(Translation3::identity(), turn);
+            frames.push(next);
+        }
+        frames.push(frames[robots::DOF] * m.flange_offset);
+        let want = m.world_from_base * cell.robot.chain.flange_pose(&q);
+        assert!(
+            (frames[robots::DOF + 1].translation.vector - want.translation.vector).norm() < 1e-9
+        );
+        let placed: Vec<Vec<(Vector3<f64>, f64)>> = m
+            .prims
+            .iter()
+            .map(|(f, spheres)| {
+                spheres
+                    .iter()
+                    .map(|(c, r)| (frames[*f].transform_point(&(*c).into()).coords, *r))
+                    .collect()
+            })
+            .collect();
+        let env_clear = m.environment_prims.iter().all(|&i| {
+            placed[i].iter().all(|(c, r)| {
+                m.boxes.iter().all(|(pose, half)| {
+                    let local = pose.inverse_transform_point(&(*c).into()).coords;
+                    let out = local.abs() - half;
+                    out.map(|v| v.max(0.0)).norm() > r + m.margin
+                })
+            })
+        });
+        let self_clear = m.self_pairs.iter().all(|&(i, j)| {
+            placed[i].iter().all(|(ci, ri)| {
+                placed[j]
+                    .iter()
+                    .all(|(cj, rj)| (ci - cj).norm() > ri + rj + m.margin)
+            })
+        });
+        let exact = model.collisions(&q).is_empty();
+        if env_clear && self_clear {
+            sphere_free += 1;
+            assert!(
+                exact,
+                "the exported spheres clear {q:?}, the exact model does not"
+            );
+        }
+        exact_free += usize::from(exact);
+    }
+    eprintln!("exported spheres clear {sphere_free} of {exact_free} free configurations");
+    assert!(sphere_free > 0);
+}
