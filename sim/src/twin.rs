@@ -937,16 +937,20 @@ impl Twin {
             // re-processes it (168 boxes every tick cost the rack episode a tenth of its time).
             let body = &self.world.bodies[b.body];
             let p = to_iso(body.position());
+            let offset = p.translation.vector - world_from_deposit.translation.vector;
+            // Most boxes are nowhere near the spot: the position first, the rest only there.
+            if offset.xy().norm() >= DELIVERY_XY {
+                continue;
+            }
             let at_rest =
                 body.linvel().length() < REST_SPEED && body.angvel().length() < REST_SPEED;
-            let offset = p.translation.vector - world_from_deposit.translation.vector;
             // The lowest point of the box above the base top (any orientation).
             let r = p.rotation.to_rotation_matrix();
             let half_height: f64 = (0..3)
                 .map(|k| r.matrix()[(2, k)].abs() * b.size[k] / 2.0)
                 .sum();
             let bottom = p.translation.z - half_height - base_top;
-            if at_rest && offset.xy().norm() < DELIVERY_XY && bottom.abs() < DELIVERY_Z {
+            if at_rest && bottom.abs() < DELIVERY_Z {
                 take_out(&mut self.world, b);
                 taken.push(b.name.clone());
             }
@@ -1369,6 +1373,29 @@ impl Twin {
                 active.push(to_vector3(body.position().translation));
             }
         }
+        // Each box's squared distance to the nearest active point: 168 boxes times ~15 points
+        // every step. Squared (a square root per pair was a tenth of an idle rack's step,
+        // perf), and boxes in the inner loop over plain arrays, which the compiler turns into
+        // vector instructions (the same minimum of the same numbers as point by point).
+        let (mut xs, mut ys, mut zs) = (
+            Vec::with_capacity(self.boxes.len()),
+            Vec::with_capacity(self.boxes.len()),
+            Vec::with_capacity(self.boxes.len()),
+        );
+        for b in &self.boxes {
+            let t = self.world.bodies[b.body].position().translation;
+            xs.push(f64::from(t.x));
+            ys.push(f64::from(t.y));
+            zs.push(f64::from(t.z));
+        }
+        let mut nearest = vec![f64::INFINITY; self.boxes.len()];
+        for a in &active {
+            for (((m, x), y), z) in nearest.iter_mut().zip(&xs).zip(&ys).zip(&zs) {
+                let (dx, dy, dz) = (x - a.x, y - a.y, z - a.z);
+                let d = dx * dx + dy * dy + dz * dz;
+                *m = if d < *m { d } else { *m };
+            }
+        }
         for (i, b) in self.boxes.iter().enumerate() {
             if b.taken {
                 continue;
@@ -1376,13 +1403,7 @@ impl Twin {
             // Read through `&`, changed through `&mut` only when something changes: a `&mut`
             // access marks a body or collider modified, and Rapier re-processes it that step.
             let body = &self.world.bodies[b.body];
-            let p = to_vector3(body.position().translation);
-            // Squared distances: 168 boxes times ~15 points every step, and a square root per
-            // pair was a tenth of an idle rack's step (perf).
-            let d2 = active
-                .iter()
-                .map(|a| (a - p).norm_squared())
-                .fold(f64::INFINITY, |m, x| if x < m { x } else { m });
+            let d2 = nearest[i];
             // A frozen box leaves the arm's collision filter too: the arm is never near one
             // (that is what thaws it), and kinematic-fixed pairs would cost a narrow-phase
             // test per arm part and box every step.
@@ -1524,6 +1545,11 @@ impl Twin {
     fn check_divergence(&self) -> Result<(), RobotError> {
         for b in &self.boxes {
             let body = &self.world.bodies[b.body];
+            // A fixed box (frozen at rest, or taken) does not move: it was checked while it
+            // could.
+            if body.is_fixed() {
+                continue;
+            }
             let p = body.position();
             if !p.is_finite()
                 || !body.linvel().is_finite()
