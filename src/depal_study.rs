@@ -538,18 +538,19 @@ pub fn run_rows(
     specs: &[DepalSpec],
     opts: &DepalOptions,
     threads: usize,
-    done: &(dyn Fn(&StudyRow) + Sync),
+    done: &(dyn Fn(&StudyRow, &[crate::depal_boxes::BoxRow]) + Sync),
 ) -> Result<Vec<StudyRow>, String> {
-    run_parallel(
+    let rows = run_parallel(
         specs,
         threads,
         |spec| {
             plan::depal::run(spec, opts)
-                .map(|r| StudyRow::from_result(&r))
+                .map(|r| (StudyRow::from_result(&r), crate::depal_boxes::box_rows(&r)))
                 .map_err(|e| format!("{}: {e}", spec.label()))
         },
-        done,
-    )
+        &|(row, boxes): &(StudyRow, Vec<crate::depal_boxes::BoxRow>)| done(row, boxes),
+    )?;
+    Ok(rows.into_iter().map(|(row, _)| row).collect())
 }
 
 /// `row` of every spec on `threads` threads (a local rayon pool), in the order of `specs`;

@@ -251,7 +251,9 @@ enum TampCommand {
 #[derive(Debug, Subcommand)]
 enum StudyCommand {
     /// Chapter 1: depalletization over the thesis grid (cobot, mount, policy, pallet, h, d) on
-    /// every core; writes runs.csv, tables.md (Tables 1.2-1.5) and Figs. 1.10-1.14 to --out.
+    /// every core; writes runs.csv, boxes.csv (every box of every run: where it stood, whether
+    /// and how it came off, its failures), tables.md (Tables 1.2-1.5) and Figs. 1.10-1.14 to
+    /// --out.
     Depal(commands::depal::DepalArgs),
     /// Chapter 2: the TAMP experiments (planner comparison, unlimited space, hyperparameter
     /// grids, scalability); writes runs.csv, tables.md and Figs. 2.10-2.15 to --out.

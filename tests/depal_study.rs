@@ -160,6 +160,11 @@ fn study_depal_writes_the_same_rows_on_any_thread_count_and_shards_merge_back() 
     assert!(stdout(&o).contains("2 runs from 2 files"), "{}", stdout(&o));
     assert_eq!(deterministic_columns(&merged.join("runs.csv")), rows);
     assert!(merged.join("tables.md").exists() && merged.join("fig1_10_hc.png").exists());
+    // The shards' boxes merge into the one-thread study's boxes.csv, byte for byte.
+    assert_eq!(
+        std::fs::read_to_string(merged.join("boxes.csv")).unwrap(),
+        std::fs::read_to_string(one.join("boxes.csv")).unwrap()
+    );
 
     // A run twice is refused, naming the file.
     let o = palletwin(&[
@@ -482,6 +487,20 @@ fn an_interrupted_study_resumes_from_its_journal() {
         format!("{}\n{}\n", lines[0], lines[1]),
     )
     .unwrap();
+    // Its box journal, the first run's boxes.
+    let full_boxes = std::fs::read_to_string(full.join("boxes.csv")).unwrap();
+    let first_run: Vec<&str> = full_boxes
+        .lines()
+        .enumerate()
+        .filter(|(i, l)| *i == 0 || l.contains(",0.5,0.5,"))
+        .map(|(_, l)| l)
+        .collect();
+    assert!(first_run.len() > 1, "{full_boxes}");
+    std::fs::write(
+        resumed.join("boxes.partial-max2.csv"),
+        first_run.join("\n") + "\n",
+    )
+    .unwrap();
     let o = depal(&["--threads", "1"], &resumed);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
@@ -502,6 +521,12 @@ fn an_interrupted_study_resumes_from_its_journal() {
         deterministic_columns(&resumed.join("runs.csv"))
     );
     assert!(!resumed.join(journal_name).exists());
+    // Every box of both runs, the resumed one's from its journal.
+    assert_eq!(
+        std::fs::read_to_string(resumed.join("boxes.csv")).unwrap(),
+        full_boxes
+    );
+    assert!(!resumed.join("boxes.partial-max2.csv").exists());
     // Rows of another selection are never dropped: the journal stays.
     let other = dir.join("other");
     std::fs::create_dir_all(&other).unwrap();
@@ -561,4 +586,57 @@ fn a_study_does_not_overwrite_the_runs_of_another_selection() {
         before
     );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `boxes.csv` holds every box of every run: the runs' extracted boxes in order, each box's
+/// failures adding up to its run's failure columns, and no journal left behind.
+#[test]
+fn study_depal_writes_every_box_of_every_run_beside_runs_csv() {
+    let dir = temp_dir("depal-boxes");
+    let o = depal(&["--threads", "2"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let runs = palletwin::depal_study::read_rows(&dir.join("runs.csv")).unwrap();
+    let boxes = palletwin::depal_boxes::read_rows(&dir.join("boxes.csv")).unwrap();
+    assert_eq!(runs.len(), 2);
+    for run in &runs {
+        let mine: Vec<_> = boxes.iter().filter(|b| b.spec() == run.spec()).collect();
+        assert_eq!(
+            mine.len(),
+            run.boxes_total,
+            "one row per box of {:?}",
+            run.spec()
+        );
+        let mut orders: Vec<usize> = mine.iter().filter_map(|b| b.order).collect();
+        orders.sort_unstable();
+        assert_eq!(orders, (0..run.boxes_extracted).collect::<Vec<_>>());
+        for b in &mine {
+            assert_eq!(b.outcome == "extracted", b.order.is_some(), "{b:?}");
+            assert_eq!(b.side.is_some(), b.order.is_some(), "{b:?}");
+            assert!(b.outcome == "not_attempted" || b.attempts >= 1, "{b:?}");
+        }
+        let failures = |f: fn(&palletwin::depal_boxes::BoxRow) -> usize| -> usize {
+            mine.iter().map(|b| f(b)).sum()
+        };
+        assert_eq!(
+            [
+                failures(|b| b.fail_no_grasp_ik),
+                failures(|b| b.fail_grasp_in_collision),
+                failures(|b| b.fail_approach),
+                failures(|b| b.fail_retreat),
+                failures(|b| b.fail_deposit),
+                failures(|b| b.fail_pick),
+                failures(|b| b.fail_transport),
+            ],
+            run.failures()
+        );
+        // Rows and columns within each layer start at 0.
+        assert!(mine.iter().any(|b| b.row == 0) && mine.iter().any(|b| b.column == 0));
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("partial"))
+        .collect();
+    assert!(left.is_empty(), "journals left: {left:?}");
 }

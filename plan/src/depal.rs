@@ -355,6 +355,29 @@ pub struct DepalResult {
     pub failures: [usize; 7],
     /// Wall time inside the pick and transport searches, by outcome: where a run's time goes.
     pub search_times: SearchTimes,
+    /// What became of each box, in scene order.
+    pub boxes: Vec<BoxFate>,
+}
+
+/// What became of one box in a run: where it stood and how its attempts went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxFate {
+    /// The box (`rack/27`).
+    pub name: String,
+    /// Layer (0 = bottom).
+    pub layer: usize,
+    /// Row: the rank of its centre's distance behind the load's front among the distinct
+    /// centre positions (to the millimetre) of its layer's boxes, 0 at the front. Interlocked
+    /// patterns (boxes turned in the inner rows) give more ranks than rows of boxes.
+    pub row: usize,
+    /// Column: the same rank along the rack (world y, lowest first).
+    pub column: usize,
+    /// Times it was the chosen target (`DepalCell::next_extraction`'s attempts on it).
+    pub attempts: usize,
+    /// Its failed grasp sides and candidates by stage, in `FailureStage::ALL` order.
+    pub failures: [usize; 7],
+    /// Its place in the extraction order and the grasped face, when it was extracted.
+    pub extracted: Option<(usize, GraspSide)>,
 }
 
 /// Wall time (s) spent in the RRT-Connect searches of a run, by search and outcome. The rest
@@ -873,8 +896,45 @@ impl DepalCell {
                     .then(|| "no collision-free initial configuration".into()),
                 failures: [0; 7],
                 search_times: SearchTimes::default(),
+                boxes: self.box_places(),
             },
         }
+    }
+
+    /// Every box's layer, row and column, nothing attempted yet.
+    fn box_places(&self) -> Vec<BoxFate> {
+        let boxes = &self.scene.boxes;
+        let layers: Vec<usize> = boxes.iter().map(|b| self.layer_of(b)).collect();
+        // Distinct coordinates of a layer's box centres, to the millimetre.
+        let mm = |v: f64| (v * 1000.0).round() as i64;
+        let rank = |layer: usize, axis: usize, v: f64| {
+            let mut seen: Vec<i64> = boxes
+                .iter()
+                .zip(&layers)
+                .filter(|(_, l)| **l == layer)
+                .map(|(o, _)| mm(o.world_from_box.translation.vector[axis]))
+                .collect();
+            seen.sort_unstable();
+            seen.dedup();
+            seen.iter().position(|&x| x == mm(v)).unwrap_or(0)
+        };
+        // The load's front faces the robot, towards -x (`retreat_moves` pulls out along -x).
+        boxes
+            .iter()
+            .zip(&layers)
+            .map(|(b, &layer)| {
+                let t = b.world_from_box.translation.vector;
+                BoxFate {
+                    name: b.name.clone(),
+                    layer,
+                    row: rank(layer, 0, t.x),
+                    column: rank(layer, 1, t.y),
+                    attempts: 0,
+                    failures: [0; 7],
+                    extracted: None,
+                }
+            })
+            .collect()
     }
 
     /// Steps 1-4 of the pipeline until one box is extracted: the closest available box is
@@ -910,13 +970,17 @@ impl DepalCell {
                 &mut state.result.search_times,
             );
             state.result.collision_checks += checks;
+            let fate = &mut state.result.boxes[target];
+            fate.attempts += 1;
             for f in failures {
                 state.result.failures[f as usize] += 1;
+                fate.failures[f as usize] += 1;
             }
             match outcome {
                 Some(extraction) => {
                     let planning_time_s = t.elapsed().as_secs_f64();
                     let b = &boxes[target];
+                    let extraction_side = extraction.side;
                     state.result.extracted.push(BoxRecord {
                         name: b.name.clone(),
                         layer: self.layer_of(b),
@@ -926,6 +990,8 @@ impl DepalCell {
                         motion_time_s: self.motion_time(&extraction),
                         extraction,
                     });
+                    state.result.boxes[target].extracted =
+                        Some((state.result.extracted.len() - 1, extraction_side));
                     state.removed[target] = true;
                     state.unavailable.iter_mut().for_each(|u| *u = false);
                     return state.result.extracted.last();

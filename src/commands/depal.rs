@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use palletwin::depal_boxes;
 use palletwin::depal_study::{self as study, Selection, StudyRow};
 use plan::depal::{DepalCell, DepalOptions, DepalSpec, Memo};
 use serde_json::json;
@@ -372,6 +373,8 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     // Finished runs go to the journal at once; a rerun with the same --out resumes from it.
     let (journal, done_before) =
         study::Journal::open(&journal_path).map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    let (box_journal, _) = depal_boxes::Journal::open(&depal_boxes::journal_path(&journal_path))
+        .map_err(|e| Failure::Input(format!("--out: {e}")))?;
     let study::Resume {
         rows: resumed,
         todo,
@@ -390,8 +393,8 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     }
     let journal_error = std::sync::Mutex::new(None::<String>);
     let t0 = Instant::now();
-    let new_rows = study::run_rows(&todo, &opts, threads, &|row| {
-        if let Err(e) = journal.append(row) {
+    let new_rows = study::run_rows(&todo, &opts, threads, &|row, boxes| {
+        if let Err(e) = box_journal.append(boxes).and_then(|()| journal.append(row)) {
             journal_error
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
@@ -409,9 +412,23 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     study::sort_like(&mut rows, &specs);
     let outputs = study::write_outputs(&dir, &rows, &preamble(args, specs.len()))
         .map_err(|e| Failure::Input(format!("--out: {e}")))?;
-    // runs.csv now holds every run of the selection: the journal has done its job, unless it
-    // holds rows of another selection or could not be written completely (then it is kept:
-    // nothing is lost).
+    // The boxes of the same runs, from the box journal (this session's runs and the resumed
+    // ones; a journal from before boxes.csv existed has none for its runs).
+    let journal_boxes = depal_boxes::read_rows(box_journal.path())
+        .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    let (box_rows, without_boxes) = depal_boxes::select(journal_boxes, &specs);
+    depal_boxes::write_rows(&dir.join("boxes.csv"), &box_rows)
+        .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    if !without_boxes.is_empty() {
+        eprintln!(
+            "study depal: boxes.csv lacks {} of the {} runs (resumed from a journal without their boxes)",
+            without_boxes.len(),
+            specs.len()
+        );
+    }
+    // runs.csv now holds every run of the selection: the journals have done their job, unless
+    // they hold rows of another selection or could not be written completely (then they are
+    // kept: nothing is lost).
     match journal_error
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
@@ -422,10 +439,16 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
             journal.path().display()
         ),
         None => {
-            let path = journal.path().to_path_buf();
+            let paths = [
+                journal.path().to_path_buf(),
+                box_journal.path().to_path_buf(),
+            ];
             drop(journal);
-            std::fs::remove_file(&path)
-                .map_err(|e| Failure::Input(format!("--out: {}: {e}", path.display())))?;
+            drop(box_journal);
+            for path in paths {
+                std::fs::remove_file(&path)
+                    .map_err(|e| Failure::Input(format!("--out: {}: {e}", path.display())))?;
+            }
         }
     }
     Ok(report(
@@ -708,6 +731,34 @@ pub fn merge(args: &MergeArgs) -> Result<String, Failure> {
         &format!("`palletwin study merge` of {}.", files.join(", ")),
     )
     .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+    // The boxes.csv beside each runs.csv, merged the same way (a study made before boxes.csv
+    // existed has none).
+    let beside: Vec<PathBuf> = args
+        .files
+        .iter()
+        .map(|f| f.with_file_name("boxes.csv"))
+        .collect();
+    if beside.iter().all(|b| b.exists()) {
+        let mut all = Vec::new();
+        for b in &beside {
+            all.extend(depal_boxes::read_rows(b).map_err(Failure::Input)?);
+        }
+        let specs: Vec<DepalSpec> = rows.iter().map(StudyRow::spec).collect();
+        let (boxes, missing) = depal_boxes::select(all, &specs);
+        depal_boxes::write_rows(&args.out.join("boxes.csv"), &boxes)
+            .map_err(|e| Failure::Input(format!("--out: {e}")))?;
+        if !missing.is_empty() {
+            eprintln!(
+                "study merge: boxes.csv lacks {} of the {} runs",
+                missing.len(),
+                specs.len()
+            );
+        }
+    } else {
+        eprintln!(
+            "study merge: not every runs.csv has a boxes.csv beside it; no boxes.csv written"
+        );
+    }
     Ok(report(
         &outputs,
         &format!(
