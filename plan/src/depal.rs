@@ -179,6 +179,21 @@ pub struct DepalOptions {
     /// How the planners check edges (the plans are the same either way; see
     /// [`EdgeValidation`]).
     pub edge_validation: EdgeValidation,
+    /// Where on a box's top face the gripper may go. The thesis places the end effector
+    /// "against the top surface of the box" (§1.3.2) and does not say where on it.
+    pub top_grasp: TopGrasp,
+}
+
+/// Where on a box's top face the gripper is placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TopGrasp {
+    /// At the face's centre (the study's setting, as its committed results were made).
+    #[default]
+    Centre,
+    /// The centre's candidates first, then those of a point as near the face's front edge
+    /// (towards the load's front, world -x) as keeps the vacuum block's 0.1 m footprint on the
+    /// face, within the candidates tried per side.
+    CentreThenFront,
 }
 
 /// The held box as the transport checks it: as a compliant cup carries it.
@@ -234,6 +249,7 @@ impl Default for DepalOptions {
             transport_box: None,
             deposit_clearance: 0.01,
             edge_validation: EdgeValidation::default(),
+            top_grasp: TopGrasp::Centre,
         }
     }
 }
@@ -1453,8 +1469,9 @@ impl DepalCell {
         result
     }
 
-    /// Grasp configurations for `side` of `b`: the TCP at the face centre, its z into the box,
-    /// four turns about the normal; every IK solution, nearest `home` first.
+    /// Grasp configurations for `side` of `b`: the TCP at the face centre (and, for the top
+    /// face with [`TopGrasp::CentreThenFront`], then near its front edge), its z into the box,
+    /// four turns about the normal; every IK solution, nearest `home` first at each point.
     fn grasps(&self, scene: &Scene, b: &SceneBox, side: GraspSide, home: &Joints) -> Vec<Grasp> {
         let n = side.normal();
         let rot = b.world_from_box.rotation;
@@ -1471,6 +1488,38 @@ impl DepalCell {
         };
         let z = -n;
         let base_from_world = scene.world_from_robot_base.inverse();
+        let mut points = vec![face_centre];
+        if side == GraspSide::Top && self.opts.top_grasp == TopGrasp::CentreThenFront {
+            // The box's half extent along world x, less the block's half footprint.
+            let local_x = rot.inverse() * Vector3::x();
+            let half_x =
+                local_x.x.abs() * half.x + local_x.y.abs() * half.y + local_x.z.abs() * half.z;
+            let inset = half_x - robots::gripper::VACUUM_BLOCK_SIZE[0] / 2.0;
+            if inset > 0.001 {
+                points.push(face_centre - Vector3::x() * inset);
+            }
+        }
+        let mut all = Vec::new();
+        for point in points {
+            let mut out = self.grasps_at(b, side, &point, &u, &z, &base_from_world);
+            out.sort_by(|a, b| joint_distance(&a.q, home).total_cmp(&joint_distance(&b.q, home)));
+            all.extend(out);
+        }
+        all
+    }
+
+    /// The grasps of `side` of `b` with the TCP at `point` (world), its z along `z`, turned
+    /// four ways from `u` about it: every IK solution.
+    fn grasps_at(
+        &self,
+        b: &SceneBox,
+        side: GraspSide,
+        point: &Vector3<f64>,
+        u: &Vector3<f64>,
+        z: &Vector3<f64>,
+        base_from_world: &Isometry3<f64>,
+    ) -> Vec<Grasp> {
+        let (u, z, n) = (*u, *z, -*z);
         let mut out = Vec::new();
         for turn in 0..4 {
             let x = UnitQuaternion::from_axis_angle(
@@ -1480,7 +1529,7 @@ impl DepalCell {
             let y = z.cross(&x);
             let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
             let world_from_tcp = Isometry3::from_parts(
-                Translation3::from(face_centre),
+                Translation3::from(*point),
                 UnitQuaternion::from_rotation_matrix(&r),
             );
             let tcp_from_box = world_from_tcp.inverse() * b.world_from_box;
@@ -1497,7 +1546,6 @@ impl DepalCell {
                 });
             }
         }
-        out.sort_by(|a, b| joint_distance(&a.q, home).total_cmp(&joint_distance(&b.q, home)));
         out
     }
 
@@ -1736,6 +1784,58 @@ mod tests {
             world_from_box: Isometry3::translation(x, 0.0, z),
             source: "test".into(),
         }
+    }
+
+    #[test]
+    fn the_front_top_grasps_follow_the_centre_ones_with_the_block_on_the_face() {
+        let spec = DepalSpec::BENCHMARK_CELL;
+        let centre = DepalCell::new(&spec, &DepalOptions::default()).unwrap();
+        let opts = DepalOptions {
+            top_grasp: TopGrasp::CentreThenFront,
+            ..DepalOptions::default()
+        };
+        let front = DepalCell::new(&spec, &opts).unwrap();
+        let home = centre.home().unwrap();
+        // A box of the top layer, whose top face is free.
+        let top = centre
+            .scene
+            .boxes
+            .iter()
+            .max_by(|a, b| {
+                a.world_from_box
+                    .translation
+                    .z
+                    .total_cmp(&b.world_from_box.translation.z)
+            })
+            .unwrap();
+        let a = centre.grasps(&centre.scene, top, GraspSide::Top, &home);
+        let b = front.grasps(&front.scene, top, GraspSide::Top, &home);
+        assert!(
+            !a.is_empty() && b.len() > a.len(),
+            "{} then {}",
+            a.len(),
+            b.len()
+        );
+        // The centre's candidates first, in the same order.
+        assert!(a.iter().zip(&b).all(|(x, y)| x.q == y.q));
+        // The others hold the box behind the TCP: its centre lies along world +x from the
+        // TCP by the box's half depth less the block's half footprint.
+        for g in &b[a.len()..] {
+            let tcp_from_box = centre.gripper.flange_from_tcp.inverse() * g.flange_from_box;
+            let off = tcp_from_box.translation.vector.xy().norm();
+            assert!(
+                off > 0.04 && off < top.size.x.max(top.size.y) / 2.0,
+                "{off}"
+            );
+        }
+        // Side faces get no extra point.
+        let side = front.grasps(&front.scene, top, GraspSide::Front, &home);
+        assert_eq!(
+            side.len(),
+            centre
+                .grasps(&centre.scene, top, GraspSide::Front, &home)
+                .len()
+        );
     }
 
     #[test]

@@ -136,6 +136,29 @@ pub struct DepalArgs {
     /// valid either way; rows can differ where a failed edge names other blocking boxes.
     #[arg(long, value_enum, default_value_t = Edges::Certified)]
     pub edges: Edges,
+    /// Where on a box's top face the gripper goes: `centre`, or `centre-then-front` (the
+    /// centre's candidates, then a point near the face's front edge). The thesis does not say
+    /// where on the top surface (§1.3.2).
+    #[arg(long, value_enum, default_value_t = TopGraspArg::Centre)]
+    pub top_grasp: TopGraspArg,
+}
+
+/// `--top-grasp`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TopGraspArg {
+    /// `plan::depal::TopGrasp::Centre`.
+    Centre,
+    /// `plan::depal::TopGrasp::CentreThenFront`.
+    CentreThenFront,
+}
+
+impl TopGraspArg {
+    fn option(self) -> plan::depal::TopGrasp {
+        match self {
+            TopGraspArg::Centre => plan::depal::TopGrasp::Centre,
+            TopGraspArg::CentreThenFront => plan::depal::TopGrasp::CentreThenFront,
+        }
+    }
 }
 
 /// `--edges`.
@@ -329,6 +352,7 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
             .max_search_failures
             .unwrap_or(DepalOptions::default().max_search_failures),
         edge_validation: args.edges.validation(),
+        top_grasp: args.top_grasp.option(),
         ..DepalOptions::default()
     };
     if args.json {
@@ -491,6 +515,12 @@ fn provenance(
             format!("{:?}", args.edges).to_lowercase(),
         ),
     ]);
+    // Recorded only when it is not the default, so that studies made before the option
+    // existed keep their provenance.
+    let mut options = options;
+    if args.top_grasp != TopGraspArg::Centre {
+        options.insert("top_grasp".into(), "centre-then-front".into());
+    }
     palletwin::provenance::Provenance::new("depal", options, selection.shard.map(|s| s.to_string()))
 }
 
@@ -525,9 +555,12 @@ fn check_provenance(
 
 /// `study depal --physics`: each run kinematic and in physics, physics.csv and physics.md.
 fn depal_physics(args: &DepalArgs, specs: &[DepalSpec], threads: usize) -> Result<String, Failure> {
-    if args.ready_near.is_some() || args.max_search_failures.is_some() {
+    if args.ready_near.is_some()
+        || args.max_search_failures.is_some()
+        || args.top_grasp != TopGraspArg::Centre
+    {
         return Err(Failure::Input(
-            "--physics runs the planner's defaults: leave out --ready-near and --max-search-failures"
+            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures and --top-grasp"
                 .into(),
         ));
     }
