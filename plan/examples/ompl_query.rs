@@ -10,7 +10,8 @@
 //! Writes QUERY.json (robot frames, spheres, boxes, start, goal, limits, resolution), then
 //! plans the query RUNS times (default 20, seeds 1..=RUNS) with `RrtConnect` on one thread and
 //! prints one JSON line per run: the search alone (no shortcutting) and the search with the
-//! default shortcutting, each with its wall time and collision checks.
+//! pipeline's shortcut attempts (`DepalOptions::shortcut_attempts`, 25), each with its wall
+//! time and collision checks.
 
 use std::process::ExitCode;
 
