@@ -151,57 +151,12 @@ pub fn journal_path(runs_journal: &Path) -> PathBuf {
 }
 
 /// Rows appended (and flushed) run by run.
-pub struct Journal {
-    path: PathBuf,
-    writer: std::sync::Mutex<csv::Writer<std::fs::File>>,
-}
+pub type Journal = crate::csv_rows::Journal<BoxRow>;
 
-impl Journal {
-    /// Open `path` for appending (the header is written when the file is new or empty) and
-    /// return the rows it already holds.
-    pub fn open(path: &Path) -> Result<(Journal, Vec<BoxRow>), String> {
-        let existing = if path.exists() && std::fs::metadata(path).map_or(0, |m| m.len()) > 0 {
-            read_rows(path)?
-        } else {
-            Vec::new()
-        };
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        let is_new = file.metadata().map_or(true, |m| m.len() == 0);
-        let mut writer = csv::WriterBuilder::new()
-            .has_headers(false)
-            .from_writer(file);
-        if is_new {
-            writer
-                .write_record(HEADER)
-                .and_then(|()| writer.flush().map_err(csv::Error::from))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-        }
-        Ok((
-            Journal {
-                path: path.to_path_buf(),
-                writer: std::sync::Mutex::new(writer),
-            },
-            existing,
-        ))
-    }
-
-    /// Append one run's rows and flush them to disk.
-    pub fn append(&self, rows: &[BoxRow]) -> Result<(), String> {
-        let mut w = self.writer.lock().unwrap_or_else(|e| e.into_inner());
-        rows.iter()
-            .try_for_each(|r| w.serialize(r))
-            .and_then(|()| w.flush().map_err(csv::Error::from))
-            .map_err(|e| format!("{}: {e}", self.path.display()))
-    }
-
-    /// The journal's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
+impl crate::csv_rows::CsvRow for BoxRow {
+    const HEADER: &'static [&'static str] = &HEADER;
+    const WHAT: &'static str = "`study depal` boxes.csv";
+    const WRITER: &'static str = "palletwin study depal";
 }
 
 /// The rows of the runs in `specs`, in their order (scene order within a run); where a run's
@@ -234,36 +189,12 @@ pub fn select(rows: Vec<BoxRow>, specs: &[DepalSpec]) -> (Vec<BoxRow>, Vec<Depal
 
 /// Write `rows` as CSV to `path` (header first, also with no rows).
 pub fn write_rows(path: &Path, rows: &[BoxRow]) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_path(path)
-        .map_err(|e| err(&e))?;
-    w.write_record(HEADER).map_err(|e| err(&e))?;
-    for r in rows {
-        w.serialize(r).map_err(|e| err(&e))?;
-    }
-    w.flush().map_err(|e| err(&e))
+    crate::csv_rows::write_rows(path, rows)
 }
 
 /// Read a `boxes.csv` (or its journal). Errors name the file, the line and the field.
 pub fn read_rows(path: &Path) -> Result<Vec<BoxRow>, String> {
-    let file = path.display();
-    let mut r = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .from_path(path)
-        .map_err(|e| format!("{file}: {e}"))?;
-    let header = r.headers().map_err(|e| format!("{file}: {e}"))?.clone();
-    if header.iter().ne(HEADER.iter().copied()) {
-        return Err(format!(
-            "{file}: line 1: not a `study depal` boxes.csv header (expected `{}`)",
-            HEADER.join(",")
-        ));
-    }
-    r.deserialize()
-        .enumerate()
-        .map(|(i, row)| row.map_err(|e| format!("{file}: line {}: {e}", i + 2)))
-        .collect()
+    crate::csv_rows::read_rows(path)
 }
 
 #[cfg(test)]

@@ -580,12 +580,9 @@ pub fn run_parallel<T: Send>(
 
 /// The journal of a study in progress: each run's row is appended (and flushed) as it
 /// finishes, so an interrupted study loses no finished run and can resume from it.
-pub struct Journal {
-    path: PathBuf,
-    writer: std::sync::Mutex<csv::Writer<std::fs::File>>,
-}
+pub type Journal = crate::csv_rows::Journal<StudyRow>;
 
-impl Journal {
+impl crate::csv_rows::Journal<StudyRow> {
     /// The journal's file name in an output folder: one per `--max-boxes`,
     /// `--max-search-failures` and `--ready-near` value, so a resumed study never mixes runs
     /// planned differently.
@@ -607,49 +604,12 @@ impl Journal {
         }
         name + ".csv"
     }
+}
 
-    /// Open `path` for appending (the header is written when the file is new or empty) and
-    /// return the rows it already holds.
-    pub fn open(path: &Path) -> Result<(Journal, Vec<StudyRow>), String> {
-        let existing = if path.exists() && std::fs::metadata(path).map_or(0, |m| m.len()) > 0 {
-            read_rows(path)?
-        } else {
-            Vec::new()
-        };
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        let is_new = file.metadata().map_or(true, |m| m.len() == 0);
-        let mut writer = csv::WriterBuilder::new()
-            .has_headers(false)
-            .from_writer(file);
-        if is_new {
-            writer
-                .write_record(HEADER)
-                .and_then(|()| writer.flush().map_err(csv::Error::from))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-        }
-        let journal = Journal {
-            path: path.to_path_buf(),
-            writer: std::sync::Mutex::new(writer),
-        };
-        Ok((journal, existing))
-    }
-
-    /// Append one row and flush it to disk.
-    pub fn append(&self, row: &StudyRow) -> Result<(), String> {
-        let mut w = self.writer.lock().unwrap_or_else(|e| e.into_inner());
-        w.serialize(row)
-            .and_then(|()| w.flush().map_err(csv::Error::from))
-            .map_err(|e| format!("{}: {e}", self.path.display()))
-    }
-
-    /// The journal's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
+impl crate::csv_rows::CsvRow for StudyRow {
+    const HEADER: &'static [&'static str] = &HEADER;
+    const WHAT: &'static str = "`study depal` runs.csv";
+    const WRITER: &'static str = "palletwin study depal";
 }
 
 /// What a journal holds for a selection: the rows to keep, the runs still to do, and how many
@@ -702,71 +662,12 @@ pub fn sort_like(rows: &mut [StudyRow], specs: &[DepalSpec]) {
 
 /// Write `rows` as CSV to `path` (header first, also with no rows).
 pub fn write_rows(path: &Path, rows: &[StudyRow]) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_path(path)
-        .map_err(|e| err(&e))?;
-    w.write_record(HEADER).map_err(|e| err(&e))?;
-    for r in rows {
-        w.serialize(r).map_err(|e| err(&e))?;
-    }
-    w.flush().map_err(|e| err(&e))
+    crate::csv_rows::write_rows(path, rows)
 }
 
 /// Read a `runs.csv`. Errors name the file, the line and the field.
 pub fn read_rows(path: &Path) -> Result<Vec<StudyRow>, String> {
-    let file = path.display();
-    let mut r = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .from_path(path)
-        .map_err(|e| format!("{file}: {e}"))?;
-    let header = r.headers().map_err(|e| format!("{file}: line 1: {e}"))?;
-    if header.iter().ne(HEADER.iter().copied()) {
-        let found: Vec<&str> = header.iter().collect();
-        let first_diff = HEADER
-            .iter()
-            .zip(found.iter())
-            .position(|(a, b)| a != b)
-            .unwrap_or(HEADER.len().min(found.len()));
-        return Err(format!(
-            "{file}: line 1: not a `study depal` runs.csv header: column {} is `{}`, expected `{}` \
-             (expected {} columns: {}); rerun `palletwin study depal` to write it",
-            first_diff + 1,
-            found.get(first_diff).copied().unwrap_or("(missing)"),
-            HEADER.get(first_diff).copied().unwrap_or("(none)"),
-            HEADER.len(),
-            HEADER.join(",")
-        ));
-    }
-    let mut rows = Vec::new();
-    for rec in r.deserialize::<StudyRow>() {
-        rows.push(rec.map_err(|e| csv_error(&file.to_string(), &e))?);
-    }
-    Ok(rows)
-}
-
-fn csv_error(file: &str, e: &csv::Error) -> String {
-    let line =
-        |p: Option<&csv::Position>| p.map_or(String::new(), |p| format!("line {}: ", p.line()));
-    match e.kind() {
-        csv::ErrorKind::Deserialize { pos, err } => {
-            let field = err
-                .field()
-                .and_then(|i| HEADER.get(i as usize))
-                .map_or(String::new(), |f| format!("field `{f}`: "));
-            format!("{file}: {}{field}{}", line(pos.as_ref()), err.kind())
-        }
-        csv::ErrorKind::UnequalLengths {
-            pos,
-            expected_len,
-            len,
-        } => format!(
-            "{file}: {}{len} fields, expected {expected_len}",
-            line(pos.as_ref())
-        ),
-        _ => format!("{file}: {e}"),
-    }
+    crate::csv_rows::read_rows(path)
 }
 
 /// Concatenate shard files: every run once (an error names both places of a duplicate), sorted

@@ -2,6 +2,7 @@
 //! the Rerun recorder, shared by the `palletwin` binary and the end-to-end tests.
 
 pub mod calibrate;
+pub mod csv_rows;
 pub mod depal_boxes;
 pub mod depal_physics;
 pub mod depal_study;

@@ -418,7 +418,10 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     let journal_error = std::sync::Mutex::new(None::<String>);
     let t0 = Instant::now();
     let new_rows = study::run_rows(&todo, &opts, threads, &|row, boxes| {
-        if let Err(e) = box_journal.append(boxes).and_then(|()| journal.append(row)) {
+        if let Err(e) = box_journal
+            .append(boxes)
+            .and_then(|()| journal.append(std::slice::from_ref(row)))
+        {
             journal_error
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
