@@ -180,6 +180,13 @@ fn every_subcommand_prints_one_json_document_and_the_documented_exit_code() {
         "--mount",
     );
     bad_input(
+        &[
+            "plan", "--robot", "ur10", "--mount", "HC", "--policy", "cp-fixed", "--pallet", "low",
+            "--h", "0.5", "--d", "0.3", "--taken", "rack/999", "--json",
+        ],
+        "--taken `rack/999`",
+    );
+    bad_input(
         &["tamp", "solve", "/nonexistent/task.toml", "--json"],
         "/nonexistent/task.toml",
     );
@@ -410,4 +417,56 @@ fn run_executes_a_tamp_problem_and_says_whether_its_goal_holds() {
         "{v}"
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `plan --why` lists every grasp candidate and what it collides with, in the load `--taken`
+/// leaves; `--geometry hulls` checks the links as their vendor meshes' convex hulls. The
+/// HC20DT's top grasp of rack/80 (third layer) with the box above it gone: with capsules the
+/// flange link (link_6_t, a 9 cm ball) meets the boxes beside the empty slot; its hull does not.
+#[test]
+fn plan_why_names_what_each_grasp_candidate_collides_with() {
+    let args = |geometry: &'static str| {
+        vec![
+            "plan",
+            "--robot",
+            "hc20dt",
+            "--mount",
+            "HC",
+            "--policy",
+            "cp-centered",
+            "--pallet",
+            "medium",
+            "--h",
+            "0.5",
+            "--d",
+            "0.5",
+            "--box",
+            "rack/80",
+            "--taken",
+            "rack/108",
+            "--geometry",
+            geometry,
+            "--why",
+            "--json",
+        ]
+    };
+    let top_contacts = |v: &serde_json::Value| -> Vec<String> {
+        let candidates = v["grasp_candidates"].as_array().expect("grasp_candidates");
+        assert!(!candidates.is_empty(), "{v}");
+        let top = &candidates[0];
+        assert_eq!(top["side"], "top", "{v}");
+        top["contacts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| format!("{}-{}", p[0].as_str().unwrap(), p[1].as_str().unwrap()))
+            .collect()
+    };
+    let capsules = json_run(&args("capsules"), 1);
+    let hulls = json_run(&args("hulls"), 1);
+    let (c, h) = (top_contacts(&capsules), top_contacts(&hulls));
+    assert!(c.iter().any(|p| p.starts_with("link_6_t-rack/")), "{c:?}");
+    assert!(!h.iter().any(|p| p.starts_with("link_6_t-")), "{h:?}");
+    // The wrist housing meets the neighbours of the empty slot either way.
+    assert!(h.iter().any(|p| p.starts_with("link_5_b-rack/10")), "{h:?}");
 }

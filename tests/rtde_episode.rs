@@ -649,6 +649,11 @@ fn which_steps_move_the_boxes_in_the_rack() {
             l.box_mass = 2.0;
         }
     }
+    // `SUBSTEPS=N`: the twin's solver substeps, to test how much of the moves the solver's
+    // convergence causes.
+    if let Ok(n) = std::env::var("SUBSTEPS") {
+        scenario.sim.substeps = n.parse().unwrap();
+    }
     let cell = Cell::new(&scenario).unwrap();
     let opts = DepalOptions {
         max_boxes: Some(max_boxes),

@@ -674,10 +674,28 @@ impl Fast {
                     centre: frame_from_shape.t,
                     radius: b.radius,
                 });
-            } else {
+            } else if s.shape.as_cuboid().is_some() || s.shape.as_cylinder().is_some() {
                 let h = box_half_extents(&s.shape);
                 self.spheres
                     .extend(spheres::box_spheres(&frame_from_shape, h, box_limit));
+            } else {
+                // Any other solid (a link's convex hull): the spheres of its box's cells that
+                // reach it. Every point of the solid lies in some cell, whose sphere holds it
+                // and so reaches the solid: the kept spheres still hold it, without the box's
+                // empty corners.
+                let h = box_half_extents(&s.shape);
+                self.spheres.extend(
+                    spheres::box_spheres(&Frame::identity(), h, box_limit)
+                        .into_iter()
+                        .filter(|b| {
+                            let c = Vector::new(b.centre.x, b.centre.y, b.centre.z);
+                            s.shape.as_ref().distance_to_local_point(c, true) <= b.radius
+                        })
+                        .map(|b| Sphere {
+                            centre: frame_from_shape.point(&b.centre),
+                            radius: b.radius,
+                        }),
+                );
             }
             let bound = self.spheres[start..]
                 .iter()
@@ -1712,6 +1730,18 @@ pub fn link_shape(shape: &CollisionShape) -> (Isometry3<f64>, SharedShape) {
             z_cylinder_frame(),
             SharedShape::cylinder(length.abs() / 2.0, radius.abs()),
         ),
+        CollisionShape::ConvexHull { ref points, radius } => {
+            let points: Vec<Vector> = points.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
+            // A degenerate (flat) point set: its bounding box grown by the radius, which
+            // still holds it.
+            let radius = radius.max(0.0);
+            let shape = SharedShape::round_convex_hull(&points, radius).unwrap_or_else(|| {
+                let h = points.iter().fold(Vector::ZERO, |m, p| m.max(p.abs()))
+                    + Vector::splat(radius + 1e-4);
+                SharedShape::cuboid(h.x, h.y, h.z)
+            });
+            (Isometry3::identity(), shape)
+        }
     }
 }
 

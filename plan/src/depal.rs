@@ -182,6 +182,10 @@ pub struct DepalOptions {
     /// Where on a box's top face the gripper may go. The thesis places the end effector
     /// "against the top surface of the box" (§1.3.2) and does not say where on it.
     pub top_grasp: TopGrasp,
+    /// How the robot's links are shaped for collision checking. The thesis planned with
+    /// MoveIt + FCL on the vendors' meshes; the study's setting (its committed results) is
+    /// the URDFs' capsules, which stand a few centimetres proud of the meshes.
+    pub geometry: robots::LinkGeometry,
 }
 
 /// Where on a box's top face the gripper is placed.
@@ -250,6 +254,7 @@ impl Default for DepalOptions {
             deposit_clearance: 0.01,
             edge_validation: EdgeValidation::default(),
             top_grasp: TopGrasp::Centre,
+            geometry: robots::LinkGeometry::Capsules,
         }
     }
 }
@@ -607,6 +612,18 @@ fn road_key(world_from_base: &Isometry3<f64>, held: Option<&HeldBox>) -> Vec<u64
     key.into_iter().map(f64::to_bits).collect()
 }
 
+/// One grasp candidate and what it collides with ([`DepalCell::grasp_contacts`]).
+#[derive(Debug, Clone)]
+pub struct GraspContacts {
+    /// The face grasped.
+    pub side: GraspSide,
+    /// The grasp configuration (rad).
+    pub q: Joints,
+    /// The colliding pairs (robot body, environment solid or robot body) at the planner's
+    /// margin; empty when the configuration is valid.
+    pub contacts: Vec<(String, String)>,
+}
+
 /// The fixed parts of one run: models, the scenario and the cached configurations.
 pub struct DepalCell {
     /// The run.
@@ -669,11 +686,11 @@ impl DepalCell {
         scenario: Scenario,
         opts: &DepalOptions,
     ) -> Result<DepalCell, DepalError> {
-        let robot = RobotModel::load(spec.robot)?;
+        let robot = RobotModel::load_with(spec.robot, opts.geometry)?;
         let gripper = EndEffector::new(scenario.gripper.model, scenario.gripper.cup());
         let scene = Scene::build(&scenario);
         let pairs = self_pairs(
-            spec.robot,
+            (spec.robot, opts.geometry),
             (scenario.gripper.model, scenario.gripper.cup()),
             &robot,
             &gripper,
@@ -818,6 +835,31 @@ impl DepalCell {
         let mut model = self.collision_model(&scene, &vec![false; scene.boxes.len()]);
         model.set_enabled(&target_box.name, false);
         Some(model)
+    }
+
+    /// Every grasp candidate of box `target` with the boxes `removed` taken off, side by side in the
+    /// pipeline's order, each with the pairs (robot body, solid) it collides in at the
+    /// planner's margin (empty: a valid grasp configuration). Answers "why does this box fail
+    /// at `grasp_in_collision`": which link meets which solid.
+    pub fn grasp_contacts(&self, target: usize, removed: &[bool]) -> Vec<GraspContacts> {
+        let (Some(target_box), Some(home)) = (self.scene.boxes.get(target), self.home) else {
+            return Vec::new();
+        };
+        let scene = match self.spec.policy {
+            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
+            _ => self.scene.clone(),
+        };
+        let mut model = self.collision_model(&scene, removed);
+        model.set_enabled(&target_box.name, false);
+        GraspSide::ALL
+            .into_iter()
+            .flat_map(|side| self.grasps(&scene, target_box, side, &home))
+            .map(|g| GraspContacts {
+                side: g.side,
+                contacts: model.collisions(&g.q),
+                q: g.q,
+            })
+            .collect()
     }
 
     /// The scene with the mobile base at lateral offset `y`.
@@ -1577,13 +1619,17 @@ impl DepalCell {
 /// process: they are the same for every cell of the robot, and sampling them took a fifth of a
 /// short run.
 fn self_pairs(
-    id: RobotModelId,
+    id: (RobotModelId, robots::LinkGeometry),
     tool: (GripperId, Option<world::CupId>),
     robot: &RobotModel,
     gripper: &EndEffector,
     margin: f64,
 ) -> SelfCollisionPairs {
-    type Key = (RobotModelId, (GripperId, Option<world::CupId>), u64);
+    type Key = (
+        (RobotModelId, robots::LinkGeometry),
+        (GripperId, Option<world::CupId>),
+        u64,
+    );
     type Cache = Mutex<HashMap<Key, SelfCollisionPairs>>;
     static CACHE: OnceLock<Cache> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));

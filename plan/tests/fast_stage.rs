@@ -177,6 +177,52 @@ fn the_fast_stage_is_conservative_for_every_robot_in_every_rack_cell() {
     );
 }
 
+/// The same with every link shaped as its vendor mesh's convex hull (`--geometry hulls`): the
+/// fast stage bounds a hull by spheres over its box, parry checks the hull itself.
+#[test]
+fn the_fast_stage_is_conservative_with_convex_hull_links() {
+    let (mut free, mut rejected) = (0, 0);
+    for (robot_id, mount, policy) in [
+        (
+            RobotModelId::Hc20dt,
+            MobileMount::Hc,
+            BasePolicy::CpCentered,
+        ),
+        (RobotModelId::Ur10, MobileMount::Vc, BasePolicy::CpFixed),
+        (RobotModelId::H2515, MobileMount::Hc, BasePolicy::CpFixed),
+    ] {
+        let geometry = robots::LinkGeometry::Hulls;
+        let robot = RobotModel::load_with(robot_id, geometry).unwrap();
+        let spec = DepalSpec {
+            robot: robot_id,
+            mount,
+            policy,
+            pallet: RackSize::Medium,
+            h: 0.5,
+            d: 0.3,
+        };
+        let opts = DepalOptions {
+            geometry,
+            ..DepalOptions::default()
+        };
+        let cell = DepalCell::new(&spec, &opts).unwrap();
+        let Some(ready) = cell.home() else { continue };
+        let mut model = cell.planning_model(cell.first_target().unwrap()).unwrap();
+        let label = format!("{} hulls", spec.label());
+        let t = compare(&label, &mut model, &robot, ready, 11);
+        report(&label, &t);
+        free += t.exact_free;
+        rejected += t.rejected_but_free;
+    }
+    assert!(
+        free > 200,
+        "{free} free configurations: too few to say anything"
+    );
+    println!(
+        "hull cells: {rejected} of {free} free configurations rejected by the fast stage alone"
+    );
+}
+
 #[test]
 fn the_fast_stage_is_conservative_in_the_cart_and_table_cells() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");

@@ -44,7 +44,7 @@ pub struct ChainJoint {
 }
 
 /// Collision primitives a link carries, in the link frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum CollisionShape {
     /// A capsule along the local z axis: segment of `length` centred at the origin.
     Capsule {
@@ -70,10 +70,17 @@ pub enum CollisionShape {
         /// Height (m).
         length: f64,
     },
+    /// The convex hull of these points (m, shape frame), its surface grown by `radius`.
+    ConvexHull {
+        /// The hull's vertices (shared: a model is cloned per planning query).
+        points: std::sync::Arc<[nalgebra::Point3<f64>]>,
+        /// How far the surface stands out past the points' hull (m).
+        radius: f64,
+    },
 }
 
 /// A collision primitive placed in its link frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LinkCollision {
     /// `link_from_shape`.
     pub link_from_shape: Isometry3<f64>,

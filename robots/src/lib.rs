@@ -39,7 +39,10 @@ pub use gripper::{
 };
 pub use ik::{IkOptions, UrDh, pose_distance, wrap_pi};
 pub use kinematic::{KinematicRobot, control_period, robot_spec};
-pub use model::{Datasheet, IkSolver, ReachDefinition, RobotModel, joint_distance, urdf_source};
+pub use model::{
+    Datasheet, IkSolver, LinkGeometry, ReachDefinition, RobotModel, hull_source, joint_distance,
+    urdf_source,
+};
 pub use robot::{
     Command, Motion, Observation, Robot, RobotMode, RobotSpec, SafetyMode, Wrench, io,
 };

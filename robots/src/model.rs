@@ -81,6 +81,54 @@ pub fn urdf_source(id: RobotModelId) -> &'static str {
     }
 }
 
+/// The convex hulls of the vendor's collision meshes the project ships for `id`
+/// (robots/hulls, written by scripts/fit_hulls.py).
+pub fn hull_source(id: RobotModelId) -> &'static str {
+    match id {
+        RobotModelId::Ur10 => include_str!("../hulls/ur10.json"),
+        RobotModelId::Ur10e => include_str!("../hulls/ur10e.json"),
+        RobotModelId::Crx10ia => include_str!("../hulls/crx10ia.json"),
+        RobotModelId::Crx10iaL => include_str!("../hulls/crx10ia_l.json"),
+        RobotModelId::H2515 => include_str!("../hulls/h2515.json"),
+        RobotModelId::Hc20dt => include_str!("../hulls/hc20dt.json"),
+    }
+}
+
+/// How a model's links are shaped for collision checking against the environment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum LinkGeometry {
+    /// The URDF's capsules: each holds its link's vendor mesh, a few centimetres proud of it
+    /// at its round ends and across flat housings.
+    #[default]
+    Capsules,
+    /// One convex hull per link of the vendor's collision meshes (robots/hulls): the tightest
+    /// convex shape holding the mesh, as MoveIt + FCL would check a convex collision mesh.
+    Hulls,
+}
+
+impl LinkGeometry {
+    /// Every value, in order.
+    pub const ALL: [LinkGeometry; 2] = [LinkGeometry::Capsules, LinkGeometry::Hulls];
+
+    /// The CLI and CSV name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LinkGeometry::Capsules => "capsules",
+            LinkGeometry::Hulls => "hulls",
+        }
+    }
+}
+
+impl std::str::FromStr for LinkGeometry {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        LinkGeometry::ALL
+            .into_iter()
+            .find(|g| g.as_str() == s)
+            .ok_or_else(|| format!("unknown link geometry `{s}`; use capsules or hulls"))
+    }
+}
+
 fn datasheet(id: RobotModelId) -> Datasheet {
     let (name, payload_kg, reach_m, weight_kg) = match id {
         RobotModelId::Ur10 => ("Universal Robots UR10", 10.0, 1.300, 28.9),
@@ -116,6 +164,96 @@ impl RobotModel {
             &format!("robots/urdf/{}.urdf", id.as_str()),
         )?;
         Ok(RobotModel::from_chain(id, chain))
+    }
+
+    /// The model `id` with its links shaped as `geometry` says.
+    pub fn load_with(id: RobotModelId, geometry: LinkGeometry) -> Result<RobotModel, RobotsError> {
+        let model = RobotModel::load(id)?;
+        match geometry {
+            LinkGeometry::Capsules => Ok(model),
+            LinkGeometry::Hulls => model.with_hulls(
+                hull_source(id),
+                &format!("robots/hulls/{}.json", id.as_str()),
+            ),
+        }
+    }
+
+    /// This model with each link's environment shapes (`ChainLink::collisions`) replaced by the
+    /// rounded convex hull that `json` gives for it (scripts/fit_hulls.py's format: `links`, a
+    /// map from link name to `points`, in m in the link frame, and the `radius` the points'
+    /// hull is grown by to hold the mesh); a link's own self-collision shapes
+    /// (`self_collisions`) stay. Every link with collision shapes must have a hull.
+    pub fn with_hulls(mut self, json: &str, source_name: &str) -> Result<RobotModel, RobotsError> {
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct LinkHull {
+            radius: f64,
+            points: Vec<[f64; 3]>,
+        }
+        #[derive(serde::Deserialize)]
+        struct HullFile {
+            links: std::collections::BTreeMap<String, LinkHull>,
+        }
+        let err = |message: String| RobotsError::Urdf {
+            source_name: source_name.to_string(),
+            message,
+        };
+        let file: HullFile = serde_json::from_str(json).map_err(|e| {
+            err(format!(
+                "not a hull file ({e}); regenerate it: bash scripts/fit_hulls.sh"
+            ))
+        })?;
+        for link in self
+            .chain
+            .links
+            .iter_mut()
+            .filter(|l| !l.collisions.is_empty())
+        {
+            let hull = file.links.get(&link.name).ok_or_else(|| {
+                err(format!(
+                    "no hull for link `{}`; regenerate the file: bash scripts/fit_hulls.sh",
+                    link.name
+                ))
+            })?;
+            let points = &hull.points;
+            if !(hull.radius.is_finite() && (0.0..0.1).contains(&hull.radius)) {
+                return Err(err(format!(
+                    "links.{}.radius = {}: give a rounding radius in [0, 0.1) m",
+                    link.name, hull.radius
+                )));
+            }
+            if points.len() < 4 || points.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(err(format!(
+                    "links.{}.points: {} points; a hull needs at least 4 finite points",
+                    link.name,
+                    points.len()
+                )));
+            }
+            // The shape frame at the centre of the points' bounding box: the planner's fast
+            // stage bounds a shape by its box about the shape origin.
+            let (lo, hi) = points.iter().fold(
+                ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+                |(lo, hi), p| {
+                    (
+                        std::array::from_fn(|i| lo[i].min(p[i])),
+                        std::array::from_fn(|i| hi[i].max(p[i])),
+                    )
+                },
+            );
+            let centre = nalgebra::Vector3::from(std::array::from_fn(|i| (lo[i] + hi[i]) / 2.0));
+            let points: Vec<nalgebra::Point3<f64>> = points
+                .iter()
+                .map(|p| nalgebra::Point3::from(nalgebra::Vector3::from(*p) - centre))
+                .collect();
+            link.collisions = vec![crate::chain::LinkCollision {
+                link_from_shape: nalgebra::Isometry3::translation(centre.x, centre.y, centre.z),
+                shape: crate::chain::CollisionShape::ConvexHull {
+                    points: points.into(),
+                    radius: hull.radius,
+                },
+            }];
+        }
+        Ok(self)
     }
 
     /// The model `id` with its kinematics from a URDF file on disk (for checking a changed or

@@ -474,6 +474,19 @@ impl Twin {
                         ColliderBuilder::cylinder((length / 2.0) as f32, radius as f32)
                             .position(to_pose(&(pose * y_to_z())))
                     }
+                    robots::CollisionShape::ConvexHull { ref points, radius } => {
+                        let points: Vec<rapier3d::math::Vector> = points
+                            .iter()
+                            .map(|p| {
+                                rapier3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32)
+                            })
+                            .collect();
+                        // A degenerate (flat) set: the ball about the shape origin holding it.
+                        let ball = points.iter().map(|p| p.length()).fold(1e-4, f32::max);
+                        ColliderBuilder::round_convex_hull(&points, radius as f32)
+                            .unwrap_or_else(|| ColliderBuilder::ball(ball + radius as f32))
+                            .position(to_pose(&pose))
+                    }
                 };
                 let handle = world.insert_collider(
                     builder

@@ -141,6 +141,29 @@ pub struct DepalArgs {
     /// where on the top surface (§1.3.2).
     #[arg(long, value_enum, default_value_t = TopGraspArg::Centre)]
     pub top_grasp: TopGraspArg,
+    /// How the robot's links are shaped for collision checking: `capsules` (the URDFs',
+    /// each holding its vendor mesh) or `hulls` (the convex hull of each link's vendor
+    /// collision mesh, robots/hulls; tighter, slower to check).
+    #[arg(long, value_enum, default_value_t = GeometryArg::Capsules)]
+    pub geometry: GeometryArg,
+}
+
+/// `--geometry`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum GeometryArg {
+    /// `robots::LinkGeometry::Capsules`.
+    Capsules,
+    /// `robots::LinkGeometry::Hulls`.
+    Hulls,
+}
+
+impl GeometryArg {
+    fn option(self) -> robots::LinkGeometry {
+        match self {
+            GeometryArg::Capsules => robots::LinkGeometry::Capsules,
+            GeometryArg::Hulls => robots::LinkGeometry::Hulls,
+        }
+    }
 }
 
 /// `--top-grasp`.
@@ -292,6 +315,17 @@ pub struct PlanArgs {
     /// path segment by segment (waypoints in rad).
     #[arg(long)]
     pub json: bool,
+    /// Boxes already taken off the pallet, comma-separated (`rack/108,rack/109`): the query
+    /// runs in the load they leave (rack cells).
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    pub taken: Vec<String>,
+    /// How the robot's links are shaped for collision checking (as `study depal --geometry`).
+    #[arg(long, value_enum, default_value_t = GeometryArg::Capsules)]
+    pub geometry: GeometryArg,
+    /// Also list every grasp candidate of the box, side by side, with the bodies it collides
+    /// with at the planner's margin (why a box fails at `grasp_in_collision`).
+    #[arg(long)]
+    pub why: bool,
 }
 
 fn threads(args: &DepalArgs) -> Result<usize, Failure> {
@@ -353,6 +387,7 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
             .unwrap_or(DepalOptions::default().max_search_failures),
         edge_validation: args.edges.validation(),
         top_grasp: args.top_grasp.option(),
+        geometry: args.geometry.option(),
         ..DepalOptions::default()
     };
     if args.json {
@@ -524,6 +559,9 @@ fn provenance(
     if args.top_grasp != TopGraspArg::Centre {
         options.insert("top_grasp".into(), "centre-then-front".into());
     }
+    if args.geometry != GeometryArg::Capsules {
+        options.insert("geometry".into(), opts.geometry.as_str().into());
+    }
     palletwin::provenance::Provenance::new("depal", options, selection.shard.map(|s| s.to_string()))
 }
 
@@ -561,9 +599,10 @@ fn depal_physics(args: &DepalArgs, specs: &[DepalSpec], threads: usize) -> Resul
     if args.ready_near.is_some()
         || args.max_search_failures.is_some()
         || args.top_grasp != TopGraspArg::Centre
+        || args.geometry != GeometryArg::Capsules
     {
         return Err(Failure::Input(
-            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures and --top-grasp"
+            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures, --top-grasp and --geometry"
                 .into(),
         ));
     }
@@ -820,13 +859,26 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     {
         return plan_cart(args, s);
     }
+    let geometry = args.geometry.option();
     let cell = match &scenario {
-        Some(s) => DepalCell::for_scenario(s, &palletwin::episode::physical_depal_options())
-            .map_err(|e| Failure::Job(format!("{}: {e}", s.name)))?,
+        Some(s) => DepalCell::for_scenario(
+            s,
+            &DepalOptions {
+                geometry,
+                ..palletwin::episode::physical_depal_options()
+            },
+        )
+        .map_err(|e| Failure::Job(format!("{}: {e}", s.name)))?,
         None => {
             let spec = args.spec.spec()?;
-            DepalCell::new(&spec, &DepalOptions::default())
-                .map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?
+            DepalCell::new(
+                &spec,
+                &DepalOptions {
+                    geometry,
+                    ..DepalOptions::default()
+                },
+            )
+            .map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?
         }
     };
     let spec = cell.spec;
@@ -844,12 +896,28 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
             .first_target()
             .ok_or_else(|| Failure::Job(format!("{}: the pallet has no box", spec.label())))?,
     };
+    let mut removed = vec![false; boxes.len()];
+    for name in &args.taken {
+        let i = cell.box_index(name).ok_or_else(|| {
+            Failure::Input(format!(
+                "--taken `{name}`: no such box on the {} pallet; its boxes are {} .. {}",
+                spec.pallet.as_str(),
+                boxes.first().map_or("", |b| b.name.as_str()),
+                boxes.last().map_or("", |b| b.name.as_str()),
+            ))
+        })?;
+        if i == target {
+            return Err(Failure::Input(format!(
+                "--taken `{name}` is the box to extract (--box); leave it out of --taken"
+            )));
+        }
+        removed[i] = true;
+    }
     let name = boxes[target].name.clone();
     let seed = args.seed.unwrap_or_else(|| cell.target_seed(target));
     let t0 = Instant::now();
     let (extraction, checks, failures, reason) = match cell.home() {
         Some(home) => {
-            let removed = vec![false; boxes.len()];
             let mut times = plan::depal::SearchTimes::default();
             let (e, checks, failures) = cell.extract(
                 target,
@@ -907,6 +975,14 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
             "home": cell.home(),
             "path": path,
         });
+        let mut v = v;
+        if args.why {
+            v["grasp_candidates"] = cell
+                .grasp_contacts(target, &removed)
+                .into_iter()
+                .map(|c| json!({"side": c.side.as_str(), "q": c.q, "contacts": c.contacts}))
+                .collect();
+        }
         let text = serde_json::to_string_pretty(&v).map_err(|e| Failure::Job(e.to_string()))?;
         if extraction.is_none() {
             return Err(Failure::Report {
@@ -944,6 +1020,9 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     if !failures.is_empty() {
         s += &format!("  failed candidates: {}\n", failures.join(", "));
     }
+    if args.why {
+        s += &grasp_contacts_text(&cell, target, &removed);
+    }
     // No extraction is a job that ran and failed.
     match extraction {
         Some(_) => Ok(s),
@@ -951,9 +1030,45 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
     }
 }
 
+/// `plan --why`: each grasp candidate of box `target`, its joints in degrees and what it
+/// collides with.
+fn grasp_contacts_text(cell: &DepalCell, target: usize, removed: &[bool]) -> String {
+    let candidates = cell.grasp_contacts(target, removed);
+    if candidates.is_empty() {
+        return "  grasp candidates: none (no IK solution on any face, or no initial configuration)\n"
+            .into();
+    }
+    let mut s = String::from(
+        "  grasp candidates (side, joints in deg, collisions at the planner's margin):\n",
+    );
+    for c in &candidates {
+        let q: Vec<String> =
+            c.q.iter()
+                .map(|v| format!("{:.0}", v.to_degrees()))
+                .collect();
+        let contacts = if c.contacts.is_empty() {
+            "free".to_string()
+        } else {
+            c.contacts
+                .iter()
+                .map(|(a, b)| format!("{a}-{b}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        s += &format!("    {} [{}]: {contacts}\n", c.side.as_str(), q.join(", "));
+    }
+    s
+}
+
 /// `plan` in a cart scenario: the transfer from the home to the pre-grasp above `--box` (the
 /// source pallet's first box by default), planned as the palletization cycle plans it.
 fn plan_cart(args: &PlanArgs, scenario: &world::Scenario) -> Result<String, Failure> {
+    if !args.taken.is_empty() || args.why || args.geometry != GeometryArg::Capsules {
+        return Err(Failure::Input(format!(
+            "{}: --taken, --why and --geometry are for rack cells; a cart scenario plans one transfer",
+            scenario.name
+        )));
+    }
     let cell = palletwin::episode::Cell::new(scenario).map_err(Failure::Job)?;
     let boxes = &cell.scene().boxes;
     let target = match &args.box_name {

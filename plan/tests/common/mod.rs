@@ -67,6 +67,15 @@ pub fn reference_robot(
                     world_from_shape * y_to_z(),
                     SharedShape::cylinder(length / 2.0, radius),
                 ),
+                CollisionShape::ConvexHull { ref points, radius } => {
+                    let points: Vec<_> =
+                        points.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
+                    (
+                        world_from_shape,
+                        SharedShape::round_convex_hull(&points, radius)
+                            .expect("a hull of the shipped points"),
+                    )
+                }
             };
             out.push(RefShape {
                 body: link.name.clone(),
