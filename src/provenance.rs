@@ -29,6 +29,24 @@ pub fn geometry() -> String {
     format!("{h:016x}")
 }
 
+/// [`geometry`] for links shaped as `links` says: with convex hulls, the hull files
+/// (robots/hulls) are folded in after the URDFs.
+pub fn geometry_of(links: robots::LinkGeometry) -> String {
+    match links {
+        robots::LinkGeometry::Capsules => geometry(),
+        robots::LinkGeometry::Hulls => {
+            let mut h = u64::from_str_radix(&geometry(), 16).unwrap_or(0);
+            for id in world::RobotModelId::ALL {
+                for b in robots::hull_source(id).bytes() {
+                    h ^= u64::from(b);
+                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+            format!("{h:016x}")
+        }
+    }
+}
+
 /// One output folder's provenance.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance {

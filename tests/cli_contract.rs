@@ -470,3 +470,53 @@ fn plan_why_names_what_each_grasp_candidate_collides_with() {
     // The wrist housing meets the neighbours of the empty slot either way.
     assert!(h.iter().any(|p| p.starts_with("link_5_b-rack/10")), "{h:?}");
 }
+
+/// Issue 22, item 1: the HC20DT's first top grasp in the twin comes from the link geometry.
+/// `hc20dt HC cp-fixed medium h 0.4 d 0.7` with the 19 boxes the study takes before it gone
+/// (the front rows of the upper layers): rack/24, front row of the bottom layer, comes off by
+/// its top face with the hulls; with the capsules the wrist's 0.127 m ball meets the boxes
+/// behind (rack/45, rack/73) and it comes off by its front.
+#[test]
+fn the_hc20dt_top_grasps_a_box_with_hull_links_where_its_capsules_collide() {
+    let taken = "rack/80,rack/79,rack/81,rack/52,rack/51,rack/53,rack/78,rack/82,rack/50,\
+                 rack/54,rack/108,rack/107,rack/109,rack/77,rack/83,rack/106,rack/110,rack/49,rack/55";
+    let run = |geometry: &str| {
+        json_run(
+            &[
+                "plan",
+                "--robot",
+                "hc20dt",
+                "--mount",
+                "HC",
+                "--policy",
+                "cp-fixed",
+                "--pallet",
+                "medium",
+                "--h",
+                "0.4",
+                "--d",
+                "0.7",
+                "--box",
+                "rack/24",
+                "--taken",
+                taken,
+                "--geometry",
+                geometry,
+                "--why",
+                "--json",
+            ],
+            0,
+        )
+    };
+    let hulls = run("hulls");
+    assert_eq!(hulls["side"], "top", "{hulls}");
+    let capsules = run("capsules");
+    assert_eq!(capsules["side"], "front", "{capsules}");
+    let first_top = &capsules["grasp_candidates"][0];
+    assert_eq!(first_top["side"], "top");
+    let contacts = first_top["contacts"].to_string();
+    assert!(
+        contacts.contains("link_5_b") && contacts.contains("rack/45"),
+        "{contacts}"
+    );
+}

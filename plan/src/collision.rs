@@ -620,6 +620,9 @@ struct FastPrim {
     /// A capsule's segment ends (frame coordinates) and radius: capsule pairs are decided in
     /// closed form.
     capsule: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+    /// A solid the spheres hold only loosely (a link's convex hull): its self pairs are
+    /// measured by parry directly, tighter and cheaper than its hundreds of spheres pair by pair.
+    loose: bool,
 }
 
 impl Fast {
@@ -663,6 +666,7 @@ impl Fast {
             let frame_from_shape = Frame::from_isometry(&s.mount_from_shape);
             let start = self.spheres.len();
             let mut capsule = None;
+            let mut loose = false;
             if let Some(c) = s.shape.as_capsule() {
                 let a = frame_from_shape.point(&vec3(c.segment.a));
                 let b = frame_from_shape.point(&vec3(c.segment.b));
@@ -679,6 +683,7 @@ impl Fast {
                 self.spheres
                     .extend(spheres::box_spheres(&frame_from_shape, h, box_limit));
             } else {
+                loose = true;
                 // Any other solid (a link's convex hull): the spheres of its box's cells that
                 // reach it. Every point of the solid lies in some cell, whose sphere holds it
                 // and so reaches the solid: the kept spheres still hold it, without the box's
@@ -721,6 +726,7 @@ impl Fast {
                 bound,
                 radii,
                 capsule,
+                loose,
             });
         }
         // Every sphere is within the box limit (capsules' by their spacing, boxes' by their
@@ -1474,6 +1480,14 @@ impl CollisionModel {
             return d2.sqrt() - radii;
         }
         let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
+        if pi.loose || pj.loose {
+            return pair_distance(
+                &self.prim_pose(i, frames),
+                &self.shapes[i].shape,
+                &self.prim_pose(j, frames),
+                &self.shapes[j].shape,
+            );
+        }
         let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
         let spheres = &self.fast.spheres;
         let mut best = f64::INFINITY;
@@ -1525,6 +1539,15 @@ impl CollisionModel {
         let (pi, pj) = (&self.fast.prims[i], &self.fast.prims[j]);
         let (fi, fj) = (&frames[pi.frame], &frames[pj.frame]);
         let (si, sj) = (&self.shapes[i], &self.shapes[j]);
+        if EXACT && (pi.loose || pj.loose) {
+            return robot_pair_within(
+                si,
+                &self.prim_pose(i, frames),
+                sj,
+                &self.prim_pose(j, frames),
+                margin,
+            );
+        }
         let spheres = &self.fast.spheres;
         let near = spheres[pi.spheres.clone()].iter().any(|a| {
             let ca = fi.point(&a.centre);

@@ -562,7 +562,13 @@ fn provenance(
     if args.geometry != GeometryArg::Capsules {
         options.insert("geometry".into(), opts.geometry.as_str().into());
     }
-    palletwin::provenance::Provenance::new("depal", options, selection.shard.map(|s| s.to_string()))
+    let mut p = palletwin::provenance::Provenance::new(
+        "depal",
+        options,
+        selection.shard.map(|s| s.to_string()),
+    );
+    p.geometry = palletwin::provenance::geometry_of(opts.geometry);
+    p
 }
 
 /// Record in `dir` how its rows are planned; a folder whose journal or runs.csv were planned
