@@ -186,6 +186,11 @@ pub struct DepalOptions {
     /// MoveIt + FCL on the vendors' meshes; the study's setting (its committed results) is
     /// the URDFs' capsules, which stand a few centimetres proud of the meshes.
     pub geometry: robots::LinkGeometry,
+    /// The link geometry the ready pose is chosen in (None: `geometry`). The ready pose is the
+    /// first TCP offset with a collision-free IK solution, so a tighter geometry can move it
+    /// to another IK branch, and every grasp candidate with it; this keeps it where another
+    /// geometry puts it, so that a geometry experiment changes only the checks.
+    pub ready_geometry: Option<robots::LinkGeometry>,
 }
 
 /// Where on a box's top face the gripper is placed.
@@ -255,6 +260,7 @@ impl Default for DepalOptions {
             edge_validation: EdgeValidation::default(),
             top_grasp: TopGrasp::Centre,
             geometry: robots::LinkGeometry::Capsules,
+            ready_geometry: None,
         }
     }
 }
@@ -744,7 +750,27 @@ impl DepalCell {
     /// robot base (ahead towards the rack and up) that has a collision-free IK solution; of
     /// those, the one nearest `DepalOptions::ready_near` (by default the model's home).
     fn find_home(&self) -> Option<Joints> {
-        let model = self.collision_model(&self.scene, &[]);
+        let model = match self.opts.ready_geometry {
+            Some(g) if g != self.opts.geometry => {
+                let robot = RobotModel::load_with(self.spec.robot, g).ok()?;
+                let tool = (self.scenario.gripper.model, self.scenario.gripper.cup());
+                let pairs = self_pairs(
+                    (self.spec.robot, g),
+                    tool,
+                    &robot,
+                    &self.gripper,
+                    self.opts.margin,
+                );
+                CollisionModel::with_self_pairs(
+                    &robot,
+                    Some(&self.gripper),
+                    &self.scene,
+                    self.opts.margin,
+                    &pairs,
+                )
+            }
+            _ => self.collision_model(&self.scene, &[]),
+        };
         let world_from_base = self.scene.world_from_robot_base;
         let default = self.spec.robot.default_home();
         // The robot's own lateral TCP offset at its home (UR and CRX wrists sit 0.15-0.17 m to

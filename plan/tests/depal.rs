@@ -456,3 +456,35 @@ fn the_way_back_from_a_face_the_gripper_failed_to_seal_on_leaves_that_box() {
     assert_eq!(path.waypoints.first(), Some(&on_face));
     assert_eq!(path.waypoints.last(), Some(&home));
 }
+
+/// The ready pose follows the link geometry (the first TCP offset with a collision-free IK
+/// solution), and `ready_geometry` keeps it where another geometry puts it: the HC20DT in
+/// `HC cp-fixed medium h 0.4 d 0.7` starts elsewhere with hulls than with capsules.
+#[test]
+fn the_ready_pose_can_be_chosen_in_another_link_geometry() {
+    use robots::LinkGeometry;
+    let spec = DepalSpec {
+        robot: RobotModelId::Hc20dt,
+        mount: MobileMount::Hc,
+        policy: BasePolicy::CpFixed,
+        pallet: RackSize::Medium,
+        h: 0.4,
+        d: 0.7,
+    };
+    let home = |geometry, ready_geometry| {
+        let opts = DepalOptions {
+            geometry,
+            ready_geometry,
+            ..DepalOptions::default()
+        };
+        DepalCell::new(&spec, &opts).unwrap().home().unwrap()
+    };
+    let capsules = home(LinkGeometry::Capsules, None);
+    let hulls = home(LinkGeometry::Hulls, None);
+    assert_ne!(capsules, hulls, "the geometry moves the ready pose here");
+    assert_eq!(
+        home(LinkGeometry::Hulls, Some(LinkGeometry::Capsules)),
+        capsules
+    );
+    assert_eq!(home(LinkGeometry::Hulls, Some(LinkGeometry::Hulls)), hulls);
+}

@@ -146,6 +146,11 @@ pub struct DepalArgs {
     /// collision mesh, robots/hulls; tighter, slower to check).
     #[arg(long, value_enum, default_value_t = GeometryArg::Capsules)]
     pub geometry: GeometryArg,
+    /// The link geometry the ready pose is chosen in [default: --geometry's]. With
+    /// `--geometry hulls --ready-geometry capsules` every run starts from the ready pose the
+    /// capsules give, so only the checks change.
+    #[arg(long, value_enum)]
+    pub ready_geometry: Option<GeometryArg>,
 }
 
 /// `--geometry`.
@@ -388,6 +393,7 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         edge_validation: args.edges.validation(),
         top_grasp: args.top_grasp.option(),
         geometry: args.geometry.option(),
+        ready_geometry: args.ready_geometry.map(GeometryArg::option),
         ..DepalOptions::default()
     };
     if args.json {
@@ -562,6 +568,9 @@ fn provenance(
     if args.geometry != GeometryArg::Capsules {
         options.insert("geometry".into(), opts.geometry.as_str().into());
     }
+    if let Some(g) = opts.ready_geometry {
+        options.insert("ready_geometry".into(), g.as_str().into());
+    }
     let mut p = palletwin::provenance::Provenance::new(
         "depal",
         options,
@@ -606,9 +615,10 @@ fn depal_physics(args: &DepalArgs, specs: &[DepalSpec], threads: usize) -> Resul
         || args.max_search_failures.is_some()
         || args.top_grasp != TopGraspArg::Centre
         || args.geometry != GeometryArg::Capsules
+        || args.ready_geometry.is_some()
     {
         return Err(Failure::Input(
-            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures, --top-grasp and --geometry"
+            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures, --top-grasp, --geometry and --ready-geometry"
                 .into(),
         ));
     }
