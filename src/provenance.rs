@@ -19,14 +19,25 @@ pub const REVISION: &str = env!("PALLETWIN_REVISION");
 /// A fingerprint of the geometry the planners and the twin use: the six robots' URDFs (links,
 /// joints, collision shapes), FNV-1a 64 in hex.
 pub fn geometry() -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for id in world::RobotModelId::ALL {
-        for b in robots::urdf_source(id).bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
+    format!("{:016x}", urdf_hash())
+}
+
+/// FNV-1a 64 of `bytes`, continued from `h`.
+fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    format!("{h:016x}")
+    h
+}
+
+/// [`geometry`]'s hash: the six URDFs in turn.
+fn urdf_hash() -> u64 {
+    world::RobotModelId::ALL
+        .into_iter()
+        .fold(0xcbf2_9ce4_8422_2325, |h, id| {
+            fnv1a(h, robots::urdf_source(id).as_bytes())
+        })
 }
 
 /// [`geometry`] for links shaped as `links` says: with convex hulls, the hull files
@@ -35,13 +46,11 @@ pub fn geometry_of(links: robots::LinkGeometry) -> String {
     match links {
         robots::LinkGeometry::Capsules => geometry(),
         robots::LinkGeometry::Hulls => {
-            let mut h = u64::from_str_radix(&geometry(), 16).unwrap_or(0);
-            for id in world::RobotModelId::ALL {
-                for b in robots::hull_source(id).bytes() {
-                    h ^= u64::from(b);
-                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
-                }
-            }
+            let h = world::RobotModelId::ALL
+                .into_iter()
+                .fold(urdf_hash(), |h, id| {
+                    fnv1a(h, robots::hull_source(id).as_bytes())
+                });
             format!("{h:016x}")
         }
     }

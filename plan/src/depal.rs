@@ -854,10 +854,7 @@ impl DepalCell {
     /// mobile base placed for it by the policy, the target left out (it is the one grasped).
     pub fn planning_model(&self, target: usize) -> Option<CollisionModel> {
         let target_box = self.scene.boxes.get(target)?;
-        let scene = match self.spec.policy {
-            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
-            _ => self.scene.clone(),
-        };
+        let scene = self.scene_for(target_box);
         let mut model = self.collision_model(&scene, &vec![false; scene.boxes.len()]);
         model.set_enabled(&target_box.name, false);
         Some(model)
@@ -871,10 +868,7 @@ impl DepalCell {
         let (Some(target_box), Some(home)) = (self.scene.boxes.get(target), self.home) else {
             return Vec::new();
         };
-        let scene = match self.spec.policy {
-            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
-            _ => self.scene.clone(),
-        };
+        let scene = self.scene_for(target_box);
         let mut model = self.collision_model(&scene, removed);
         model.set_enabled(&target_box.name, false);
         GraspSide::ALL
@@ -886,6 +880,14 @@ impl DepalCell {
                 q: g.q,
             })
             .collect()
+    }
+
+    /// The scene box `target` is planned in: the mobile base placed for it by the policy.
+    fn scene_for(&self, target: &SceneBox) -> Scene {
+        match self.spec.policy {
+            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target)),
+            _ => self.scene.clone(),
+        }
     }
 
     /// The scene with the mobile base at lateral offset `y`.
@@ -1211,10 +1213,7 @@ impl DepalCell {
     ) -> (Option<Extraction>, usize, Vec<FailureStage>) {
         let mut failures = Vec::new();
         let target_box = &self.scene.boxes[target];
-        let scene = match self.spec.policy {
-            BasePolicy::CpCentered => self.scene_at(self.base_y_for(target_box)),
-            _ => self.scene.clone(),
-        };
+        let scene = self.scene_for(target_box);
         let mut model = self.cached_model(&scene, removed, memo);
         let mut checks = 0;
         if model.in_collision(home) {
