@@ -14,6 +14,16 @@ pub trait CsvRow: Serialize + DeserializeOwned {
     const WHAT: &'static str;
     /// The command that writes it, for errors.
     const WRITER: &'static str;
+    /// How many leading columns of [`CsvRow::HEADER`] a file written before the later ones
+    /// existed holds; such a file reads with the later fields at their serde defaults.
+    const LEGACY_LEN: Option<usize> = None;
+}
+
+/// Whether `found` is `T`'s header, or the shorter one of an older file ([`CsvRow::LEGACY_LEN`]).
+fn header_matches<T: CsvRow>(found: &csv::StringRecord) -> bool {
+    let expected = T::HEADER;
+    let legacy = T::LEGACY_LEN.is_some_and(|n| found.iter().eq(expected[..n].iter().copied()));
+    legacy || found.iter().eq(expected.iter().copied())
 }
 
 /// Write `rows` as CSV to `path` (header first, also with no rows).
@@ -40,7 +50,7 @@ pub fn read_rows<T: CsvRow>(path: &Path) -> Result<Vec<T>, String> {
         .map_err(|e| format!("{file}: {e}"))?;
     let header = r.headers().map_err(|e| format!("{file}: line 1: {e}"))?;
     let expected = T::HEADER;
-    if header.iter().ne(expected.iter().copied()) {
+    if !header_matches::<T>(header) {
         let found: Vec<&str> = header.iter().collect();
         let first_diff = expected
             .iter()
@@ -101,7 +111,16 @@ impl<T: CsvRow> Journal<T> {
     /// return the rows it already holds.
     pub fn open(path: &Path) -> Result<(Journal<T>, Vec<T>), String> {
         let existing = if path.exists() && std::fs::metadata(path).map_or(0, |m| m.len()) > 0 {
-            read_rows(path)?
+            let rows = read_rows(path)?;
+            // An older journal (fewer columns) is rewritten with today's header first, so
+            // that the rows appended below line up with it; its rows keep every field.
+            let current = csv::Reader::from_path(path)
+                .and_then(|mut r| r.headers().map(|h| h.iter().eq(T::HEADER.iter().copied())))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            if !current {
+                write_rows(path, &rows)?;
+            }
+            rows
         } else {
             Vec::new()
         };

@@ -310,7 +310,7 @@ pub fn failure_columns() -> [String; 7] {
 }
 
 /// The header of `runs.csv`: `StudyRow`'s fields in order.
-pub const HEADER: [&str; 31] = [
+pub const HEADER: [&str; 34] = [
     "robot",
     "mount",
     "policy",
@@ -342,7 +342,14 @@ pub const HEADER: [&str; 31] = [
     "fail_deposit",
     "fail_pick",
     "fail_transport",
+    "revision",
+    "geometry",
+    "options",
 ];
+
+/// The columns of a runs.csv written before the rows recorded how they were planned
+/// (`revision`, `geometry`, `options`).
+pub const LEGACY_COLUMNS: usize = 31;
 
 /// The columns measured on the wall clock, which vary from one execution to the next.
 pub const TIMING_COLUMNS: [&str; 6] = [
@@ -421,6 +428,18 @@ pub struct StudyRow {
     pub fail_pick: usize,
     /// Failures: transport RRT-Connect out of iterations.
     pub fail_transport: usize,
+    /// The revision of the binary that planned the run (`provenance::REVISION`); empty in
+    /// a file written before rows recorded it.
+    #[serde(default)]
+    pub revision: String,
+    /// The fingerprint of the robot geometry it planned with (`provenance::geometry_of`:
+    /// URDFs, and the hull files with `--geometry hulls`); empty in older files.
+    #[serde(default)]
+    pub geometry: String,
+    /// The planner options that change rows, `name=value` by flag name, `;`-separated (as
+    /// study.json's `options`); empty in older files.
+    #[serde(default)]
+    pub options: String,
 }
 
 /// Mean, population std, median, 90th percentile (linear interpolation) and max of `v`.
@@ -490,7 +509,22 @@ impl StudyRow {
             fail_deposit: f[4],
             fail_pick: f[5],
             fail_transport: f[6],
+            revision: String::new(),
+            geometry: String::new(),
+            options: String::new(),
         }
+    }
+
+    /// Record in the row how it was planned: `provenance`'s revision, geometry and options.
+    pub fn stamp(&mut self, provenance: &crate::provenance::Provenance) {
+        self.revision = provenance.revision.clone();
+        self.geometry = provenance.geometry.clone();
+        self.options = provenance
+            .options
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(";");
     }
 
     /// The row's environment.
@@ -532,12 +566,14 @@ impl StudyRow {
     }
 }
 
-/// Run `specs` on `threads` threads (a local rayon pool); rows in the order of `specs`.
+/// Run `specs` on `threads` threads (a local rayon pool); rows in the order of `specs`, each
+/// stamped with `provenance`.
 /// `done` is called with each run's row as it finishes (from the worker threads).
 pub fn run_rows(
     specs: &[DepalSpec],
     opts: &DepalOptions,
     threads: usize,
+    provenance: &crate::provenance::Provenance,
     done: &(dyn Fn(&StudyRow, &[crate::depal_boxes::BoxRow]) + Sync),
 ) -> Result<Vec<StudyRow>, String> {
     let rows = run_parallel(
@@ -545,7 +581,11 @@ pub fn run_rows(
         threads,
         |spec| {
             plan::depal::run(spec, opts)
-                .map(|r| (StudyRow::from_result(&r), crate::depal_boxes::box_rows(&r)))
+                .map(|r| {
+                    let mut row = StudyRow::from_result(&r);
+                    row.stamp(provenance);
+                    (row, crate::depal_boxes::box_rows(&r))
+                })
                 .map_err(|e| format!("{}: {e}", spec.label()))
         },
         &|(row, boxes): &(StudyRow, Vec<crate::depal_boxes::BoxRow>)| done(row, boxes),
@@ -610,6 +650,7 @@ impl crate::csv_rows::CsvRow for StudyRow {
     const HEADER: &'static [&'static str] = &HEADER;
     const WHAT: &'static str = "`study depal` runs.csv";
     const WRITER: &'static str = "palletwin study depal";
+    const LEGACY_LEN: Option<usize> = Some(LEGACY_COLUMNS);
 }
 
 /// What a journal holds for a selection: the rows to keep, the runs still to do, and how many
@@ -1182,6 +1223,9 @@ mod tests {
             fail_deposit: 0,
             fail_pick: 0,
             fail_transport: 0,
+            revision: String::new(),
+            geometry: String::new(),
+            options: String::new(),
         }
     }
 
@@ -1440,6 +1484,31 @@ mod tests {
             assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{file}");
         }
         assert_eq!(read_rows(&dir.join("runs.csv")).unwrap(), rows);
+        // A runs.csv from before the rows recorded their provenance (31 columns) reads the
+        // same, with those fields empty.
+        let text = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+        let legacy: String = text
+            .lines()
+            .map(|l| {
+                l.split(',')
+                    .take(LEGACY_COLUMNS)
+                    .collect::<Vec<_>>()
+                    .join(",")
+                    + "\n"
+            })
+            .collect();
+        std::fs::write(dir.join("legacy.csv"), legacy).unwrap();
+        assert_eq!(read_rows(&dir.join("legacy.csv")).unwrap(), rows);
+        // A journal of that age resumes: rewritten with today's header, then appended to.
+        let (journal, resumed) = Journal::open(&dir.join("legacy.csv")).unwrap();
+        assert_eq!(resumed, rows);
+        let mut newer = rows[0].clone();
+        newer.revision = "abc".into();
+        journal.append(std::slice::from_ref(&newer)).unwrap();
+        drop(journal);
+        let mut all = rows.clone();
+        all.push(newer);
+        assert_eq!(read_rows(&dir.join("legacy.csv")).unwrap(), all);
         assert!(
             out.tables.contains("5643 runs in 57 environments"),
             "{}",
@@ -1467,7 +1536,10 @@ mod tests {
         assert_eq!(read_rows(&p1).unwrap(), vec![a.clone()]);
         let text = std::fs::read_to_string(&p1).unwrap();
         assert_eq!(text.lines().next().unwrap(), HEADER.join(","));
-        assert_eq!(HEADER[24..].to_vec(), failure_columns().to_vec());
+        assert_eq!(
+            HEADER[24..LEGACY_COLUMNS].to_vec(),
+            failure_columns().to_vec()
+        );
         // The header is the struct's own field list.
         let mut w = csv::Writer::from_writer(Vec::new());
         w.serialize(&b).unwrap();

@@ -520,3 +520,69 @@ fn the_hc20dt_top_grasps_a_box_with_hull_links_where_its_capsules_collide() {
         "{contacts}"
     );
 }
+
+#[test]
+fn the_reachable_deposit_gives_the_hc20dt_somewhere_to_put_a_low_box_down() {
+    // Layer 1 of the high pallet, the four layers above gone, the base at h 0.1 m, d 0.1 m.
+    // At the one fixed spot (0.37 m from its axis) none of the HC20DT's free grasps of rack/35
+    // can set the box down (its folded upper arm meets its forearm); 5 cm further back, every
+    // one can.
+    let taken: Vec<String> = (56..168).map(|i| format!("rack/{i}")).collect();
+    let taken = taken.join(",");
+    let args = |deposit: &'static str| -> Vec<&str> {
+        vec![
+            "plan",
+            "--robot",
+            "hc20dt",
+            "--mount",
+            "HC",
+            "--policy",
+            "cp-centered",
+            "--pallet",
+            "high",
+            "--h",
+            "0.1",
+            "--d",
+            "0.1",
+            "--box",
+            "rack/35",
+            "--taken",
+            &taken,
+            "--deposit",
+            deposit,
+            "--why",
+            "--json",
+        ]
+    };
+    // Of the collision-free grasp candidates: how many, and how many have a free deposit.
+    let free = |v: &serde_json::Value| -> (usize, usize) {
+        let candidates = v["grasp_candidates"].as_array().expect("grasp_candidates");
+        let free: Vec<_> = candidates
+            .iter()
+            .filter(|c| c["contacts"].as_array().unwrap().is_empty())
+            .collect();
+        let placed = free
+            .iter()
+            .filter(|c| {
+                c["deposits"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|d| d["contacts"].as_array().unwrap().is_empty())
+            })
+            .count();
+        (free.len(), placed)
+    };
+    let fixed = json_run(&args("fixed"), 1);
+    let reachable = json_run(&args("reachable"), 1);
+    assert_eq!(fixed["deposit"][0], 0.1, "{}", fixed["deposit"]);
+    assert_eq!(reachable["deposit"][0], 0.05, "{}", reachable["deposit"]);
+    let (n, placed) = free(&fixed);
+    assert!(n > 0 && placed == 0, "fixed: {placed} of {n}");
+    let (n, placed) = free(&reachable);
+    assert!(n > 0 && placed == n, "reachable: {placed} of {n}");
+    bad_input(
+        &["study", "depal", "--candidates-per-side", "0", "--json"],
+        "--candidates-per-side",
+    );
+}

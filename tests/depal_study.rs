@@ -112,6 +112,16 @@ fn study_depal_writes_the_same_rows_on_any_thread_count_and_shards_merge_back() 
         (rows[0][col("d")].as_str(), rows[1][col("d")].as_str()),
         ("0.5", "0.7")
     );
+    // Each row says how it was planned: the binary, the geometry, the options.
+    let study_json = std::fs::read_to_string(one.join("study.json")).unwrap();
+    for row in &rows {
+        assert!(!row[col("revision")].is_empty(), "{row:?}");
+        assert!(
+            study_json.contains(&format!("\"{}\"", row[col("geometry")])),
+            "{row:?} against {study_json}"
+        );
+        assert!(row[col("options")].contains("max_boxes=2"), "{row:?}");
+    }
     let tables = std::fs::read_to_string(one.join("tables.md")).unwrap();
     assert!(tables.contains("## Table 1.2: HC mount"), "{tables}");
     assert!(

@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use robots::{DOF, EndEffector, IkOptions, Joints, RobotModel, joint_distance};
+use robots::{EndEffector, IkOptions, Joints, RobotModel, joint_distance};
 use world::{
     BasePolicy, CellConfig, GripperId, MobileMount, RackSize, RobotModelId, Scenario, Scene,
     SceneBox,
@@ -182,6 +182,9 @@ pub struct DepalOptions {
     /// Where on a box's top face the gripper may go. The thesis places the end effector
     /// "against the top surface of the box" (§1.3.2) and does not say where on it.
     pub top_grasp: TopGrasp,
+    /// Where on the mobile base a box is put down, when the scenario does not say. The thesis
+    /// has "a deposit configuration on the right side of the mobile base" (§1.3.2) only.
+    pub deposit: DepositRule,
     /// How the robot's links are shaped for collision checking. The thesis planned with
     /// MoveIt + FCL on the vendors' meshes; the study's setting (its committed results) is
     /// the URDFs' capsules, which stand a few centimetres proud of the meshes.
@@ -191,6 +194,20 @@ pub struct DepalOptions {
     /// to another IK branch, and every grasp candidate with it; this keeps it where another
     /// geometry puts it, so that a geometry experiment changes only the checks.
     pub ready_geometry: Option<robots::LinkGeometry>,
+}
+
+/// Where the deposit spot on the mobile base's top face is, when the scenario leaves it open.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DepositRule {
+    /// The cell's default spot for every robot and mount, `world::cell::DEFAULT_DEPOSIT_XY`
+    /// (the study's setting, as its committed results were made).
+    #[default]
+    Fixed,
+    /// Per robot and mount: the default spot if a box held by each of its four faces has a
+    /// level, collision-free configuration there; otherwise the spot on the base's right half
+    /// (a 5 cm grid, the box's footprint inside that half) where the most faces have one,
+    /// nearest the default among equals. See [`DepalCell::reachable_deposit`].
+    Reachable,
 }
 
 /// Where on a box's top face the gripper is placed.
@@ -259,6 +276,7 @@ impl Default for DepalOptions {
             deposit_clearance: 0.01,
             edge_validation: EdgeValidation::default(),
             top_grasp: TopGrasp::Centre,
+            deposit: DepositRule::Fixed,
             geometry: robots::LinkGeometry::Capsules,
             ready_geometry: None,
         }
@@ -618,6 +636,27 @@ fn road_key(world_from_base: &Isometry3<f64>, held: Option<&HeldBox>) -> Vec<u64
     key.into_iter().map(f64::to_bits).collect()
 }
 
+/// The deposit spot [`DepalCell::reachable_deposit`] chose, and which faces a box can be held
+/// by to put it down there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepositChoice {
+    /// `mobile_base_from_box` of the deposited box's centre (m; the base frame is the centre
+    /// of its top face).
+    pub mobile_base_from_box: [f64; 3],
+    /// The faces a box held by has a level, collision-free configuration there.
+    pub faces: Vec<GraspSide>,
+}
+
+impl DepositChoice {
+    /// The cell's own spot, no face checked.
+    fn fixed(rack: &world::RackCellConfig, half_height: f64) -> DepositChoice {
+        DepositChoice {
+            mobile_base_from_box: rack.deposit(2.0 * half_height).xyz,
+            faces: Vec::new(),
+        }
+    }
+}
+
 /// One grasp candidate and what it collides with ([`DepalCell::grasp_contacts`]).
 #[derive(Debug, Clone)]
 pub struct GraspContacts {
@@ -628,6 +667,10 @@ pub struct GraspContacts {
     /// The colliding pairs (robot body, environment solid or robot body) at the planner's
     /// margin; empty when the configuration is valid.
     pub contacts: Vec<(String, String)>,
+    /// Every deposit configuration for the box held as this candidate holds it (level on the
+    /// deposit pose, four yaws, every IK solution), each with its colliding pairs with the box
+    /// held: why a candidate fails at `deposit`.
+    pub deposits: Vec<(Joints, Vec<(String, String)>)>,
 }
 
 /// The fixed parts of one run: models, the scenario and the cached configurations.
@@ -666,12 +709,13 @@ impl DepalCell {
     /// Build the cell of `spec`.
     pub fn new(spec: &DepalSpec, opts: &DepalOptions) -> Result<DepalCell, DepalError> {
         let scenario = spec.scenario()?;
-        Self::build(spec, scenario, opts)
+        Self::build(spec, scenario, opts, true)
     }
 
     /// The cell of a rack scenario as written (its robot, gripper, load and masses), for an
     /// episode that executes the plans: the spec (and so the planner seed) is the scenario's
-    /// cell, so the same cell plans the same extractions as the study's run of that spec.
+    /// cell, so the same cell plans the same extractions as the study's run of that spec. The
+    /// deposit is the scenario's ([`DepalOptions::deposit`] does not move it).
     pub fn for_scenario(scenario: &Scenario, opts: &DepalOptions) -> Result<DepalCell, DepalError> {
         let CellConfig::Rack(rack) = &scenario.cell else {
             return Err(DepalError::NotRack(scenario.name.clone()));
@@ -684,13 +728,16 @@ impl DepalCell {
             h: rack.h,
             d: rack.d,
         };
-        Self::build(&spec, scenario.clone(), opts)
+        Self::build(&spec, scenario.clone(), opts, false)
     }
 
+    /// `deposit_open`: the deposit is the cell's default, not one a scenario file chose, so
+    /// [`DepositRule::Reachable`] may move it.
     fn build(
         spec: &DepalSpec,
         scenario: Scenario,
         opts: &DepalOptions,
+        deposit_open: bool,
     ) -> Result<DepalCell, DepalError> {
         let robot = RobotModel::load_with(spec.robot, opts.geometry)?;
         let gripper = EndEffector::new(scenario.gripper.model, scenario.gripper.cup());
@@ -714,6 +761,13 @@ impl DepalCell {
             home_tcp_in_mobile_base: Vector3::zeros(),
             carried: Vec::new(),
         };
+        if deposit_open && opts.deposit == DepositRule::Reachable {
+            let choice = cell.reachable_deposit();
+            if let CellConfig::Rack(r) = &mut cell.scenario.cell {
+                r.deposit = Some(world::PoseConfig::at(choice.mobile_base_from_box));
+            }
+            cell.scene = Scene::build(&cell.scenario);
+        }
         cell.carried = carried_boxes(&cell.scene.boxes);
         cell.home = cell.find_home();
         if let Some(q) = cell.home {
@@ -734,6 +788,14 @@ impl DepalCell {
             CellConfig::Rack(r) => r,
             _ => unreachable!("DepalSpec::scenario builds a rack cell"),
         }
+    }
+
+    /// Where boxes are put down: `mobile_base_from_box` of the deposited box's centre (m), the
+    /// scenario's or the [`DepositRule`]'s.
+    pub fn deposit(&self) -> [f64; 3] {
+        let rack = self.rack();
+        let height = self.scene.boxes.first().map_or(0.0, |b| b.size.z);
+        rack.deposit(height).xyz
     }
 
     /// The planner settings.
@@ -871,13 +933,29 @@ impl DepalCell {
         let scene = self.scene_for(target_box);
         let mut model = self.collision_model(&scene, removed);
         model.set_enabled(&target_box.name, false);
+        let shrink = 2.0 * (self.opts.margin + 0.001);
         GraspSide::ALL
             .into_iter()
             .flat_map(|side| self.grasps(&scene, target_box, side, &home))
-            .map(|g| GraspContacts {
-                side: g.side,
-                contacts: model.collisions(&g.q),
-                q: g.q,
+            .map(|g| {
+                model.release_box();
+                let contacts = model.collisions(&g.q);
+                // Held as the transport holds it (shrunk by the margin, as in `attempt`).
+                model.hold_box(HeldBox {
+                    flange_from_box: g.flange_from_box,
+                    size: target_box.size.map(|s| (s - shrink).max(0.001)),
+                });
+                let deposits = self
+                    .deposit_configurations(&scene, &g)
+                    .into_iter()
+                    .map(|q| (q, model.collisions(&q)))
+                    .collect();
+                GraspContacts {
+                    side: g.side,
+                    contacts,
+                    q: g.q,
+                    deposits,
+                }
             })
             .collect()
     }
@@ -1622,21 +1700,171 @@ impl DepalCell {
         let Some(world_from_deposit) = scene.world_from_deposit else {
             return Vec::new();
         };
-        let base_from_world = scene.world_from_robot_base.inverse();
-        let mut out = Vec::new();
-        for turn in 0..4 {
-            let world_from_box = Translation3::new(0.0, 0.0, self.opts.deposit_clearance)
-                * world_from_deposit
-                * UnitQuaternion::from_axis_angle(
-                    &Vector3::z_axis(),
-                    turn as f64 * std::f64::consts::FRAC_PI_2,
-                );
-            let base_from_flange =
-                base_from_world * world_from_box * grasp.flange_from_box.inverse();
-            out.extend(self.ik_all(&base_from_flange));
+        (0..4)
+            .flat_map(|turn| {
+                let world_from_box = self.deposit_box(&world_from_deposit, turn);
+                self.deposit_ik(scene, &world_from_box, &grasp.flange_from_box)
+            })
+            .collect()
+    }
+
+    /// The held box at the deposit `world_from_deposit`: `deposit_clearance` above it, turned
+    /// `turn` quarter turns about the vertical.
+    fn deposit_box(&self, world_from_deposit: &Isometry3<f64>, turn: usize) -> Isometry3<f64> {
+        Translation3::new(0.0, 0.0, self.opts.deposit_clearance)
+            * world_from_deposit
+            * UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                turn as f64 * std::f64::consts::FRAC_PI_2,
+            )
+    }
+
+    /// Every IK solution that puts a box held at `flange_from_box` at `world_from_box`.
+    fn deposit_ik(
+        &self,
+        scene: &Scene,
+        world_from_box: &Isometry3<f64>,
+        flange_from_box: &Isometry3<f64>,
+    ) -> Vec<Joints> {
+        let base_from_flange =
+            scene.world_from_robot_base.inverse() * world_from_box * flange_from_box.inverse();
+        self.ik_all(&base_from_flange)
+    }
+
+    /// The deposit spot [`DepositRule::Reachable`] chooses for this robot and mount: the
+    /// default spot if a box of the load, held by each of its four faces (the face's centre,
+    /// four turns of the block, as the grasp candidates hold it), has a level, collision-free
+    /// deposit configuration there; otherwise the spot of a 5 cm grid through the default,
+    /// the box's footprint inside the base top's right half (y <= 0), where the most faces
+    /// have one, nearest the default among equals. Checked with the base at h = 0 (the floor
+    /// nearest the base top) and with the rack, pallet and load left out, so the spot is the
+    /// robot's and the mount's, not the cell's.
+    pub fn reachable_deposit(&self) -> DepositChoice {
+        let rack = self.rack();
+        let default = world::cell::DEFAULT_DEPOSIT_XY;
+        let Some(load_box) = self.scene.boxes.first() else {
+            return DepositChoice::fixed(rack, 0.0);
+        };
+        let half = load_box.size / 2.0;
+        let mut scenario = self.scenario.clone();
+        if let CellConfig::Rack(r) = &mut scenario.cell {
+            r.h = 0.0;
+            r.deposit = None;
         }
-        debug_assert!(out.iter().all(|q| q.len() == DOF));
-        out
+        let scene = Scene::build(&scenario);
+        let mut model = self.collision_model(&scene, &vec![true; scene.boxes.len()]);
+        for name in model.environment_names() {
+            if !(name.starts_with("mobile_base") || name == crate::collision::FLOOR) {
+                model.set_enabled(&name, false);
+            }
+        }
+        let world_from_mobile_base = match &scenario.cell {
+            CellConfig::Rack(r) => r.world_from_mobile_base(),
+            _ => unreachable!("DepalSpec::scenario builds a rack cell"),
+        };
+        // How each face holds the box: the grasp candidates' holds, on the box as it stands.
+        let holds: Vec<(GraspSide, Vec<Isometry3<f64>>)> = GraspSide::ALL
+            .into_iter()
+            .map(|side| (side, self.holds(load_box, side)))
+            .collect();
+        let shrink = 2.0 * (self.opts.margin + 0.001);
+        let held_size = load_box.size.map(|s| (s - shrink).max(0.001));
+        let [base_x, base_y, _] = world::cell::MOBILE_BASE_SIZE;
+        let step = 0.05;
+        let mut spots: Vec<[f64; 2]> = Vec::new();
+        for i in -30..=30 {
+            for j in -30..=30 {
+                let xy = [default[0] + step * i as f64, default[1] + step * j as f64];
+                if xy[0].abs() < base_x / 2.0 && xy[1] < 0.0 && xy[1] > -base_y / 2.0 {
+                    spots.push(xy);
+                }
+            }
+        }
+        let distance = |xy: &[f64; 2]| (xy[0] - default[0]).hypot(xy[1] - default[1]);
+        spots.sort_by(|a, b| distance(a).total_cmp(&distance(b)));
+        let mut best: Option<DepositChoice> = None;
+        for xy in spots {
+            let mobile_base_from_box = [xy[0], xy[1], half.z];
+            let world_from_deposit = world_from_mobile_base
+                * Isometry3::translation(
+                    mobile_base_from_box[0],
+                    mobile_base_from_box[1],
+                    mobile_base_from_box[2],
+                );
+            let mut faces = Vec::new();
+            for (side, side_holds) in &holds {
+                let reached = (0..4).any(|turn| {
+                    let world_from_box = self.deposit_box(&world_from_deposit, turn);
+                    // The footprint inside the right half of the top face.
+                    let r = (world_from_mobile_base.inverse() * world_from_box).rotation;
+                    let ex = r * Vector3::x() * half.x;
+                    let ey = r * Vector3::y() * half.y;
+                    let reach_x = ex.x.abs() + ey.x.abs();
+                    let reach_y = ex.y.abs() + ey.y.abs();
+                    if xy[0].abs() + reach_x > base_x / 2.0
+                        || xy[1] + reach_y > 0.0
+                        || xy[1] - reach_y < -base_y / 2.0
+                    {
+                        return false;
+                    }
+                    side_holds.iter().any(|flange_from_box| {
+                        model.hold_box(HeldBox {
+                            flange_from_box: *flange_from_box,
+                            size: held_size,
+                        });
+                        self.deposit_ik(&scene, &world_from_box, flange_from_box)
+                            .iter()
+                            .any(|q| !model.in_collision(q))
+                    })
+                });
+                if reached {
+                    faces.push(*side);
+                }
+            }
+            if best.as_ref().is_none_or(|b| faces.len() > b.faces.len()) {
+                let all = faces.len() == GraspSide::ALL.len();
+                best = Some(DepositChoice {
+                    mobile_base_from_box,
+                    faces,
+                });
+                if all {
+                    break;
+                }
+            }
+        }
+        best.unwrap_or_else(|| DepositChoice::fixed(rack, half.z))
+    }
+
+    /// The holds (`flange_from_box`) of the grasp candidates of `side` on `b`: the face's
+    /// centre, the block turned four ways about the normal.
+    fn holds(&self, b: &SceneBox, side: GraspSide) -> Vec<Isometry3<f64>> {
+        let n = side.normal();
+        let rot = b.world_from_box.rotation;
+        let half = b.size / 2.0;
+        let local_n = rot.inverse() * n;
+        let extent = local_n.x.abs() * half.x + local_n.y.abs() * half.y + local_n.z.abs() * half.z;
+        let point = b.world_from_box.translation.vector + n * extent;
+        let u = if side == GraspSide::Top {
+            Vector3::y()
+        } else {
+            Vector3::z()
+        };
+        let z = -n;
+        (0..4)
+            .map(|turn| {
+                let x = UnitQuaternion::from_axis_angle(
+                    &nalgebra::Unit::new_normalize(z),
+                    turn as f64 * std::f64::consts::FRAC_PI_2,
+                ) * u;
+                let y = z.cross(&x);
+                let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+                let world_from_tcp = Isometry3::from_parts(
+                    Translation3::from(point),
+                    UnitQuaternion::from_rotation_matrix(&r),
+                );
+                self.gripper.flange_from_tcp * world_from_tcp.inverse() * b.world_from_box
+            })
+            .collect()
     }
 }
 

@@ -303,6 +303,56 @@ fn every_mount_unloads_boxes_onto_its_deposit() {
 }
 
 #[test]
+fn the_reachable_deposit_takes_a_box_held_by_any_face_for_every_robot_and_mount() {
+    // The thesis' eleven mobile robots (§1.2.2): the H2515 and the HC20DT in HC only. Only
+    // the HC20DT's spot moves: at the default one, 0.37 m from its axis, it cannot put down a
+    // box held by every face (its folded upper arm meets its forearm).
+    use plan::depal::DepositRule;
+    let mounts = [
+        (MobileMount::Hc, BasePolicy::CpFixed),
+        (MobileMount::Vc, BasePolicy::CpFixed),
+        (MobileMount::Vrc, BasePolicy::CpShifted),
+    ];
+    for robot in [
+        RobotModelId::Ur10,
+        RobotModelId::Crx10ia,
+        RobotModelId::Crx10iaL,
+        RobotModelId::H2515,
+        RobotModelId::Hc20dt,
+    ] {
+        let robot_mounts = match robot {
+            RobotModelId::H2515 | RobotModelId::Hc20dt => &mounts[..1],
+            _ => &mounts[..],
+        };
+        for &(mount, policy) in robot_mounts {
+            let s = DepalSpec {
+                robot,
+                mount,
+                policy,
+                ..spec(RackSize::Medium, 0.4, 0.6)
+            };
+            let reachable = DepalOptions {
+                deposit: DepositRule::Reachable,
+                ..opts(1)
+            };
+            let fixed = DepalCell::new(&s, &opts(1)).unwrap();
+            let cell = DepalCell::new(&s, &reachable).unwrap();
+            let choice = cell.reachable_deposit();
+            assert_eq!(choice.faces, GraspSide::ALL.to_vec(), "{}", s.label());
+            assert_eq!(cell.deposit(), choice.mobile_base_from_box, "{}", s.label());
+            let [x, y, _] = choice.mobile_base_from_box;
+            assert!(
+                (-0.32..=-0.08).contains(&y) && x.abs() <= 0.52,
+                "{}: {x}, {y}",
+                s.label()
+            );
+            let moved = cell.deposit() != fixed.deposit();
+            assert_eq!(moved, robot == RobotModelId::Hc20dt, "{}", s.label());
+        }
+    }
+}
+
+#[test]
 fn lower_layer_boxes_come_out_from_the_top_once_the_box_above_is_gone() {
     // A low pallet: the top layer's front boxes come out from the front; the first layer's box
     // under each then has room for the gripper but not to lift clear of its neighbours, so it

@@ -151,6 +151,35 @@ pub struct DepalArgs {
     /// capsules give, so only the checks change.
     #[arg(long, value_enum)]
     pub ready_geometry: Option<GeometryArg>,
+    /// Where on the mobile base a box is put down: `fixed` (one spot, 0.1 m ahead of the base
+    /// centre and 0.25 m right of it, for every robot and mount) or `reachable` (per robot and
+    /// mount, the spot on the base's right half nearest that one where a box held by each face
+    /// has a level, collision-free configuration). The thesis says only "on the right side of
+    /// the mobile base" (§1.3.2).
+    #[arg(long, value_enum, default_value_t = DepositArg::Fixed)]
+    pub deposit: DepositArg,
+    /// Grasp configurations tried per face of a box: the collision-free IK solutions nearest
+    /// the ready pose [default: 3]. The thesis does not say how many MoveIt tried.
+    #[arg(long, value_name = "N")]
+    pub candidates_per_side: Option<usize>,
+}
+
+/// `--deposit`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DepositArg {
+    /// `plan::depal::DepositRule::Fixed`.
+    Fixed,
+    /// `plan::depal::DepositRule::Reachable`.
+    Reachable,
+}
+
+impl DepositArg {
+    fn option(self) -> plan::depal::DepositRule {
+        match self {
+            DepositArg::Fixed => plan::depal::DepositRule::Fixed,
+            DepositArg::Reachable => plan::depal::DepositRule::Reachable,
+        }
+    }
 }
 
 /// `--geometry`.
@@ -327,6 +356,9 @@ pub struct PlanArgs {
     /// How the robot's links are shaped for collision checking (as `study depal --geometry`).
     #[arg(long, value_enum, default_value_t = GeometryArg::Capsules)]
     pub geometry: GeometryArg,
+    /// Where on the mobile base the box is put down (as `study depal --deposit`).
+    #[arg(long, value_enum, default_value_t = DepositArg::Fixed)]
+    pub deposit: DepositArg,
     /// Also list every grasp candidate of the box, side by side, with the bodies it collides
     /// with at the planner's margin (why a box fails at `grasp_in_collision`).
     #[arg(long)]
@@ -378,6 +410,11 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     if args.max_boxes == Some(0) {
         return Err(Failure::Input("--max-boxes: at least 1".into()));
     }
+    if args.candidates_per_side == Some(0) {
+        return Err(Failure::Input(
+            "--candidates-per-side: at least 1 (a face with no candidate is never grasped)".into(),
+        ));
+    }
     if args.max_search_failures == Some(0) {
         return Err(Failure::Input(
             "--max-search-failures: at least 1 (every candidate gets one search)".into(),
@@ -394,10 +431,14 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
         top_grasp: args.top_grasp.option(),
         geometry: args.geometry.option(),
         ready_geometry: args.ready_geometry.map(GeometryArg::option),
+        deposit: args.deposit.option(),
+        candidates_per_side: args
+            .candidates_per_side
+            .unwrap_or(DepalOptions::default().candidates_per_side),
         ..DepalOptions::default()
     };
     if args.json {
-        return depal_json(args, &specs, &opts);
+        return depal_json(args, &selection, &specs, &opts);
     }
     if args.physics {
         return depal_physics(args, &specs, threads);
@@ -458,7 +499,8 @@ pub fn depal(args: &DepalArgs) -> Result<String, Failure> {
     }
     let journal_error = std::sync::Mutex::new(None::<String>);
     let t0 = Instant::now();
-    let new_rows = study::run_rows(&todo, &opts, threads, &|row, boxes| {
+    let stamp = provenance(args, &selection, &opts);
+    let new_rows = study::run_rows(&todo, &opts, threads, &stamp, &|row, boxes| {
         if let Err(e) = box_journal
             .append(boxes)
             .and_then(|()| journal.append(std::slice::from_ref(row)))
@@ -571,6 +613,15 @@ fn provenance(
     if let Some(g) = opts.ready_geometry {
         options.insert("ready_geometry".into(), g.as_str().into());
     }
+    if args.deposit != DepositArg::Fixed {
+        options.insert("deposit".into(), "reachable".into());
+    }
+    if opts.candidates_per_side != DepalOptions::default().candidates_per_side {
+        options.insert(
+            "candidates_per_side".into(),
+            opts.candidates_per_side.to_string(),
+        );
+    }
     let mut p = palletwin::provenance::Provenance::new(
         "depal",
         options,
@@ -616,9 +667,11 @@ fn depal_physics(args: &DepalArgs, specs: &[DepalSpec], threads: usize) -> Resul
         || args.top_grasp != TopGraspArg::Centre
         || args.geometry != GeometryArg::Capsules
         || args.ready_geometry.is_some()
+        || args.deposit != DepositArg::Fixed
+        || args.candidates_per_side.is_some()
     {
         return Err(Failure::Input(
-            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures, --top-grasp, --geometry and --ready-geometry"
+            "--physics runs the planner's defaults: leave out --ready-near, --max-search-failures, --top-grasp, --geometry, --ready-geometry, --deposit and --candidates-per-side"
                 .into(),
         ));
     }
@@ -734,6 +787,7 @@ fn preamble(args: &DepalArgs, runs: usize) -> String {
 /// `study depal --json`: the one run, box by box.
 fn depal_json(
     args: &DepalArgs,
+    selection: &Selection,
     specs: &[DepalSpec],
     opts: &DepalOptions,
 ) -> Result<String, Failure> {
@@ -749,7 +803,8 @@ fn depal_json(
     }
     let r =
         plan::depal::run(spec, opts).map_err(|e| Failure::Job(format!("{}: {e}", spec.label())))?;
-    let row = StudyRow::from_result(&r);
+    let mut row = StudyRow::from_result(&r);
+    row.stamp(&provenance(args, selection, opts));
     if let Some(dir) = &args.out {
         study::write_outputs(dir, std::slice::from_ref(&row), &preamble(args, 1))
             .map_err(|e| Failure::Input(format!("--out: {e}")))?;
@@ -876,11 +931,22 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
         return plan_cart(args, s);
     }
     let geometry = args.geometry.option();
+    let deposit = args.deposit.option();
+    if let Some(s) = &scenario
+        && args.deposit != DepositArg::Fixed
+    {
+        return Err(Failure::Input(format!(
+            "{}: --deposit is for the grid's cells; a scenario file puts the box where its \
+             `cell.rack.deposit` says (set that instead)",
+            s.name
+        )));
+    }
     let cell = match &scenario {
         Some(s) => DepalCell::for_scenario(
             s,
             &DepalOptions {
                 geometry,
+                deposit,
                 ..palletwin::episode::physical_depal_options()
             },
         )
@@ -891,6 +957,7 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
                 &spec,
                 &DepalOptions {
                     geometry,
+                    deposit,
                     ..DepalOptions::default()
                 },
             )
@@ -989,6 +1056,7 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
             "motion_time_s": motion_time_s,
             "failures": failures,
             "home": cell.home(),
+            "deposit": cell.deposit(),
             "path": path,
         });
         let mut v = v;
@@ -996,7 +1064,15 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
             v["grasp_candidates"] = cell
                 .grasp_contacts(target, &removed)
                 .into_iter()
-                .map(|c| json!({"side": c.side.as_str(), "q": c.q, "contacts": c.contacts}))
+                .map(|c| {
+                    let deposits: Vec<_> = c
+                        .deposits
+                        .iter()
+                        .map(|(q, contacts)| json!({"q": q, "contacts": contacts}))
+                        .collect();
+                    json!({"side": c.side.as_str(), "q": c.q, "contacts": c.contacts,
+                           "deposits": deposits})
+                })
                 .collect();
         }
         let text = serde_json::to_string_pretty(&v).map_err(|e| Failure::Job(e.to_string()))?;
@@ -1037,6 +1113,8 @@ pub fn plan(args: &PlanArgs) -> Result<String, Failure> {
         s += &format!("  failed candidates: {}\n", failures.join(", "));
     }
     if args.why {
+        let [x, y, _] = cell.deposit();
+        s += &format!("  deposit: ({x:.2}, {y:.2}) m on the mobile base\n");
         s += &grasp_contacts_text(&cell, target, &removed);
     }
     // No extraction is a job that ran and failed.
@@ -1072,6 +1150,30 @@ fn grasp_contacts_text(cell: &DepalCell, target: usize, removed: &[bool]) -> Str
                 .join(", ")
         };
         s += &format!("    {} [{}]: {contacts}\n", c.side.as_str(), q.join(", "));
+        s += &format!("      deposit: {}\n", deposit_summary(&c.deposits));
+    }
+    s
+}
+
+/// `plan --why`, one grasp candidate's deposit: how many level deposit configurations it has,
+/// how many are free, and the pairs the others collide in (with how many configurations each).
+fn deposit_summary(deposits: &[(robots::Joints, Vec<(String, String)>)]) -> String {
+    if deposits.is_empty() {
+        return "no IK solution for the box level on the deposit pose".into();
+    }
+    let free = deposits.iter().filter(|(_, c)| c.is_empty()).count();
+    let mut pairs: std::collections::BTreeMap<String, usize> = Default::default();
+    for (_, contacts) in deposits {
+        let unique: std::collections::BTreeSet<String> =
+            contacts.iter().map(|(a, b)| format!("{a}-{b}")).collect();
+        for p in unique {
+            *pairs.entry(p).or_default() += 1;
+        }
+    }
+    let mut s = format!("{free} of {} configurations free", deposits.len());
+    if !pairs.is_empty() {
+        let list: Vec<String> = pairs.iter().map(|(p, n)| format!("{p} x{n}")).collect();
+        s += &format!("; the others collide in {}", list.join(", "));
     }
     s
 }
@@ -1079,9 +1181,13 @@ fn grasp_contacts_text(cell: &DepalCell, target: usize, removed: &[bool]) -> Str
 /// `plan` in a cart scenario: the transfer from the home to the pre-grasp above `--box` (the
 /// source pallet's first box by default), planned as the palletization cycle plans it.
 fn plan_cart(args: &PlanArgs, scenario: &world::Scenario) -> Result<String, Failure> {
-    if !args.taken.is_empty() || args.why || args.geometry != GeometryArg::Capsules {
+    if !args.taken.is_empty()
+        || args.why
+        || args.geometry != GeometryArg::Capsules
+        || args.deposit != DepositArg::Fixed
+    {
         return Err(Failure::Input(format!(
-            "{}: --taken, --why and --geometry are for rack cells; a cart scenario plans one transfer",
+            "{}: --taken, --why, --geometry and --deposit are for rack cells; a cart scenario plans one transfer",
             scenario.name
         )));
     }
