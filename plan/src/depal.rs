@@ -1664,19 +1664,9 @@ impl DepalCell {
         z: &Vector3<f64>,
         base_from_world: &Isometry3<f64>,
     ) -> Vec<Grasp> {
-        let (u, z, n) = (*u, *z, -*z);
+        let n = -*z;
         let mut out = Vec::new();
-        for turn in 0..4 {
-            let x = UnitQuaternion::from_axis_angle(
-                &nalgebra::Unit::new_normalize(z),
-                turn as f64 * std::f64::consts::FRAC_PI_2,
-            ) * u;
-            let y = z.cross(&x);
-            let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-            let world_from_tcp = Isometry3::from_parts(
-                Translation3::from(*point),
-                UnitQuaternion::from_rotation_matrix(&r),
-            );
+        for world_from_tcp in tcp_turns(point, u, z) {
             let tcp_from_box = world_from_tcp.inverse() * b.world_from_box;
             let flange_from_box = self.gripper.flange_from_tcp * tcp_from_box;
             let base_from_flange =
@@ -1849,19 +1839,9 @@ impl DepalCell {
         } else {
             Vector3::z()
         };
-        let z = -n;
-        (0..4)
-            .map(|turn| {
-                let x = UnitQuaternion::from_axis_angle(
-                    &nalgebra::Unit::new_normalize(z),
-                    turn as f64 * std::f64::consts::FRAC_PI_2,
-                ) * u;
-                let y = z.cross(&x);
-                let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-                let world_from_tcp = Isometry3::from_parts(
-                    Translation3::from(point),
-                    UnitQuaternion::from_rotation_matrix(&r),
-                );
+        tcp_turns(&point, &u, &-n)
+            .into_iter()
+            .map(|world_from_tcp| {
                 self.gripper.flange_from_tcp * world_from_tcp.inverse() * b.world_from_box
             })
             .collect()
@@ -1900,6 +1880,23 @@ fn self_pairs(
             )
         })
         .clone()
+}
+
+/// `world_from_tcp` at `point` with its z along `z`, its x along `u` turned 0, 1, 2 and 3
+/// quarter turns about z: the four block turns of a grasp.
+fn tcp_turns(point: &Vector3<f64>, u: &Vector3<f64>, z: &Vector3<f64>) -> [Isometry3<f64>; 4] {
+    std::array::from_fn(|turn| {
+        let x = UnitQuaternion::from_axis_angle(
+            &nalgebra::Unit::new_normalize(*z),
+            turn as f64 * std::f64::consts::FRAC_PI_2,
+        ) * u;
+        let y = z.cross(&x);
+        let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, *z]));
+        Isometry3::from_parts(
+            Translation3::from(*point),
+            UnitQuaternion::from_rotation_matrix(&r),
+        )
+    })
 }
 
 /// For each box, the boxes resting on it: a box whose bottom face lies within 1 cm above the
