@@ -118,7 +118,10 @@ impl<T: CsvRow> Journal<T> {
                 .and_then(|mut r| r.headers().map(|h| h.iter().eq(T::HEADER.iter().copied())))
                 .map_err(|e| format!("{}: {e}", path.display()))?;
             if !current {
-                write_rows(path, &rows)?;
+                // Beside it first, then over it: an interrupted rewrite loses no row.
+                let fresh = path.with_extension("csv.rewrite");
+                write_rows(&fresh, &rows)?;
+                std::fs::rename(&fresh, path).map_err(|e| format!("{}: {e}", path.display()))?;
             }
             rows
         } else {
