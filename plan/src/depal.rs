@@ -1620,17 +1620,8 @@ impl DepalCell {
     fn grasps(&self, scene: &Scene, b: &SceneBox, side: GraspSide, home: &Joints) -> Vec<Grasp> {
         let n = side.normal();
         let rot = b.world_from_box.rotation;
-        // Half extent of the box along the world normal.
         let half = b.size / 2.0;
-        let local_n = rot.inverse() * n;
-        let extent = local_n.x.abs() * half.x + local_n.y.abs() * half.y + local_n.z.abs() * half.z;
-        let face_centre = b.world_from_box.translation.vector + n * extent;
-        // A first in-face axis: world y for the top face, world z on the sides.
-        let u = if side == GraspSide::Top {
-            Vector3::y()
-        } else {
-            Vector3::z()
-        };
+        let (face_centre, u) = grasp_face(b, side);
         let z = -n;
         let base_from_world = scene.world_from_robot_base.inverse();
         let mut points = vec![face_centre];
@@ -1828,18 +1819,8 @@ impl DepalCell {
     /// The holds (`flange_from_box`) of the grasp candidates of `side` on `b`: the face's
     /// centre, the block turned four ways about the normal.
     fn holds(&self, b: &SceneBox, side: GraspSide) -> Vec<Isometry3<f64>> {
-        let n = side.normal();
-        let rot = b.world_from_box.rotation;
-        let half = b.size / 2.0;
-        let local_n = rot.inverse() * n;
-        let extent = local_n.x.abs() * half.x + local_n.y.abs() * half.y + local_n.z.abs() * half.z;
-        let point = b.world_from_box.translation.vector + n * extent;
-        let u = if side == GraspSide::Top {
-            Vector3::y()
-        } else {
-            Vector3::z()
-        };
-        tcp_turns(&point, &u, &-n)
+        let (point, u) = grasp_face(b, side);
+        tcp_turns(&point, &u, &-side.normal())
             .into_iter()
             .map(|world_from_tcp| {
                 self.gripper.flange_from_tcp * world_from_tcp.inverse() * b.world_from_box
@@ -1880,6 +1861,22 @@ fn self_pairs(
             )
         })
         .clone()
+}
+
+/// The centre of face `side` of `b` (world) and the face's first in-face axis: world y for
+/// the top face, world z on the sides.
+fn grasp_face(b: &SceneBox, side: GraspSide) -> (Vector3<f64>, Vector3<f64>) {
+    let n = side.normal();
+    // Half extent of the box along the world normal.
+    let half = b.size / 2.0;
+    let local_n = b.world_from_box.rotation.inverse() * n;
+    let extent = local_n.x.abs() * half.x + local_n.y.abs() * half.y + local_n.z.abs() * half.z;
+    let u = if side == GraspSide::Top {
+        Vector3::y()
+    } else {
+        Vector3::z()
+    };
+    (b.world_from_box.translation.vector + n * extent, u)
 }
 
 /// `world_from_tcp` at `point` with its z along `z`, its x along `u` turned 0, 1, 2 and 3
