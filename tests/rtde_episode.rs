@@ -56,8 +56,10 @@ fn the_same_cycle_places_the_box_in_process_and_over_rtde() {
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
     let in_process = episode::placements(&twin, &local, &targets);
 
+    // Twice real time: a client late by some wall time drifts twice that in the twin's time,
+    // and at 4x a late client crossed the follower's 0.02 rad tracking limit now and then.
     let config = ServeConfig {
-        speedup: 4.0,
+        speedup: 2.0,
         ..ServeConfig::ephemeral()
     };
     let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
@@ -132,8 +134,10 @@ fn a_force_mode_probe_over_rtde_gives_the_in_process_estimate() {
     let report = episode::run(&mut twin, &cell, &mut local, &target, 300.0, None).unwrap();
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
 
+    // Twice real time: a client late by some wall time drifts twice that in the twin's time,
+    // and at 4x a late client crossed the follower's 0.02 rad tracking limit now and then.
     let config = ServeConfig {
-        speedup: 4.0,
+        speedup: 2.0,
         ..ServeConfig::ephemeral()
     };
     let server = VirtualUr::start(Twin::build(&scenario).unwrap(), config).unwrap();
@@ -225,10 +229,11 @@ fn the_same_tamp_plan_reaches_its_goal_in_process_and_over_rtde() {
     assert_eq!(report.outcome, Outcome::Completed, "{:?}", report.failure);
 
     // The thesis' tasks use a UR10: a CB3 controller (125 Hz), as `palletwin serve` reports.
-    // Twice real time: at 4x, with the other RTDE tests' servers beside it on two cores, a
-    // late client drifted past the follower's tracking limit.
+    // Real time, as a UR runs: at 4x, with the other RTDE tests' servers beside it on two
+    // cores, a late client drifted past the follower's tracking limit, and at 2x it still did
+    // once in a while with the tests one at a time (0.0217 rad in a CI run).
     let config = ServeConfig {
-        speedup: 2.0,
+        speedup: 1.0,
         version: [3, 15, 8, 0],
         ..ServeConfig::ephemeral()
     };
