@@ -369,3 +369,32 @@ fn twelve_boxes_are_planned_in_bounded_memory_and_poses_do_not_overlap() {
         }
     }
 }
+
+/// Regrasping in the unlimited space once thrashed (docs/results/chapter2.md): with its two
+/// regions full of significant poses (no new one clears the others), SampleNewObjectPose added
+/// nothing, and lines 6-10 of Algorithm 1 called the task planner for the same unlikely plan
+/// until the time limit, 390-490 thousand times in 60 s, for seeds 7, 9, 10, 12 and 17 of the
+/// 25. A round that adds no pose now goes on with the plan, whose RRT samples move the model.
+#[test]
+fn a_region_with_no_room_for_a_new_pose_does_not_stall_the_task_planner() {
+    let p = problem("regrasping");
+    for seed in [7, 10, 12, 17] {
+        let mut d = Domain::new(&p, DomainOptions::default(), false).unwrap();
+        let cfg = ProtampConfig {
+            sample_poses: true,
+            ..cfg(seed, 120)
+        };
+        let r = solve(&mut d, &cfg);
+        let sol = r
+            .solution
+            .as_ref()
+            .unwrap_or_else(|| panic!("seed {seed}: {:?}, {} task plans", r.failure, r.task_plans));
+        validate(&d, sol, 0.0).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        // Each solved in 7-11 task plans once the fix was in.
+        assert!(
+            r.task_plans < 100,
+            "seed {seed}: {} task plans",
+            r.task_plans
+        );
+    }
+}

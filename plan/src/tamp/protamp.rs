@@ -127,6 +127,10 @@ pub struct TampResult {
     pub tree: Vec<Joints>,
 }
 
+/// Rounds of pose sampling (50 draws per region each) that may add nothing while the task
+/// planner finds no plan at all, before the run gives up.
+const EMPTY_ROUNDS: usize = 20;
+
 /// Run PROTAMP-RRT on `domain` from q0 and s0.
 pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
     let t0 = Instant::now();
@@ -157,6 +161,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                   result: &mut TampResult|
      -> Result<(TaskPlan, usize), String> {
         let bound = previous.map(|p| task::probability(model, p));
+        let mut empty_rounds = 0;
         loop {
             result.task_plans += 1;
             let started = Instant::now();
@@ -197,10 +202,35 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                 return Err("time limit".into());
             }
             // SampleNewObjectPose on every region.
+            let mut added = 0;
             for region in 0..domain.problem.regions.len() {
                 if domain.sample_location(region, rng, 50).is_some() {
-                    result.sampled_poses += 1;
+                    added += 1;
                 }
+            }
+            result.sampled_poses += added;
+            if added > 0 {
+                empty_rounds = 0;
+                continue;
+            }
+            // No region took a new pose (each is full of significant poses, or none of the
+            // draws was reachable): the domain and the model are as they were, so the task
+            // planner would return the same plan, and the loop of lines 6-10 would repeat it
+            // until the time limit (the thrash of docs/results/chapter2.md). Go on with the
+            // plan: the RRT's samples change the model. With no plan at all, only a new pose
+            // can help: draw again, up to EMPTY_ROUNDS rounds.
+            empty_rounds += 1;
+            match found {
+                Some(p) => {
+                    let (r, _) = tree.reachable(&p);
+                    return Ok((p, r));
+                }
+                None if empty_rounds >= EMPTY_ROUNDS => {
+                    return Err(format!(
+                        "no symbolic plan, and no region took a new pose in {EMPTY_ROUNDS} rounds"
+                    ));
+                }
+                None => {}
             }
         }
     };
