@@ -160,12 +160,41 @@ pub struct TampRow {
     pub task_plans: usize,
     /// Mean wall time of the first 10 task planner calls (s; 0 without calls).
     pub task_time_first10_s: f64,
+    /// Wall time of each of the first 10 task planner calls, in order (s; Fig. 2.15). Empty in
+    /// runs.csv files written before the column existed.
+    #[serde(default, with = "call_times")]
+    pub task_call_times_s: Vec<f64>,
     /// Bytes the largest task planner call held.
     pub task_peak_bytes: usize,
     /// Collision checks.
     pub collision_checks: usize,
     /// Actions of the solution (0 if none).
     pub actions: usize,
+}
+
+/// A list of seconds as one CSV field, `;`-separated (a CSV row holds no sequence).
+mod call_times {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(times: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        let text: Vec<String> = times.iter().map(|t| t.to_string()).collect();
+        s.serialize_str(&text.join(";"))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        let text = String::deserialize(d)?;
+        text.split(';')
+            .filter(|t| !t.is_empty())
+            .map(|t| {
+                t.parse::<f64>().map_err(|e| {
+                    serde::de::Error::custom(format!(
+                        "task_call_times_s: {t:?} is not a number of seconds ({e}); \
+                         write them separated by ';'"
+                    ))
+                })
+            })
+            .collect()
+    }
 }
 
 /// The task files under `root` (the repository's scenarios/tamp).
@@ -414,6 +443,7 @@ pub fn run(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, String> {
         } else {
             first10.iter().sum::<f64>() / first10.len() as f64
         },
+        task_call_times_s: first10.to_vec(),
         task_peak_bytes: r.task_peak_bytes,
         collision_checks: r.collision_checks,
         actions: r.solution.map_or(0, |s| s.len()),
@@ -448,6 +478,7 @@ pub fn run_caught(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, Strin
                 sampled_poses: 0,
                 task_plans: 0,
                 task_time_first10_s: 0.0,
+                task_call_times_s: Vec::new(),
                 task_peak_bytes: 0,
                 collision_checks: 0,
                 actions: 0,
@@ -485,6 +516,27 @@ impl Cell {
     /// Mean of `f` over all runs (the thesis' averages include unsolved runs at the limit).
     pub fn mean(&self, f: impl Fn(&TampRow) -> f64) -> f64 {
         self.rows.iter().map(f).sum::<f64>() / self.rows.len().max(1) as f64
+    }
+
+    /// Mean wall time of the i-th task planner call over the runs that made it (s), for the
+    /// calls the rows recorded (`task_call_times_s`; empty for rows written without it).
+    pub fn mean_call_times(&self) -> Vec<f64> {
+        let n = self
+            .rows
+            .iter()
+            .map(|r| r.task_call_times_s.len())
+            .max()
+            .unwrap_or(0);
+        (0..n)
+            .map(|i| {
+                let t: Vec<f64> = self
+                    .rows
+                    .iter()
+                    .filter_map(|r| r.task_call_times_s.get(i).copied())
+                    .collect();
+                t.iter().sum::<f64>() / t.len() as f64
+            })
+            .collect()
     }
 
     /// Median planning time of the solved runs.
@@ -547,12 +599,14 @@ pub fn tables(cells: &[Cell]) -> String {
     experiments.dedup();
     for e in experiments {
         s += &format!(
-            "## {e}\n\n| task | planner | task planner | settings | boxes | runs | success | mean time (s) | median time, solved (s) | mean configurations | mean symbolic states | mean sampled poses | mean task plans | first 10 task plans, mean (ms) | task planner peak (MB) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+            "## {e}\n\n| task | planner | task planner | settings | boxes | runs | success | 95 % interval (Wilson) | mean time (s) | median time, solved (s) | mean configurations | mean symbolic states | mean sampled poses | mean task plans | first 10 task plans, mean (ms) | task planner peak (MB) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
         );
         for c in cells.iter().filter(|c| c.experiment == e) {
             let peak = c.rows.iter().map(|r| r.task_peak_bytes).max().unwrap_or(0);
+            let solved = c.rows.iter().filter(|r| r.solved).count();
+            let wilson = wilson_interval(solved, c.rows.len());
             s += &format!(
-                "| {} | {} | {} | {} | {} | {} | {:.0} % | {:.2} | {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
+                "| {} | {} | {} | {} | {} | {} | {:.0} % | {:.0}-{:.0} % | {:.2} | {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
                 c.task,
                 c.planner,
                 c.task_planner,
@@ -564,6 +618,8 @@ pub fn tables(cells: &[Cell]) -> String {
                 },
                 c.rows.len(),
                 100.0 * c.success(),
+                100.0 * wilson.0,
+                100.0 * wilson.1,
                 c.mean(|r| r.planning_time_s),
                 c.median_solved_time()
                     .map_or("-".to_string(), |t| format!("{t:.2}")),
@@ -576,8 +632,48 @@ pub fn tables(cells: &[Cell]) -> String {
             );
         }
         s += "\n";
+        let timed: Vec<(&Cell, Vec<f64>)> = cells
+            .iter()
+            .filter(|c| c.experiment == e)
+            .map(|c| (c, c.mean_call_times()))
+            .filter(|(_, t)| !t.is_empty())
+            .collect();
+        if e == Experiment::Scaling.as_str() && !timed.is_empty() {
+            let n = timed.iter().map(|(_, t)| t.len()).max().unwrap_or(0);
+            s += "Mean time of the i-th task planner call (ms; Fig. 2.15), over the runs that made it:\n\n| task planner | boxes |";
+            for i in 1..=n {
+                s += &format!(" {i} |");
+            }
+            s += "\n|---|---|";
+            s += &"---|".repeat(n);
+            s += "\n";
+            for (c, t) in timed {
+                s += &format!("| {} | {} |", c.task_planner, c.objects);
+                for i in 0..n {
+                    s += &t
+                        .get(i)
+                        .map_or(" - |".to_string(), |t| format!(" {:.3} |", 1e3 * t));
+                }
+                s += "\n";
+            }
+            s += "\n";
+        }
     }
     s
+}
+
+/// The Wilson score interval at 95 % (z = 1.96) for `k` successes in `n` trials, as fractions;
+/// (0, 1) for no trials.
+pub fn wilson_interval(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let z = 1.96f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// Write runs.csv, tables.md and the figures of the experiments present to `dir`; returns the
@@ -634,6 +730,7 @@ mod tests {
             sampled_poses: 0,
             task_plans: 0,
             task_time_first10_s: 0.0,
+            task_call_times_s: Vec::new(),
             task_peak_bytes: 0,
             collision_checks: 100,
             actions: 2,
@@ -690,5 +787,58 @@ mod tests {
             s.iter()
                 .any(|r| r.file.ends_with("scaling/transfer2_n12.toml"))
         );
+    }
+
+    #[test]
+    fn wilson_intervals_match_the_published_values() {
+        // Newcombe (1998), Table I: 0/10 -> 0-0.2775, 10/10 -> 0.7225-1, 5/10 -> 0.2366-0.7634.
+        let close = |(a, b): (f64, f64), (c, d): (f64, f64)| {
+            assert!((a - c).abs() < 1e-4 && (b - d).abs() < 1e-4, "{a} {b}")
+        };
+        close(wilson_interval(0, 10), (0.0, 0.2775));
+        close(wilson_interval(10, 10), (0.7225, 1.0));
+        close(wilson_interval(5, 10), (0.2366, 0.7634));
+        assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
+    }
+
+    #[test]
+    fn call_times_round_trip_and_older_files_read_without_them() {
+        let mut a = row("transfer2", "protamp", true, 1.0);
+        a.experiment = "scaling".into();
+        a.objects = 5;
+        a.task_call_times_s = vec![0.25, 0.125];
+        let mut b = a.clone();
+        b.task_call_times_s = vec![0.75];
+        let dir = std::env::temp_dir().join(format!("tamp-calls-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("runs.csv");
+        let mut w = csv::Writer::from_path(&path).unwrap();
+        w.serialize(&a).unwrap();
+        w.serialize(&b).unwrap();
+        w.flush().unwrap();
+        drop(w);
+        let back = read_rows(&path).unwrap();
+        assert_eq!(back, vec![a, b]);
+        // Call 1 averages both runs, call 2 the one run that made it.
+        assert_eq!(cells(&back)[0].mean_call_times(), vec![0.5, 0.125]);
+        let t = tables(&cells(&back));
+        assert!(t.contains("| - | 5 | 500.000 | 125.000 |"), "{t}");
+        // A runs.csv from before the column: every other field, and no call times.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let old: String = text
+            .lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(16);
+                f.join(",") + "\n"
+            })
+            .collect();
+        assert!(text.lines().next().unwrap().split(',').nth(16) == Some("task_call_times_s"));
+        std::fs::write(&path, old).unwrap();
+        let back = read_rows(&path).unwrap();
+        assert!(back.iter().all(|r| r.task_call_times_s.is_empty()));
+        assert_eq!(back[0].task_time_first10_s, 0.0);
+        assert!(cells(&back)[0].mean_call_times().is_empty());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

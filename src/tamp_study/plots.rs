@@ -1,5 +1,6 @@
 //! The chapter 2 figures as PNGs: averages as grouped bars on a log scale (Figs. 2.10, 2.12,
-//! 2.15) and success rate against the time limit (Figs. 2.11, 2.13, 2.14). A run that solved
+//! and the task planner against the number of boxes), success rate against the time limit
+//! (Figs. 2.11, 2.13, 2.14) and the mean time of each task planner call (Fig. 2.15). A run that solved
 //! the task in t seconds counts as solved for every limit >= t: the planners are seeded and
 //! their choices do not depend on the clock, so one run at the longest limit gives the curve.
 
@@ -198,6 +199,84 @@ fn curves(
 }
 
 /// One heat grid of the hyperparameter figures: rows x columns of values (None: no run).
+/// A panel of [`call_curves`]: its title, and a name and the mean time of each call (s) per line.
+type CallPanel = (String, Vec<(String, Vec<f64>)>);
+
+/// Panels of the mean time of each task planner call against its index (ms, log y), a line
+/// per named series.
+fn call_curves(path: &Path, title: &str, panels: &[CallPanel]) -> Result<(), String> {
+    let cols = panels.len().clamp(1, 3);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let root =
+        BitMapBackend::new(path, (460 * cols as u32, 360 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(e)?;
+    let areas = root.split_evenly((rows, cols));
+    let all = || {
+        panels
+            .iter()
+            .flat_map(|(_, l)| l.iter().flat_map(|(_, t)| t.iter()))
+    };
+    let ms = |t: f64| (1e3 * t).max(1e-3);
+    let lo = all().copied().map(ms).fold(f64::INFINITY, f64::min);
+    let hi = all().copied().map(ms).fold(0.0f64, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > 0.0 {
+        (lo / 2.0, hi * 2.0)
+    } else {
+        (1e-3, 1.0)
+    };
+    let calls = panels
+        .iter()
+        .flat_map(|(_, l)| l.iter().map(|(_, t)| t.len()))
+        .max()
+        .unwrap_or(1)
+        .max(2);
+    for (area, (label, lines)) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(label, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(1f64..calls as f64, (lo..hi).log_scale())
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("task planner call")
+            .y_desc("mean time (ms)")
+            .x_labels(calls)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y}"))
+            .draw()
+            .map_err(e)?;
+        for (j, (name, times)) in lines.iter().enumerate() {
+            let colour = COLOURS[j % COLOURS.len()];
+            let pts: Vec<(f64, f64)> = times
+                .iter()
+                .enumerate()
+                .map(|(i, t)| ((i + 1) as f64, ms(*t)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+                .map_err(e)?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .map_err(e)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)
+}
+
 struct Grid {
     title: String,
     rows: Vec<String>,
@@ -570,10 +649,32 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
                     .collect(),
             })
             .collect();
-        let path = dir.join("fig2_15.png");
+        // Fig. 2.15 as the thesis draws it: call index against the mean time of that call.
+        let per_call: Vec<CallPanel> = planners
+            .iter()
+            .map(|tp| {
+                let lines = scaling
+                    .iter()
+                    .filter(|c| &c.task_planner == tp)
+                    .map(|c| (format!("{} boxes", c.objects), c.mean_call_times()))
+                    .filter(|(_, t)| !t.is_empty())
+                    .collect();
+                (format!("{tp} task planner"), lines)
+            })
+            .collect();
+        if per_call.iter().any(|(_, lines)| !lines.is_empty()) {
+            let path = dir.join("fig2_15.png");
+            call_curves(
+                &path,
+                "Fig. 2.15: mean time of the i-th task planner call, Transfer 2 with n boxes",
+                &per_call,
+            )?;
+            written.push(path);
+        }
+        let path = dir.join("fig2_15_by_boxes.png");
         bars(
             &path,
-            "Fig. 2.15: the task planner against the number of boxes",
+            "The task planner against the number of boxes",
             &counts,
             &[
                 ("mean time of the first 10 task plans (ms)", series),
