@@ -219,6 +219,11 @@ pub fn grid_prob_params(d: u32, p0e: f64, pmin: f64) -> ProbParams {
     }
 }
 
+/// What the best-first task planner may hold in the scaling experiment (bytes, the search's
+/// own estimate, allocator overhead left out): 4 GB, so that two runs at once stay well inside
+/// the 24 GB development VM.
+pub const SCALING_TASK_BYTES: usize = 4_000_000_000;
+
 /// The grid values of §2.3.3.
 pub const GRID_D: [u32; 5] = [10, 20, 30, 50, 100];
 /// See [`GRID_D`].
@@ -374,15 +379,17 @@ pub fn specs(plan: &Plan, root: &Path) -> Vec<RunSpec> {
             }
             Experiment::Scaling => {
                 for &n in &plan.objects {
-                    for (strategy, nodes) in [
-                        (Strategy::Hybrid, base.max_task_nodes),
-                        // The thesis' search with 40 times the nodes (about 430 MB at 8 boxes).
-                        (Strategy::BestFirst, 2_000_000),
+                    for (strategy, nodes, bytes) in [
+                        (Strategy::Hybrid, base.max_task_nodes, None),
+                        // The thesis' search bounded by memory only, as the thesis' was by its
+                        // 32 GB: SCALING_TASK_BYTES per run, two runs at once on the 24 GB VM.
+                        (Strategy::BestFirst, usize::MAX, Some(SCALING_TASK_BYTES)),
                     ] {
                         let cfg = ProtampConfig {
                             sample_poses: true,
                             task_strategy: strategy,
                             max_task_nodes: nodes,
+                            max_task_bytes: bytes,
                             ..base
                         };
                         push(

@@ -84,6 +84,11 @@ pub struct SolveArgs {
     /// at 8 boxes).
     #[arg(long, default_value_t = ProtampConfig::default().max_task_nodes)]
     pub task_nodes: usize,
+    /// Gigabytes (1e9 bytes) each task planner call may hold; past them the run ends "out of
+    /// memory" (the thesis' A* ran out of its machine's 32 GB). Left out: no bound but
+    /// --task-nodes.
+    #[arg(long, value_name = "GB")]
+    pub task_memory: Option<f64>,
     /// Write a Rerun recording (.rrd) of the tree and the solution.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
@@ -111,6 +116,15 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
             "--task-nodes: at least 1 (the search's root)".into(),
         ));
     }
+    let max_task_bytes = match args.task_memory {
+        None => None,
+        Some(gb) if gb.is_finite() && gb > 0.0 => Some((gb * 1e9) as usize),
+        Some(gb) => {
+            return Err(Failure::Input(format!(
+                "--task-memory: {gb} is not a positive number of gigabytes"
+            )));
+        }
+    };
     if args.unlimited && !args.planner.kind().samples_poses() {
         return Err(Failure::Input(format!(
             "--unlimited: {} plans in the finite symbolic space only; leave --unlimited out",
@@ -125,6 +139,7 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<String, Failure> {
             sample_poses: args.unlimited,
             task_strategy: args.task_planner.strategy(),
             max_task_nodes: args.task_nodes,
+            max_task_bytes,
             ..ProtampConfig::default()
         },
     );

@@ -59,8 +59,11 @@ pub struct ProtampConfig {
     pub max_iterations: usize,
     /// RRT step (rad, joint-space norm).
     pub step: f64,
-    /// Search nodes per task planner call (its memory bound).
+    /// Search nodes per task planner call.
     pub max_task_nodes: usize,
+    /// Bytes one task planner call may hold ([`task::TaskStats::bytes`]); past them the run
+    /// ends "out of memory", as the thesis' A* ended when it filled the machine's RAM.
+    pub max_task_bytes: Option<usize>,
     /// The task planner's search.
     pub task_strategy: Strategy,
 }
@@ -79,6 +82,7 @@ impl Default for ProtampConfig {
             max_iterations: 2_000_000,
             step: 0.3,
             max_task_nodes: 50_000,
+            max_task_bytes: None,
             task_strategy: Strategy::Hybrid,
         }
     }
@@ -142,6 +146,7 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
     let search = TaskSearch {
         p_h: cfg.p_h,
         max_nodes: cfg.max_task_nodes,
+        max_bytes: cfg.max_task_bytes,
         strategy: cfg.task_strategy,
     };
     let limits = domain.robot.chain.limits();
@@ -185,6 +190,13 @@ pub fn solve(domain: &mut Domain, cfg: &ProtampConfig) -> TampResult {
                 // likelier (and easier to find); without, that is the end.
                 TaskOutcome::NodeLimit if cfg.sample_poses => None,
                 TaskOutcome::NodeLimit => return Err("task planner node limit".into()),
+                TaskOutcome::OutOfMemory => {
+                    return Err(format!(
+                        "task planner out of memory: {:.2} GB held (the bound: {:.2} GB)",
+                        result.task_peak_bytes as f64 / 1e9,
+                        cfg.max_task_bytes.unwrap_or(0) as f64 / 1e9
+                    ));
+                }
             };
             if let Some(p) = &found {
                 // Line 6 with equation 2.7: P_obj of the actions up to the first unreached one

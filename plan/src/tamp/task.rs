@@ -57,6 +57,9 @@ pub struct TaskSearch {
     /// Search nodes allowed before giving up (the thesis' A* ran out of 32 GB at 8 objects);
     /// the hybrid search returns its best plan there.
     pub max_nodes: usize,
+    /// Bytes the search may hold ([`TaskStats::bytes`]) before it stops and says it ran out
+    /// of memory; None: no bound but `max_nodes`.
+    pub max_bytes: Option<usize>,
     /// The search.
     pub strategy: Strategy,
 }
@@ -70,6 +73,8 @@ pub enum TaskOutcome {
     NoPlan,
     /// `max_nodes` reached first.
     NodeLimit,
+    /// `max_bytes` reached first (the bytes held are in the stats).
+    OutOfMemory,
 }
 
 /// Search effort.
@@ -163,6 +168,28 @@ fn held_bytes(nodes: &[Node], open: usize, table: usize) -> usize {
         + table * (entry + std::mem::size_of::<f64>() + 8)
 }
 
+/// Nodes between two checks of the bytes held against [`TaskSearch::max_bytes`].
+const MEMORY_CHECK_NODES: usize = 4096;
+
+/// Whether the search holds more than `search.max_bytes` (checked every
+/// [`MEMORY_CHECK_NODES`] nodes; the estimate is cheap, but not free).
+fn over_memory(
+    search: &TaskSearch,
+    stats: &mut TaskStats,
+    nodes: &[Node],
+    open: usize,
+    table: usize,
+) -> bool {
+    let Some(max) = search.max_bytes else {
+        return false;
+    };
+    if stats.nodes % MEMORY_CHECK_NODES != 0 {
+        return false;
+    }
+    stats.bytes = held_bytes(nodes, open, table);
+    stats.bytes > max
+}
+
 /// Expansions of one dive before its leftovers go back to the open list.
 const DIVE_EXPANSIONS: usize = 2_000;
 
@@ -249,6 +276,15 @@ fn hybrid(
                     full = true;
                     break 'search;
                 }
+                if over_memory(
+                    search,
+                    &mut stats,
+                    &nodes,
+                    open.len() + stack.len(),
+                    best.len(),
+                ) {
+                    return (TaskOutcome::OutOfMemory, stats);
+                }
                 best.insert(next.clone(), pn);
                 let f = pn * h(&next);
                 nodes.push(Node {
@@ -325,6 +361,9 @@ fn best_first(
             if stats.nodes >= search.max_nodes {
                 stats.bytes = held_bytes(&nodes, open.len(), best.len());
                 return (TaskOutcome::NodeLimit, stats);
+            }
+            if over_memory(search, &mut stats, &nodes, open.len(), best.len()) {
+                return (TaskOutcome::OutOfMemory, stats);
             }
             best.insert(next.clone(), pn);
             let f = pn * h(&next);
@@ -408,6 +447,7 @@ mod tests {
     const SEARCH: TaskSearch = TaskSearch {
         p_h: 0.815,
         max_nodes: 10_000,
+        max_bytes: None,
         strategy: Strategy::BestFirst,
     };
 
@@ -598,5 +638,28 @@ mod tests {
         };
         assert!((q.probability - p.probability).abs() < 1e-12);
         assert!(all.nodes > 20 * hs.nodes, "{all:?} vs {hs:?}");
+        // Bounded by bytes instead: best-first stops, says so, and tells what it held, a little
+        // above the bound (checked every MEMORY_CHECK_NODES nodes); the hybrid search plans
+        // within the same bound.
+        let bound = all.bytes / 4;
+        let small = TaskSearch {
+            max_nodes: usize::MAX,
+            max_bytes: Some(bound),
+            ..SEARCH
+        };
+        let (outcome, oom) = plan(&carry, &model, &s0, &small, None);
+        assert_eq!(outcome, TaskOutcome::OutOfMemory, "{oom:?}");
+        assert!(
+            oom.bytes > bound && oom.bytes < 2 * bound,
+            "{oom:?}, bound {bound}"
+        );
+        let small_hybrid = TaskSearch {
+            strategy: Strategy::Hybrid,
+            ..small
+        };
+        assert!(matches!(
+            plan(&carry, &model, &s0, &small_hybrid, None).0,
+            TaskOutcome::Plan(_)
+        ));
     }
 }
