@@ -183,7 +183,7 @@ fn over_memory(
     let Some(max) = search.max_bytes else {
         return false;
     };
-    if stats.nodes % MEMORY_CHECK_NODES != 0 {
+    if !stats.nodes.is_multiple_of(MEMORY_CHECK_NODES) {
         return false;
     }
     stats.bytes = held_bytes(nodes, open, table);
