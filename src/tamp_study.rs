@@ -42,6 +42,9 @@ pub enum Experiment {
     GridTask,
     /// Figs. 2.14-2.15: Transfer 2 with 1-12 boxes, both task planners (unlimited space).
     Scaling,
+    /// Beyond the thesis: `compare` without the straight approach to each sub-goal that all
+    /// three planners share (the RRTs aim at the grasp or placement itself).
+    Ablation,
 }
 
 impl Experiment {
@@ -53,6 +56,15 @@ impl Experiment {
             Experiment::GridProb => "grid-prob",
             Experiment::GridTask => "grid-task",
             Experiment::Scaling => "scaling",
+            Experiment::Ablation => "ablation",
+        }
+    }
+
+    /// Length of the straight approach to each sub-goal in the experiment's domain (m).
+    pub fn approach(self) -> f64 {
+        match self {
+            Experiment::Ablation => 0.0,
+            _ => plan::tamp::APPROACH,
         }
     }
 }
@@ -286,7 +298,7 @@ pub fn specs(plan: &Plan, root: &Path) -> Vec<RunSpec> {
         .collect();
     for &e in &plan.experiments {
         match e {
-            Experiment::Compare => {
+            Experiment::Compare | Experiment::Ablation => {
                 for t in &plan.tasks {
                     for &p in &plan.planners {
                         push(
@@ -296,7 +308,11 @@ pub fn specs(plan: &Plan, root: &Path) -> Vec<RunSpec> {
                             p,
                             false,
                             base,
-                            String::new(),
+                            if e == Experiment::Ablation {
+                                "approach=0".to_string()
+                            } else {
+                                String::new()
+                            },
                             0,
                             plan.runs,
                         );
@@ -414,7 +430,11 @@ pub fn specs(plan: &Plan, root: &Path) -> Vec<RunSpec> {
 /// Run one spec within `time_limit`.
 pub fn run(spec: &RunSpec, time_limit: Duration) -> Result<TampRow, String> {
     let problem = TampProblem::load(&spec.file).map_err(|e| e.to_string())?;
-    let mut domain = Domain::new(&problem, DomainOptions::default(), !spec.unlimited)
+    let opts = DomainOptions {
+        approach: spec.experiment.approach(),
+        ..DomainOptions::default()
+    };
+    let mut domain = Domain::new(&problem, opts, !spec.unlimited)
         .map_err(|e| format!("{}: {e}", spec.file.display()))?;
     let r = spec
         .planner
@@ -794,6 +814,30 @@ mod tests {
             s.iter()
                 .any(|r| r.file.ends_with("scaling/transfer2_n12.toml"))
         );
+    }
+
+    #[test]
+    fn the_ablation_is_the_comparison_without_the_approach() {
+        let plan = |e| Plan {
+            experiments: vec![e],
+            planners: PlannerKind::ALL.to_vec(),
+            tasks: TASKS.iter().map(|s| s.to_string()).collect(),
+            objects: vec![],
+            runs: 2,
+            grid_runs: 1,
+        };
+        let root = Path::new("scenarios/tamp");
+        let (compare, ablation) = (
+            specs(&plan(Experiment::Compare), root),
+            specs(&plan(Experiment::Ablation), root),
+        );
+        assert_eq!(compare.len(), ablation.len());
+        for (c, a) in compare.iter().zip(&ablation) {
+            assert_eq!((&c.task, c.planner, c.seed), (&a.task, a.planner, a.seed));
+            assert!(!a.unlimited && c.params.is_empty() && a.params == "approach=0");
+        }
+        assert_eq!(Experiment::Ablation.approach(), 0.0);
+        assert_eq!(Experiment::Compare.approach(), plan::tamp::APPROACH);
     }
 
     #[test]

@@ -270,7 +270,7 @@ fn call_curves(path: &Path, title: &str, panels: &[CallPanel]) -> Result<(), Str
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::UpperLeft)
             .draw()
             .map_err(e)?;
     }
@@ -653,9 +653,10 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
         let per_call: Vec<CallPanel> = planners
             .iter()
             .map(|tp| {
+                // The thesis draws 5, 6 and 7 boxes; below 5 every call is short.
                 let lines = scaling
                     .iter()
-                    .filter(|c| &c.task_planner == tp)
+                    .filter(|c| &c.task_planner == tp && c.objects >= 5)
                     .map(|c| (format!("{} boxes", c.objects), c.mean_call_times()))
                     .filter(|(_, t)| !t.is_empty())
                     .collect();
@@ -666,7 +667,7 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
             let path = dir.join("fig2_15.png");
             call_curves(
                 &path,
-                "Fig. 2.15: mean time of the i-th task planner call, Transfer 2 with n boxes",
+                "Fig. 2.15: mean time of the i-th task planner call, Transfer 2 with n >= 5 boxes",
                 &per_call,
             )?;
             written.push(path);
