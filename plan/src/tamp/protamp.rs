@@ -19,6 +19,10 @@
 //!   unreachable" test.
 //! - Reaching q_end(a_r) adds a transition node (same q, state s_r) under the node that
 //!   reached it: ReachableActions descends the tree by these.
+//! - SampleNewObjectPose (line 7) may add nothing: a new pose keeps clear of every other
+//!   significant pose, and a small region has room for few. Lines 6-10 then go on with the plan
+//!   they have, which the task planner would only return again; with no plan at all they draw
+//!   again, up to [`EMPTY_ROUNDS`] rounds. In the thesis the loop always adds a pose.
 //! - A probability set to 0 by "goal unreachable" stays 0 (a later success must not restore
 //!   it to N_min / D_min), and a sub-goal that meets the static environment makes the action 0
 //!   everywhere (sub-goals are generated free of it, so only a held object can do that).
