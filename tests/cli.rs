@@ -1122,6 +1122,19 @@ fn tamp_solve_prints_a_validated_plan_and_names_bad_fields() {
     let o = palletwin(&["tamp", "solve", file.to_str().unwrap(), "--time-limit", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--time-limit"));
+    let o = palletwin(&[
+        "tamp",
+        "solve",
+        file.to_str().unwrap(),
+        "--task-memory",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--task-memory") && stderr(&o).contains("gigabytes"),
+        "{}",
+        stderr(&o)
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
