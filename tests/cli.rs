@@ -1191,7 +1191,13 @@ fn study_tamp_writes_runs_tables_and_figures_and_names_bad_flags() {
         tables.contains("| transfer2 | protamp | best-first | - | 2 | 1 | 100 % |"),
         "{tables}"
     );
-    for f in ["fig2_10.png", "fig2_11.png", "fig2_14.png", "fig2_15.png"] {
+    for f in [
+        "fig2_10.png",
+        "fig2_11.png",
+        "fig2_14.png",
+        "fig2_15.png",
+        "fig2_15_by_boxes.png",
+    ] {
         let png = std::fs::read(dir.join(f)).unwrap();
         assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
     }

@@ -653,10 +653,16 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
         let per_call: Vec<CallPanel> = planners
             .iter()
             .map(|tp| {
-                // The thesis draws 5, 6 and 7 boxes; below 5 every call is short.
+                // The thesis draws 5, 6 and 7 boxes; below 5 every call is short, so those
+                // are drawn only when the study has no larger count.
+                let from = if scaling.iter().any(|c| c.objects >= 5) {
+                    5
+                } else {
+                    0
+                };
                 let lines = scaling
                     .iter()
-                    .filter(|c| &c.task_planner == tp && c.objects >= 5)
+                    .filter(|c| &c.task_planner == tp && c.objects >= from)
                     .map(|c| (format!("{} boxes", c.objects), c.mean_call_times()))
                     .filter(|(_, t)| !t.is_empty())
                     .collect();
@@ -667,7 +673,7 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
             let path = dir.join("fig2_15.png");
             call_curves(
                 &path,
-                "Fig. 2.15: mean time of the i-th task planner call, Transfer 2 with n >= 5 boxes",
+                "Fig. 2.15: mean time of the i-th task planner call, Transfer 2 with n boxes",
                 &per_call,
             )?;
             written.push(path);
