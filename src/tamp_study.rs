@@ -659,13 +659,16 @@ pub fn tables(cells: &[Cell]) -> String {
             );
         }
         s += "\n";
+        if e != Experiment::Scaling.as_str() {
+            continue;
+        }
         let timed: Vec<(&Cell, Vec<f64>)> = cells
             .iter()
             .filter(|c| c.experiment == e)
             .map(|c| (c, c.mean_call_times()))
             .filter(|(_, t)| !t.is_empty())
             .collect();
-        if e == Experiment::Scaling.as_str() && !timed.is_empty() {
+        if !timed.is_empty() {
             let n = timed.iter().map(|(_, t)| t.len()).max().unwrap_or(0);
             s += "Mean time of the i-th task planner call (ms; Fig. 2.15), over the runs that made it:\n\n| task planner | boxes |";
             for i in 1..=n {

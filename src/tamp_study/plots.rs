@@ -1,8 +1,9 @@
 //! The chapter 2 figures as PNGs: averages as grouped bars on a log scale (Figs. 2.10, 2.12,
 //! and the task planner against the number of boxes), success rate against the time limit
-//! (Figs. 2.11, 2.13, 2.14) and the mean time of each task planner call (Fig. 2.15). A run that solved
-//! the task in t seconds counts as solved for every limit >= t: the planners are seeded and
-//! their choices do not depend on the clock, so one run at the longest limit gives the curve.
+//! (Figs. 2.11, 2.13, 2.14) and the mean time of each task planner call (Fig. 2.15). A run
+//! that solved the task in t seconds counts as solved for every limit >= t: the planners are
+//! seeded and their choices do not depend on the clock, so one run at the longest limit gives
+//! the curve.
 
 use std::path::{Path, PathBuf};
 
@@ -198,7 +199,6 @@ fn curves(
     root.present().map_err(e)
 }
 
-/// One heat grid of the hyperparameter figures: rows x columns of values (None: no run).
 /// A panel of [`call_curves`]: its title, and a name and the mean time of each call (s) per line.
 type CallPanel = (String, Vec<(String, Vec<f64>)>);
 
@@ -277,6 +277,7 @@ fn call_curves(path: &Path, title: &str, panels: &[CallPanel]) -> Result<(), Str
     root.present().map_err(e)
 }
 
+/// One heat grid of the hyperparameter figures: rows x columns of values (None: no run).
 struct Grid {
     title: String,
     rows: Vec<String>,
@@ -650,16 +651,16 @@ pub(super) fn figures(dir: &Path, cells: &[Cell]) -> Result<Vec<PathBuf>, String
             })
             .collect();
         // Fig. 2.15 as the thesis draws it: call index against the mean time of that call.
+        // The thesis draws 5, 6 and 7 boxes; below 5 every call is short, so those are drawn
+        // only when the study has no larger count.
+        let from = if scaling.iter().any(|c| c.objects >= 5) {
+            5
+        } else {
+            0
+        };
         let per_call: Vec<CallPanel> = planners
             .iter()
             .map(|tp| {
-                // The thesis draws 5, 6 and 7 boxes; below 5 every call is short, so those
-                // are drawn only when the study has no larger count.
-                let from = if scaling.iter().any(|c| c.objects >= 5) {
-                    5
-                } else {
-                    0
-                };
                 let lines = scaling
                     .iter()
                     .filter(|c| &c.task_planner == tp && c.objects >= from)
