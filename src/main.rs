@@ -74,7 +74,7 @@ enum Command {
         #[arg(long)]
         palletize: bool,
         /// How the probe pushes the box onto the peg: `line` (the controller's straight line
-        /// at 10 mm/s) or `force-mode` (UR force mode along the push, 40 N at up to 10 mm/s;
+        /// at 100 mm/s) or `force-mode` (UR force mode along the push, 60 N at up to 100 mm/s;
         /// the twin and a UR only, not the kinematic backend).
         #[arg(long, value_name = "HOW", default_value = "line")]
         push: String,

@@ -2,9 +2,10 @@
 //! points p1-p12 (three per side of the box outline), the 24 configurations M1-M24, and the order
 //! of *Move*, *Rotate* and *Collide* actions that visits a configuration's points in the least time.
 //!
-//! The thesis gives only the configurations' sizes and a few hints, not their members; the sets
-//! below are this project's, chosen to keep those hints (documented per set). Frames: the ideal
-//! box outline in the gripper frame, centred, x along the box's length.
+//! The thesis gives the configurations' sizes and a few hints, not their members (Fig. 4.10 is an
+//! image); the sets below are inferred from its Table 4.2 (which translations each leaves free,
+//! whether it sees theta, which share their theta) and keep its hints. Frames: the ideal box
+//! outline in the gripper frame, centred, x along the box's length.
 //!
 //! Reference points, counter-clockwise from the +x side, each at 25 %, 50 % and 75 % along its
 //! side: p1-p3 on the +x side (x = +l/2, y = -w/4, 0, +w/4), p4-p6 on the +y side, p7-p9 on the -x
@@ -47,46 +48,88 @@ pub fn reference_points(length: f64, width: f64) -> [ReferencePoint; 12] {
     })
 }
 
-/// The 24 configurations, `(name, reference point indices, why)`.
+/// The 24 configurations, `(name, reference point indices, why)`, inferred from the thesis'
+/// Table 4.2 (docs/contact-configurations.md gives each constraint and choice). The classes the
+/// table's rows imply: r_xy in H-MAN near M1's (about 25 mm) means x is left free, so every
+/// point lies on a long side (M1, M4, M9, M18); near M2's (17-18 mm) means y is left free, every
+/// point on a short side (M2, M5, M10, M19); r_theta equal to Table 4.1's ground truth in every
+/// mode means theta is unseen (M1-M3); equal r_theta columns mean the same theta-determining
+/// points (M9 and M14, M10 and M15).
 pub const CONFIGURATIONS: [(&str, &[usize], &str); 24] = [
-    ("M1", &[5], "one point, middle of a long side"),
+    ("M1", &[5], "one point, middle of a long side: fixes y only"),
     (
         "M2",
         &[2],
-        "one point on the gripper's x axis, on a side parallel to y: fixes x only (§4.3.2)",
+        "one point, middle of a short side: fixes x only (§4.3.2)",
     ),
-    ("M3", &[2, 5], "two adjacent sides"),
-    ("M4", &[2, 8], "two points on opposite sides (§4.3.2)"),
-    ("M5", &[5, 11], "two points on opposite sides (§4.3.2)"),
-    ("M6", &[4, 6, 2], "two on a long side, one on a short side"),
-    ("M7", &[1, 3, 5], "two on a short side, one on a long side"),
+    ("M3", &[2, 5], "middles of two adjacent sides: theta unseen"),
+    (
+        "M4",
+        &[5, 10],
+        "opposite long sides (§4.3.2): x free, theta over a 79 mm lever",
+    ),
+    (
+        "M5",
+        &[1, 8],
+        "opposite short sides (§4.3.2): y free, theta over a 58 mm lever",
+    ),
+    (
+        "M6",
+        &[2, 4, 5],
+        "theta from two points 79 mm apart on a long side",
+    ),
+    (
+        "M7",
+        &[2, 3, 11],
+        "theta from two points 58 mm apart on a short side",
+    ),
     (
         "M8",
-        &[1, 5, 7],
-        "three sides, the short sides off-centre in opposite senses: fixes all three dofs",
+        &[1, 10, 12],
+        "theta from the far ends of a long side, x from an off-centre point",
     ),
-    ("M9", &[5, 2, 11], "three sides, middles"),
-    ("M10", &[1, 2, 3], "one short side"),
-    ("M11", &[4, 5, 6], "one long side"),
-    ("M12", &[1, 6, 9], "off-centre points on three sides"),
+    ("M9", &[4, 6, 11], "long sides only: x free"),
+    ("M10", &[1, 2, 3], "one short side: y free"),
+    (
+        "M11",
+        &[3, 4, 10],
+        "theta from a diagonal across the long sides",
+    ),
+    (
+        "M12",
+        &[1, 2, 5],
+        "theta from two points 58 mm apart, y from a middle",
+    ),
     (
         "M13",
-        &[4, 6, 1, 3],
-        "two on a long side, two on a short side",
+        &[1, 2, 4, 5],
+        "theta from two short levers on adjacent sides",
     ),
-    ("M14", &[2, 5, 8, 11], "all four sides, middles"),
-    ("M15", &[4, 6, 10, 12], "both long sides, two each"),
-    ("M16", &[1, 3, 7, 9], "both short sides, two each"),
-    ("M17", &[4, 6, 2, 8], "two on a long side, both short sides"),
-    ("M18", &[4, 5, 6, 2], "a full long side and a short side"),
     (
-        "M19",
-        &[4, 5, 6, 1, 3],
-        "a full long side, two on a short side",
+        "M14",
+        &[2, 4, 6, 11],
+        "M9 and a short side's middle: M9's theta",
     ),
+    (
+        "M15",
+        &[1, 2, 3, 5],
+        "M10 and a long side's middle: M10's theta",
+    ),
+    (
+        "M16",
+        &[2, 5, 7, 11],
+        "theta from a 58 mm lever across the short sides",
+    ),
+    (
+        "M17",
+        &[2, 4, 6, 10],
+        "theta from the far ends of a long side and the other long side",
+    ),
+    ("M18", &[4, 6, 10, 12], "long sides only, two each: x free"),
+    ("M19", &[1, 2, 3, 7, 9], "short sides only: y free"),
     (
         "M20",
-        &[2, 4, 6, 8, 11],
+        &[1, 4, 6, 8, 11],
         "five points on all four sides (§4.3.2)",
     ),
     ("M21", &[1, 2, 3, 4, 5, 6], "two full adjacent sides"),
@@ -147,18 +190,21 @@ pub struct ActionCosts {
     pub move_overhead: f64,
     /// Lateral move speed (m/s).
     pub move_speed: f64,
-    /// One collide and back-off (s): a 30 mm gap at 10 mm/s and the way back.
+    /// One collide and back-off (s): the settle and sensor zeroing, a 30 mm gap at 100 mm/s
+    /// (`probe::PUSH_SPEED`) and the way back.
     pub collide: f64,
 }
 
 impl Default for ActionCosts {
+    /// The probe routine's own timing: moves at ur_rtde's `moveL` defaults (0.25 m/s), turns
+    /// at its 0.5 rad/s, pushes at 100 mm/s.
     fn default() -> Self {
         ActionCosts {
             rotate_overhead: 2.0,
             rotate_speed: 0.5,
             move_overhead: 0.5,
-            move_speed: 0.05,
-            collide: 5.0,
+            move_speed: 0.25,
+            collide: 1.5,
         }
     }
 }
@@ -331,28 +377,96 @@ mod tests {
         assert_eq!(configuration("m24").unwrap().len(), 12);
     }
 
-    #[test]
-    fn m2_determines_only_x_and_three_sides_determine_everything() {
+    /// The contacts of configuration `m` for a box displaced by `(x, y, theta)` in the gripper,
+    /// each reference point brought to the peg and the contact found `noise[i]` (m) off the
+    /// displaced side along its normal (the same noise per point in every configuration, as
+    /// the thesis' shared trials), and the estimate from them.
+    fn estimate_of(m: &str, d: [f64; 3], noise: &[f64; 12]) -> crate::estimate::Estimate {
         let refs = reference_points(L, W);
-        let v = crate::estimate::outline(L, W);
-        let run = |m: &str| {
-            let contacts = configuration(m)
-                .unwrap()
-                .iter()
-                .map(|&i| Vector2::from(refs[i - 1].position))
-                .collect();
-            estimate(&EstimateInput {
-                vertices: v,
-                contacts,
-                regularization: DEFAULT_REGULARIZATION,
-            })
+        let normals = [Vector2::x(), Vector2::y(), -Vector2::x(), -Vector2::y()];
+        let (l, w) = (L / 2.0, W / 2.0);
+        let half = [l, w, l, w];
+        let (c, s) = (d[2].cos(), d[2].sin());
+        let contacts = configuration(m)
             .unwrap()
-            .determined
-        };
-        assert_eq!(run("M2"), vec!["x"]);
-        assert_eq!(run("M4"), vec!["x"]);
-        assert_eq!(run("M8"), vec!["x", "y", "theta"]);
-        assert_eq!(run("M24"), vec!["x", "y", "theta"]);
+            .iter()
+            .map(|&i| {
+                let r = &refs[i - 1];
+                let n = normals[r.side];
+                let p = Vector2::from(r.position);
+                // The displaced side: points q with n . R^T (q - t) = half; along n from p.
+                let rn = Vector2::new(c * n.x - s * n.y, s * n.x + c * n.y);
+                let t = Vector2::new(d[0], d[1]);
+                let along = (half[r.side] - rn.dot(&(p - t))) / rn.dot(&n);
+                p + n * (along + noise[i - 1])
+            })
+            .collect();
+        estimate(&EstimateInput {
+            vertices: crate::estimate::outline(L, W),
+            contacts,
+            regularization: DEFAULT_REGULARIZATION,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_configurations_leave_free_what_the_thesis_table_says() {
+        let none = [0.0; 12];
+        let d = [0.012, -0.006, 0.03];
+        let free_x = ["M1", "M4", "M9", "M18"];
+        let free_y = ["M2", "M5", "M10", "M19"];
+        let theta_unseen = ["M1", "M2", "M3"];
+        for (name, _, _) in CONFIGURATIONS {
+            let mut expected = vec!["x", "y", "theta"];
+            if free_x.contains(&name) {
+                expected.retain(|d| *d != "x");
+            }
+            if free_y.contains(&name) {
+                expected.retain(|d| *d != "y");
+            }
+            if theta_unseen.contains(&name) {
+                expected.retain(|d| *d != "theta");
+            }
+            let e = estimate_of(name, d, &none);
+            assert_eq!(e.determined, expected, "{name}");
+            // Where all three are determined, exact contacts give the exact displacement.
+            if expected.len() == 3 {
+                let got = [e.displacement.x, e.displacement.y, e.displacement.theta];
+                for k in 0..3 {
+                    assert!((got[k] - d[k]).abs() < 1e-4, "{name}: {got:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn only_the_thesis_pairs_share_their_theta() {
+        // Contact noise of a millimetre or two, the same per point in every configuration.
+        let noise = [
+            0.0013, -0.0008, 0.0021, -0.0015, 0.0004, 0.0017, -0.0011, 0.0009, -0.0019, 0.0006,
+            -0.0003, 0.0012,
+        ];
+        let d = [0.02, 0.008, -0.05];
+        let theta: Vec<(&str, f64)> = CONFIGURATIONS
+            .iter()
+            .filter(|(n, _, _)| !["M1", "M2", "M3"].contains(n))
+            .map(|(n, _, _)| (*n, estimate_of(n, d, &noise).displacement.theta))
+            .collect();
+        let shared = [("M9", "M14"), ("M10", "M15")];
+        for (i, (a, ta)) in theta.iter().enumerate() {
+            for (b, tb) in &theta[i + 1..] {
+                let same = (ta - tb).abs() < 1e-6;
+                let expected = shared.contains(&(*a, *b));
+                assert_eq!(same, expected, "{a} {ta} / {b} {tb}");
+            }
+        }
+        // Theta unseen: held at the identity.
+        for m in ["M1", "M2", "M3"] {
+            assert!(
+                estimate_of(m, d, &noise).displacement.theta.abs() < 1e-3,
+                "{m}"
+            );
+        }
     }
 
     #[test]

@@ -64,9 +64,38 @@ pub struct CartesianMove {
     start: Isometry3<f64>,
     end: Isometry3<f64>,
     duration: f64,
-    /// Smoothstep timing (rest to rest, no step in speed) instead of a constant speed.
-    eased: bool,
+    timing: Timing,
     started_at: Option<f64>,
+}
+
+/// Angular speed (rad/s) and acceleration (rad/s^2) of the orientation change of a
+/// [`CartesianMove::trapezoid`]: ur_rtde's `moveJ` defaults (1.05 rad/s, 1.4 rad/s^2), as the
+/// turns of a held box about the vertical are made mostly by the last wrist joint.
+pub const TURN_SPEED: f64 = 1.05;
+/// See [`TURN_SPEED`].
+pub const TURN_ACCELERATION: f64 = 1.4;
+
+/// Time (s) and ramp time (s) of a rest-to-rest trapezoid over `distance` at `speed` and
+/// `acceleration` (a triangle when `distance` is too short to reach `speed`).
+fn trapezoid_time(distance: f64, speed: f64, acceleration: f64) -> (f64, f64) {
+    let (v, a) = (speed.max(1e-6), acceleration.max(1e-6));
+    if distance >= v * v / a {
+        (distance / v + v / a, v / a)
+    } else {
+        let ramp = (distance / a).sqrt();
+        (2.0 * ramp, ramp)
+    }
+}
+
+/// How a [`CartesianMove`] runs along its line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Timing {
+    /// Constant speed from the first period (a step in speed at each end).
+    Constant,
+    /// Smoothstep (3s^2 - 2s^3), rest to rest.
+    Eased,
+    /// Rest to rest: constant acceleration for `ramp` seconds, constant speed, and the mirror.
+    Trapezoid { ramp: f64 },
 }
 
 impl CartesianMove {
@@ -80,9 +109,44 @@ impl CartesianMove {
             start,
             end,
             duration,
-            eased: false,
+            timing: Timing::Constant,
             started_at: None,
         }
+    }
+
+    /// A move from `start` to `end` that starts and ends at rest with a trapezoidal speed
+    /// profile, as a UR `movel` runs: up to `speed` (m/s) at `acceleration` (m/s^2) and down
+    /// again (a triangle when the line is too short to reach `speed`). The orientation change
+    /// gets its own trapezoid at [`TURN_SPEED`] and [`TURN_ACCELERATION`]; the longer of the
+    /// two sets the time, the profile stretched to it.
+    pub fn trapezoid(
+        start: Isometry3<f64>,
+        end: Isometry3<f64>,
+        speed: f64,
+        acceleration: f64,
+    ) -> CartesianMove {
+        let length = (end.translation.vector - start.translation.vector).norm();
+        let angle = start.rotation.angle_to(&end.rotation);
+        let (travel, ramp) = trapezoid_time(length, speed, acceleration);
+        let (turn, turn_ramp) = trapezoid_time(angle, TURN_SPEED, TURN_ACCELERATION);
+        // The slower of the two sets the time and the shape; the other follows along.
+        let (duration, ramp) = if turn > travel {
+            (turn, turn_ramp)
+        } else {
+            (travel, ramp)
+        };
+        CartesianMove {
+            start,
+            end,
+            duration,
+            timing: Timing::Trapezoid { ramp },
+            started_at: None,
+        }
+    }
+
+    /// How long the move takes (s).
+    pub fn duration(&self) -> f64 {
+        self.duration
     }
 
     /// A move from `start` to `end` that starts and ends at rest, timed by a smoothstep
@@ -91,7 +155,7 @@ impl CartesianMove {
     pub fn eased(start: Isometry3<f64>, end: Isometry3<f64>, peak_speed: f64) -> CartesianMove {
         // The smoothstep's peak speed is 1.5 times its mean.
         let mut mv = CartesianMove::new(start, end, peak_speed / 1.5);
-        mv.eased = true;
+        mv.timing = Timing::Eased;
         mv
     }
 
@@ -102,12 +166,28 @@ impl CartesianMove {
         } else {
             1.0
         };
-        let s = if self.eased {
-            s * s * (3.0 - 2.0 * s)
-        } else {
-            s
+        let s = match self.timing {
+            Timing::Constant => s,
+            Timing::Eased => s * s * (3.0 - 2.0 * s),
+            Timing::Trapezoid { ramp } => {
+                let (big_t, ta) = (self.duration, ramp.min(self.duration / 2.0));
+                if ta <= 0.0 {
+                    s
+                } else {
+                    // Normalised peak speed: the profile covers 1 in `big_t`.
+                    let vn = 1.0 / (big_t - ta);
+                    let t = s * big_t;
+                    if t < ta {
+                        0.5 * vn * t * t / ta
+                    } else if t <= big_t - ta {
+                        vn * (t - ta / 2.0)
+                    } else {
+                        1.0 - 0.5 * vn * (big_t - t).powi(2) / ta
+                    }
+                }
+            }
         };
-        self.start.lerp_slerp(&self.end, s)
+        self.start.lerp_slerp(&self.end, s.clamp(0.0, 1.0))
     }
 
     /// The unit direction of travel (base frame).
@@ -183,4 +263,46 @@ pub trait Routine {
     fn update(&mut self, obs: &Observation) -> Step;
     /// A short name for reports.
     fn name(&self) -> &'static str;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trapezoid_keeps_to_its_speed_and_acceleration_and_ends_at_rest() {
+        let start = Isometry3::translation(0.4, 0.1, 0.5);
+        for (length, long) in [(0.3, true), (0.02, false)] {
+            let end = Isometry3::translation(0.4 + length, 0.1, 0.5);
+            let mv = CartesianMove::trapezoid(start, end, 0.25, 1.2);
+            // 0.3 m reaches 0.25 m/s (length / v + v / a); 20 mm is a triangle.
+            let expected = if long {
+                length / 0.25 + 0.25 / 1.2
+            } else {
+                2.0 * (length / 1.2f64).sqrt()
+            };
+            assert!(
+                (mv.duration() - expected).abs() < 1e-12,
+                "{}",
+                mv.duration()
+            );
+            let dt = 1e-3;
+            let x = |t: f64| mv.pose_at(t).translation.x;
+            let n = (mv.duration() / dt).ceil() as usize;
+            let mut v_max: f64 = 0.0;
+            for i in 0..n {
+                let t = i as f64 * dt;
+                let v = (x(t + dt) - x(t)) / dt;
+                let v_next = (x(t + 2.0 * dt) - x(t + dt)) / dt;
+                assert!(v >= -1e-12, "backwards at {t}");
+                assert!(((v_next - v) / dt).abs() < 1.2 + 1e-3, "accel at {t}");
+                v_max = v_max.max(v);
+            }
+            assert!(v_max <= 0.25 + 1e-9, "{v_max}");
+            assert!((x(0.0) - 0.4).abs() < 1e-15);
+            assert!((x(mv.duration()) - (0.4 + length)).abs() < 1e-12);
+            // At rest at both ends.
+            assert!((x(dt) - x(0.0)) / dt < 1.2 * dt + 1e-9);
+        }
+    }
 }

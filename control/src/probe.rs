@@ -21,6 +21,11 @@ use crate::motion::{CartesianMove, Routine, Step, lowpass_torque};
 use crate::skill::PathMove;
 use crate::transfer::TransferPlanner;
 
+/// The push onto the peg (m/s): the speed of ur_rtde's own `moveUntilContact` example
+/// (sdurobotics/ur_rtde, examples/cpp/move_until_contact.cpp: 0.100 m/s), a guarded move as a
+/// UR integrator writes it. The thesis says only that the collisions are slow (§4.1).
+pub const PUSH_SPEED: f64 = 0.1;
+
 /// Where things are and how to probe, in the robot base frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProbeConfig {
@@ -42,7 +47,7 @@ pub struct ProbeConfig {
     pub approach: Vector2<f64>,
     /// Torque threshold of the contact detector (N m): 1 for empty boxes, 3 at 1.6 kg.
     pub tau_max: f64,
-    /// Push speed (m/s): slow, so the box is not damaged.
+    /// Push speed (m/s), reached at ur_rtde's `moveUntilContact` default acceleration.
     pub probe_speed: f64,
     /// How the arm pushes the box onto the peg.
     pub push: ProbePush,
@@ -110,7 +115,7 @@ impl ProbeConfig {
             contact_z,
             approach: approach.try_normalize(1e-12).unwrap_or(Vector2::x()),
             tau_max,
-            probe_speed: 0.01,
+            probe_speed: PUSH_SPEED,
             push: ProbePush::Line,
             start_gap: 0.03,
             max_travel: 0.06,
@@ -143,11 +148,12 @@ pub enum ProbePush {
 }
 
 impl ProbePush {
-    /// Force mode with a 40 N press: the admittance (2 mm/s per newton of error, robots::force)
-    /// keeps the tool at the 10 mm/s push speed until the contact takes 35 N. The contact sits
-    /// about 0.2 m below the flange (the cup plane 0.1 m down, the peg's rim half a 0.2 m box
-    /// below it), so the 1 and 3 N m thresholds fire near 5 and 15 N, well before.
-    pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 40.0 };
+    /// Force mode with a 60 N press: the admittance (2 mm/s per newton of error, robots::force)
+    /// keeps the tool at the 100 mm/s push speed ([`PUSH_SPEED`]) until the contact takes 10 N
+    /// and slows it linearly after. The contact sits about 0.2 m below the flange (the cup
+    /// plane 0.1 m down, the peg's rim half a 0.2 m box below it), so the 1 and 3 N m
+    /// thresholds fire near 5 and 15 N, at 100 and 90 mm/s.
+    pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 60.0 };
 
     /// Parse `line` or `force-mode` (CLI and reports).
     pub fn parse(s: &str) -> Option<ProbePush> {
@@ -231,8 +237,14 @@ pub struct PickAndProbe {
 const PRE_GRASP_HEIGHT: f64 = 0.15;
 /// Straight lift off the source pallet (m): the box's bottom then clears its neighbours.
 const LIFT: f64 = 0.25;
-/// Speed of the straight descents and lifts (m/s).
-const TRANSFER_SPEED: f64 = 0.15;
+/// Speed (m/s) and acceleration (m/s^2) of the straight moves between rests (descents, lifts,
+/// the moves beside the peg): ur_rtde's `moveL` defaults, what a UR integrator gets unless they
+/// ask otherwise (sdurobotics/ur_rtde, `RTDEControlInterface::moveL(pose, speed = 0.25,
+/// acceleration = 1.2)`).
+const LINE_SPEED: f64 = 0.25;
+const LINE_ACCELERATION: f64 = 1.2;
+/// Acceleration of the push onto the peg (m/s^2): ur_rtde's `moveUntilContact` default.
+const PUSH_ACCELERATION: f64 = 0.5;
 /// Share of the arm's joint speed (and its square, of the acceleration) of a planned
 /// transfer: empty, and carrying a box (which swings on its cups).
 const FREE_SPEED: f64 = 0.7;
@@ -582,11 +594,11 @@ impl PickAndProbe {
         tcp.iter().map(|p| self.flange_for_tcp(p)).collect()
     }
 
-    /// A straight move of the flange by `d` (m, base frame) from where it is.
-    fn line_by(&self, obs: &Observation, d: Vector3<f64>, speed: f64) -> CartesianMove {
+    /// A straight move of the flange by `d` (m, base frame) from where it is ([`line`]).
+    fn line_by(&self, obs: &Observation, d: Vector3<f64>) -> CartesianMove {
         let end = Isometry3::from_parts(Translation3::from(d), UnitQuaternion::identity())
             * obs.base_from_flange;
-        CartesianMove::new(obs.base_from_flange, end, speed)
+        line(obs.base_from_flange, end)
     }
 
     /// The step for this period.
@@ -629,11 +641,7 @@ impl PickAndProbe {
                             return Step::Failed("lost the grasp IK".into());
                         };
                         let lip = tcp * Isometry3::translation(0.0, 0.0, -self.config.standoff);
-                        let mv = CartesianMove::new(
-                            obs.base_from_flange,
-                            self.flange_for_tcp(&lip),
-                            TRANSFER_SPEED,
-                        );
+                        let mv = line(obs.base_from_flange, self.flange_for_tcp(&lip));
                         self.enter(Phase::Descend(mv), t);
                     }
                     other => return other,
@@ -647,7 +655,7 @@ impl PickAndProbe {
                 },
                 Phase::Seal { since } => {
                     if obs.input(io::DI_PART_PRESENT) {
-                        let mv = self.line_by(obs, Vector3::new(0.0, 0.0, LIFT), TRANSFER_SPEED);
+                        let mv = self.line_by(obs, Vector3::new(0.0, 0.0, LIFT));
                         self.enter(Phase::Lift(mv), t);
                         continue;
                     }
@@ -678,11 +686,7 @@ impl PickAndProbe {
                 Phase::ToPeg(m) => match m.update(obs, self.outputs, period) {
                     Step::Done => {
                         let (safe, _) = self.target_poses(0);
-                        let mv = CartesianMove::new(
-                            obs.base_from_flange,
-                            self.flange_for_tcp(&safe),
-                            TRANSFER_SPEED,
-                        );
+                        let mv = line(obs.base_from_flange, self.flange_for_tcp(&safe));
                         self.enter(Phase::Lower(mv), t);
                     }
                     Step::Failed(why) if !obs.input(io::DI_PART_PRESENT) => {
@@ -714,11 +718,7 @@ impl PickAndProbe {
                         return Step::ZeroFtSensor;
                     }
                     let (_, start) = self.target_poses(self.next);
-                    let mv = CartesianMove::new(
-                        obs.base_from_flange,
-                        self.flange_for_tcp(&start),
-                        TRANSFER_SPEED / 3.0,
-                    );
+                    let mv = line(obs.base_from_flange, self.flange_for_tcp(&start));
                     self.enter(Phase::Approach(mv), t);
                 }
                 Phase::Approach(m) => match m.update(&self.model, obs, self.outputs) {
@@ -729,8 +729,12 @@ impl PickAndProbe {
                             u.y * self.config.max_travel,
                             0.0,
                         ) * obs.base_from_flange;
-                        let mv =
-                            CartesianMove::new(obs.base_from_flange, end, self.config.probe_speed);
+                        let mv = CartesianMove::trapezoid(
+                            obs.base_from_flange,
+                            end,
+                            self.config.probe_speed,
+                            PUSH_ACCELERATION,
+                        );
                         self.enter(Phase::Collide(mv), t);
                     }
                     other => return other,
@@ -773,11 +777,7 @@ impl PickAndProbe {
                             Isometry3::translation(-dir.x * BACK_OFF, -dir.y * BACK_OFF, 0.0)
                                 * obs.base_from_flange
                         };
-                        let mv = CartesianMove::new(
-                            obs.base_from_flange,
-                            back,
-                            2.0 * self.config.probe_speed,
-                        );
+                        let mv = line(obs.base_from_flange, back);
                         self.enter(Phase::BackOff(mv), t);
                         continue;
                     }
@@ -822,11 +822,7 @@ impl PickAndProbe {
                         // Out to the safe distance first, then turn and shift for the next
                         // point well clear of the peg.
                         let (safe_next, _) = self.target_poses(self.next);
-                        let mv = CartesianMove::new(
-                            obs.base_from_flange,
-                            self.flange_for_tcp(&safe_next),
-                            TRANSFER_SPEED / 3.0,
-                        );
+                        let mv = line(obs.base_from_flange, self.flange_for_tcp(&safe_next));
                         self.enter(Phase::Align(mv), t);
                     }
                     other => return other,
@@ -835,11 +831,7 @@ impl PickAndProbe {
                     if t - *since >= HOLD {
                         if self.config.place.is_some() {
                             // Straight up beside the peg until the box clears its top.
-                            let mv = self.line_by(
-                                obs,
-                                Vector3::new(0.0, 0.0, PRE_GRASP_HEIGHT),
-                                TRANSFER_SPEED,
-                            );
+                            let mv = self.line_by(obs, Vector3::new(0.0, 0.0, PRE_GRASP_HEIGHT));
                             self.enter(Phase::LeavePeg(mv), t);
                         } else {
                             self.enter(Phase::Done, t);
@@ -885,11 +877,7 @@ impl PickAndProbe {
                         };
                         // Down to a few millimetres above the target, then let go.
                         let over = Isometry3::translation(0.0, 0.0, PLACE_HOVER) * tcp;
-                        let mv = CartesianMove::new(
-                            obs.base_from_flange,
-                            self.flange_for_tcp(&over),
-                            TRANSFER_SPEED / 2.0,
-                        );
+                        let mv = line(obs.base_from_flange, self.flange_for_tcp(&over));
                         self.enter(Phase::PlaceDown(mv), t);
                     }
                     other => return other,
@@ -910,11 +898,7 @@ impl PickAndProbe {
                         let name = self.config.name.clone();
                         self.planner.put_down(&name, place);
                     }
-                    let mv = self.line_by(
-                        obs,
-                        Vector3::new(0.0, 0.0, PRE_GRASP_HEIGHT),
-                        TRANSFER_SPEED,
-                    );
+                    let mv = self.line_by(obs, Vector3::new(0.0, 0.0, PRE_GRASP_HEIGHT));
                     self.enter(Phase::PlaceLeave(mv), t);
                 }
                 Phase::PlaceLeave(m) => match m.update(&self.model, obs, self.outputs) {
@@ -925,6 +909,11 @@ impl PickAndProbe {
             }
         }
     }
+}
+
+/// A straight move of the flange between two rests at [`LINE_SPEED`] and [`LINE_ACCELERATION`].
+fn line(start: Isometry3<f64>, end: Isometry3<f64>) -> CartesianMove {
+    CartesianMove::trapezoid(start, end, LINE_SPEED, LINE_ACCELERATION)
 }
 
 /// The edge of `estimate::outline` (0 = -y side, 1 = +x, 2 = +y, 3 = -x) whose outward normal

@@ -201,24 +201,55 @@ impl GraspOffsetMode {
         deg.to_radians()
     }
 
-    /// Draw one offset `(x, y, theta)` (m, m, rad, TCP frame) with the mode's means: direction
-    /// uniform, translation magnitude Rayleigh, |theta| half-normal with a random sign. Table 4.1
-    /// gives only means; the distributions are our choice.
+    /// How much wider the mode's offsets spread along TCP x (the box's length) than along y:
+    /// the ratio of the standard deviations. The thesis' Table 4.2 gives it for the manual
+    /// modes: M1 (one contact that fixes y only) leaves the mean |x| (26.55 mm in E-MAN, 25.53 in
+    /// H-MAN) and M2 (fixes x only) the mean |y| (9.46, 18.47 mm). Those four numbers are inputs
+    /// of the twin, not outputs. The DET modes have no such data: 1 (and their offsets come from
+    /// the twin's detection, not from a draw).
+    pub fn axis_ratio(&self) -> f64 {
+        match self {
+            GraspOffsetMode::EMan => 26.55 / 9.46,
+            GraspOffsetMode::HMan => 25.53 / 18.47,
+            GraspOffsetMode::EDet | GraspOffsetMode::HDet => 1.0,
+        }
+    }
+
+    /// Draw one offset `(x, y, theta)` (m, m, rad, TCP frame) with the mode's means: x and y
+    /// independent normals whose standard deviations stand in [`GraspOffsetMode::axis_ratio`],
+    /// scaled so the mean translation is Table 4.1's; |theta| half-normal with a random sign.
+    /// Table 4.1 gives only means; the distributions are our choice.
     pub fn draw(&self, rng: &mut impl rand::Rng) -> (f64, f64, f64) {
         use std::f64::consts::{FRAC_PI_2, TAU};
         // sqrt(-2 ln U) with U in (0, 1]: a unit Rayleigh draw.
         fn unit_rayleigh(rng: &mut impl rand::Rng) -> f64 {
             (-2.0 * (1.0 - rng.random::<f64>()).ln()).sqrt()
         }
-        let phi = TAU * rng.random::<f64>();
-        // Rayleigh mean is sigma * sqrt(pi/2).
-        let r = self.mean_translation() / FRAC_PI_2.sqrt() * unit_rayleigh(rng);
-        // Box-Muller normal; |N(0, sigma)| has mean sigma * sqrt(2/pi).
+        // Box-Muller: a unit Rayleigh radius at a uniform angle gives two independent normals.
+        let (r, phi) = (unit_rayleigh(rng), TAU * rng.random::<f64>());
+        let (nx, ny) = (r * phi.cos(), r * phi.sin());
+        let k = self.axis_ratio();
+        let sigma_x = self.mean_translation() / mean_norm_of_normals(1.0, 1.0 / k);
+        // |N(0, sigma)| has mean sigma * sqrt(2/pi).
         let n = unit_rayleigh(rng) * (TAU * rng.random::<f64>()).cos();
         let theta = self.mean_rotation() * FRAC_PI_2.sqrt() * n.abs();
         let theta = if rng.random::<bool>() { theta } else { -theta };
-        (r * phi.cos(), r * phi.sin(), theta)
+        (sigma_x * nx, sigma_x / k * ny, theta)
     }
+}
+
+/// Mean length of `(sx * u, sy * v)` with `u`, `v` independent standard normals: the radius is
+/// Rayleigh (mean sqrt(pi/2)) and the angle uniform, so the mean is sqrt(pi/2) times the mean
+/// over the angle of sqrt(sx^2 cos^2 + sy^2 sin^2) (an elliptic integral, summed numerically).
+fn mean_norm_of_normals(sx: f64, sy: f64) -> f64 {
+    const STEPS: usize = 720;
+    let sum: f64 = (0..STEPS)
+        .map(|i| {
+            let a = std::f64::consts::TAU * (i as f64 + 0.5) / STEPS as f64;
+            ((sx * a.cos()).powi(2) + (sy * a.sin()).powi(2)).sqrt()
+        })
+        .sum();
+    std::f64::consts::FRAC_PI_2.sqrt() * sum / STEPS as f64
 }
 
 impl fmt::Display for GraspOffsetMode {
@@ -1027,15 +1058,20 @@ mod tests {
         let n = 20_000;
         for mode in GraspOffsetMode::ALL {
             let (mut t, mut r, mut positive) = (0.0, 0.0, 0);
+            let (mut ax, mut ay) = (0.0, 0.0);
             for _ in 0..n {
                 let (x, y, theta) = mode.draw(&mut rng);
                 t += x.hypot(y);
                 r += theta.abs();
                 positive += usize::from(theta > 0.0);
+                ax += x.abs();
+                ay += y.abs();
             }
             let (t, r) = (t / n as f64, r / n as f64);
             let close = |got: f64, want: f64| (got / want - 1.0).abs() < 0.03;
             assert!(close(t, mode.mean_translation()), "{mode}: {t}");
+            // Mean |x| over mean |y| is the ratio of the normals' deviations.
+            assert!(close(ax / ay, mode.axis_ratio()), "{mode}: {}", ax / ay);
             assert!(close(r, mode.mean_rotation()), "{mode}: {r}");
             assert!(
                 (positive as f64 / n as f64 - 0.5).abs() < 0.02,
