@@ -74,7 +74,7 @@ enum Command {
         #[arg(long)]
         palletize: bool,
         /// How the probe pushes the box onto the peg: `line` (the controller's straight line
-        /// at 100 mm/s) or `force-mode` (UR force mode along the push, 60 N at up to 100 mm/s;
+        /// at 50 mm/s) or `force-mode` (UR force mode along the push, 60 N at up to 50 mm/s;
         /// the twin and a UR only, not the kinematic backend).
         #[arg(long, value_name = "HOW", default_value = "line")]
         push: String,
@@ -182,6 +182,11 @@ enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Fit the grasp's bending stiffness instead: on the empty box's thesis f_x, f_y
+        /// (6.5, 5.5 mm), then predict the heavy box's (thesis: 10.0, 8.5 mm) with nothing
+        /// refitted.
+        #[arg(long)]
+        fit_compliance: bool,
     },
     /// Plan the extraction of one box in a depalletization cell (one motion query of the
     /// thesis' §1.3.2 pipeline: grasp, approach, retreat, transport to the base).
@@ -561,9 +566,11 @@ fn main() -> ExitCode {
             record,
         }),
         Some(Command::Estimate { input, json }) => commands::estimate::run(&input, json),
-        Some(Command::Calibrate { scenario, json }) => {
-            commands::calibrate::run(scenario.as_deref(), json)
-        }
+        Some(Command::Calibrate {
+            scenario,
+            json,
+            fit_compliance,
+        }) => commands::calibrate::run(scenario.as_deref(), json, fit_compliance),
         Some(Command::Contacts {
             config,
             points,

@@ -190,21 +190,21 @@ pub struct ActionCosts {
     pub move_overhead: f64,
     /// Lateral move speed (m/s).
     pub move_speed: f64,
-    /// One collide and back-off (s): the settle and sensor zeroing, a 30 mm gap at 100 mm/s
+    /// One collide and back-off (s): the settle and sensor zeroing, a 30 mm gap at 50 mm/s
     /// (`probe::PUSH_SPEED`) and the way back.
     pub collide: f64,
 }
 
 impl Default for ActionCosts {
     /// The probe routine's own timing: moves at ur_rtde's `moveL` defaults (0.25 m/s), turns
-    /// at its 0.5 rad/s, pushes at 100 mm/s.
+    /// at ur_rtde's `moveJ` speed, pushes at 50 mm/s.
     fn default() -> Self {
         ActionCosts {
             rotate_overhead: 2.0,
-            rotate_speed: 0.5,
+            rotate_speed: 1.05,
             move_overhead: 0.5,
             move_speed: 0.25,
-            collide: 1.5,
+            collide: 2.0,
         }
     }
 }

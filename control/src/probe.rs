@@ -21,10 +21,13 @@ use crate::motion::{CartesianMove, Routine, Step, lowpass_torque};
 use crate::skill::PathMove;
 use crate::transfer::TransferPlanner;
 
-/// The push onto the peg (m/s): the speed of ur_rtde's own `moveUntilContact` example
-/// (sdurobotics/ur_rtde, examples/cpp/move_until_contact.cpp: 0.100 m/s), a guarded move as a
-/// UR integrator writes it. The thesis says only that the collisions are slow (§4.1).
-pub const PUSH_SPEED: f64 = 0.1;
+/// The push onto the peg (m/s). The thesis says only that the collisions are slow, "to prevent
+/// the package, and its content, from being damaged" (ch. 4). ur_rtde's own `moveUntilContact`
+/// example pushes at 0.100 m/s (sdurobotics/ur_rtde, examples/cpp/move_until_contact.cpp). In
+/// the twin, at that speed the 1.6 kg box peels off two of its cups on the rebound (14 of 40
+/// H-MAN trials of M9, M18, M21 and M24 failed); at 70, 50 and 35 mm/s none did (BENCHMARKS.md,
+/// 2026-12-25). The push runs at 50 mm/s, below the fastest speed that held, by a margin.
+pub const PUSH_SPEED: f64 = 0.05;
 
 /// Where things are and how to probe, in the robot base frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -149,10 +152,10 @@ pub enum ProbePush {
 
 impl ProbePush {
     /// Force mode with a 60 N press: the admittance (2 mm/s per newton of error, robots::force)
-    /// keeps the tool at the 100 mm/s push speed ([`PUSH_SPEED`]) until the contact takes 10 N
-    /// and slows it linearly after. The contact sits about 0.2 m below the flange (the cup
-    /// plane 0.1 m down, the peg's rim half a 0.2 m box below it), so the 1 and 3 N m
-    /// thresholds fire near 5 and 15 N, at 100 and 90 mm/s.
+    /// keeps the tool at the 50 mm/s push speed ([`PUSH_SPEED`]) until the contact takes 35 N.
+    /// The contact sits about 0.2 m below the flange (the cup plane 0.1 m down, the peg's rim
+    /// half a 0.2 m box below it), so the 1 and 3 N m thresholds fire near 5 and 15 N, well
+    /// before.
     pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 60.0 };
 
     /// Parse `line` or `force-mode` (CLI and reports).
@@ -230,6 +233,11 @@ pub struct PickAndProbe {
     planning_s: f64,
     /// The camera looked and did not see the box.
     not_seen: bool,
+    /// The camera looked and the pick went where it saw the box: the grasp is known to the
+    /// detection's error, not only to what a hand-placed box may be off by.
+    detected: bool,
+    /// The longest push onto the current target (m): `max_travel` and its push margin.
+    push_travel: f64,
 }
 
 /// Height of the pre-grasp and of the pre-place above the box top, and of the stop above the
@@ -254,6 +262,11 @@ const CARRY_SPEED: f64 = 0.5;
 const GRASP_UNCERTAINTY: f64 = 0.05;
 /// The same after the estimate (m): its residual is millimetres.
 const ESTIMATE_UNCERTAINTY: f64 = 0.01;
+/// How far the held box may be turned in the gripper (rad): before the contacts determine
+/// theta, the largest grasp rotation a scenario may hold (`world::GRASP_OFFSET_MAX_ROTATION`);
+/// after, the estimate's residual (under a degree).
+const ROTATION_UNCERTAINTY: f64 = 0.35;
+const ESTIMATED_ROTATION_UNCERTAINTY: f64 = 0.02;
 /// The last part of the place's descent left out of the planner's check (m): the box comes
 /// down to a few millimetres above the pallet or a box, inside the margin by design.
 const DESCENT_UNCHECKED: f64 = 0.02;
@@ -289,6 +302,8 @@ impl PickAndProbe {
             plans: Vec::new(),
             planning_s: 0.0,
             not_seen: false,
+            detected: false,
+            push_travel: 0.0,
         })
     }
 
@@ -317,7 +332,10 @@ impl PickAndProbe {
     /// (its centre, as detected), or, with None, fail at the start (not seen).
     pub fn set_detection(&mut self, base_from_box: Option<Isometry3<f64>>) {
         match base_from_box {
-            Some(pose) => self.config.base_from_box = pose,
+            Some(pose) => {
+                self.config.base_from_box = pose;
+                self.detected = true;
+            }
             None => self.not_seen = true,
         }
     }
@@ -499,6 +517,79 @@ impl PickAndProbe {
         (safe, start)
     }
 
+    /// Whether target `k + 1` lies on the same side of the box as target `k`: the box then
+    /// needs no turn between them (thesis §4.3.3: collisions on one side are cheaper).
+    fn same_side_next(&self, k: usize) -> bool {
+        let targets = self.targets();
+        k + 1 < targets.len() && edge_of(&targets[k].normal) == edge_of(&targets[k + 1].normal)
+    }
+
+    /// Between two targets on one side: how far back from the start of the push the box moves
+    /// sideways (m, along the push). The side is known where the last contact touched it; at
+    /// the next point, `lateral` away along it, a side turned by the rotation still unknown lies
+    /// up to `lateral * sin(rotation)` nearer, so that is added to the push's own start gap.
+    fn same_side_retreat(&self, k: usize, uncertainty: f64) -> f64 {
+        let targets = self.targets();
+        let lateral = (targets[k + 1].point - targets[k].point).norm();
+        lateral * uncertainty.sin()
+    }
+
+    /// The rotation still unknown of the held box (rad), from the detection and the contacts
+    /// so far.
+    fn rotation_uncertainty(&self) -> f64 {
+        match self.estimate_with([0.0, 0.0]) {
+            _ if self.detected => ESTIMATED_ROTATION_UNCERTAINTY,
+            Some(e) if e.determined.contains(&"theta") => ESTIMATED_ROTATION_UNCERTAINTY,
+            _ => ROTATION_UNCERTAINTY,
+        }
+    }
+
+    /// The translation still unknown of the held box along `normal` (TCP frame), from the
+    /// detection and the contacts so far (m).
+    fn translation_uncertainty(&self, normal: &Vector2<f64>) -> f64 {
+        let dof = if normal.x.abs() > normal.y.abs() {
+            "x"
+        } else {
+            "y"
+        };
+        match self.estimate_with([0.0, 0.0]) {
+            _ if self.detected => ESTIMATE_UNCERTAINTY,
+            Some(e) if e.determined.contains(&dof) => ESTIMATE_UNCERTAINTY,
+            _ => GRASP_UNCERTAINTY,
+        }
+    }
+
+    /// How much further back than `start_gap` the push onto target `k` starts (m, along the
+    /// push), so the box cannot meet the peg before the guarded push: what is still unknown of
+    /// where its side lies at the target point. Next to a contact on the same side that is
+    /// only the unknown rotation over the distance between the two points; otherwise the
+    /// unknown translation along the push and the unknown rotation over the point's distance
+    /// from its side's middle, but never from behind the target's safe pose (the box came down
+    /// there, and the planner checked the way from it; behind it may be the cart).
+    fn push_margin(&self, k: usize) -> f64 {
+        if k > 0 && self.same_side_next(k - 1) && self.results.len() >= k {
+            return self.same_side_retreat(k - 1, self.rotation_uncertainty());
+        }
+        let t = self.targets()[k];
+        let lateral = (t.point.x * t.normal.y - t.point.y * t.normal.x).abs();
+        let wanted =
+            self.translation_uncertainty(&t.normal) + lateral * self.rotation_uncertainty().sin();
+        let (safe, start) = self.target_poses(k);
+        wanted.min((safe.translation.vector - start.translation.vector).norm())
+    }
+
+    /// The TCP pose from which the box moves sideways between target `k` and the next on the
+    /// same side, and the one it moves sideways to (before the next push): both backed off from
+    /// their start poses by the same retreat.
+    fn same_side_poses(&self, k: usize, uncertainty: f64) -> (Isometry3<f64>, Isometry3<f64>) {
+        let u = self.config.approach;
+        let back = self.same_side_retreat(k, uncertainty);
+        let shift = Isometry3::translation(-u.x * back, -u.y * back, 0.0);
+        let (_, from) = self.target_poses(k);
+        let (_, to) = self.target_poses(k + 1);
+        (shift * from, shift * to)
+    }
+
     fn enter(&mut self, phase: Phase, time: f64) {
         self.log.push((time, crate::motion::variant_name(&phase)));
         self.phase = phase;
@@ -579,14 +670,23 @@ impl PickAndProbe {
         let mut tcp = Vec::new();
         for k in 0..n {
             let (safe, start) = self.target_poses(k);
-            tcp.push(safe);
+            // Entered from the previous target's side: sideways at the retreat.
+            if k == 0 || !self.same_side_next(k - 1) {
+                tcp.push(safe);
+            }
             tcp.push(start);
             tcp.push(Isometry3::translation(u.x * c.start_gap, u.y * c.start_gap, 0.0) * start);
-            tcp.push(if k + 1 < n {
-                safe
+            if self.same_side_next(k) {
+                let (from, to) = self.same_side_poses(k, ROTATION_UNCERTAINTY);
+                tcp.push(from);
+                tcp.push(to);
             } else {
-                Isometry3::translation(-u.x * BACK_OFF, -u.y * BACK_OFF, 0.0) * start
-            });
+                tcp.push(if k + 1 < n {
+                    safe
+                } else {
+                    Isometry3::translation(-u.x * BACK_OFF, -u.y * BACK_OFF, 0.0) * start
+                });
+            }
         }
         if let Some(last) = tcp.last().copied() {
             tcp.push(Isometry3::translation(0.0, 0.0, PRE_GRASP_HEIGHT) * last);
@@ -718,17 +818,19 @@ impl PickAndProbe {
                         return Step::ZeroFtSensor;
                     }
                     let (_, start) = self.target_poses(self.next);
+                    let u = self.config.approach;
+                    let back = self.push_margin(self.next);
+                    let start = Isometry3::translation(-u.x * back, -u.y * back, 0.0) * start;
                     let mv = line(obs.base_from_flange, self.flange_for_tcp(&start));
                     self.enter(Phase::Approach(mv), t);
                 }
                 Phase::Approach(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
                         let u = Vector3::new(self.config.approach.x, self.config.approach.y, 0.0);
-                        let end = Isometry3::translation(
-                            u.x * self.config.max_travel,
-                            u.y * self.config.max_travel,
-                            0.0,
-                        ) * obs.base_from_flange;
+                        let travel = self.config.max_travel + self.push_margin(self.next);
+                        self.push_travel = travel;
+                        let end = Isometry3::translation(u.x * travel, u.y * travel, 0.0)
+                            * obs.base_from_flange;
                         let mv = CartesianMove::trapezoid(
                             obs.base_from_flange,
                             end,
@@ -767,7 +869,13 @@ impl PickAndProbe {
                         // Back off 20 mm after the last contact; before another, all the way
                         // to the safe distance, where the box may turn.
                         let back = if self.next + 1 < self.targets().len() {
-                            let (safe, _) = self.target_poses(self.next);
+                            let safe = if self.same_side_next(self.next) {
+                                // Estimated with this contact: the next point's side is known.
+                                let uncertainty = self.rotation_uncertainty();
+                                self.same_side_poses(self.next, uncertainty).0
+                            } else {
+                                self.target_poses(self.next).0
+                            };
                             let d = safe.translation.vector
                                 - (obs.base_from_flange * self.config.flange_from_tcp)
                                     .translation
@@ -781,19 +889,18 @@ impl PickAndProbe {
                         self.enter(Phase::BackOff(mv), t);
                         continue;
                     }
+                    let max_travel = self.push_travel;
                     let step = match self.config.push {
                         ProbePush::Line => m.update(&self.model, obs, self.outputs),
                         ProbePush::ForceMode { force } => {
                             let start = m.pose_at(0.0).translation.vector;
                             let travel = (obs.base_from_flange.translation.vector - start).norm();
                             // The push's own time at its speed, and a second for the press.
-                            let limit = self.config.max_travel / self.config.probe_speed + 1.0;
+                            let limit = max_travel / self.config.probe_speed + 1.0;
                             let entered = self.log.last().map_or(t, |l| l.0);
                             let dir = m.direction();
                             match ForceMode::push(&dir, force, self.config.probe_speed) {
-                                _ if travel >= self.config.max_travel || t - entered >= limit => {
-                                    Step::Done
-                                }
+                                _ if travel >= max_travel || t - entered >= limit => Step::Done,
                                 Some(mode) => Step::Command(Command {
                                     motion: Motion::Force(mode),
                                     digital_outputs: self.outputs,
@@ -806,7 +913,7 @@ impl PickAndProbe {
                         Step::Done => {
                             return Step::Failed(format!(
                                 "no contact within {:.0} mm of push (torque {tau_h:.2} N m)",
-                                self.config.max_travel * 1e3
+                                max_travel * 1e3
                             ));
                         }
                         other => return other,
@@ -820,8 +927,15 @@ impl PickAndProbe {
                             continue;
                         }
                         // Out to the safe distance first, then turn and shift for the next
-                        // point well clear of the peg.
-                        let (safe_next, _) = self.target_poses(self.next);
+                        // point well clear of the peg; on the same side, sideways at the
+                        // retreat.
+                        let previous = self.next - 1;
+                        let safe_next = if self.same_side_next(previous) {
+                            let uncertainty = self.rotation_uncertainty();
+                            self.same_side_poses(previous, uncertainty).1
+                        } else {
+                            self.target_poses(self.next).0
+                        };
                         let mv = line(obs.base_from_flange, self.flange_for_tcp(&safe_next));
                         self.enter(Phase::Align(mv), t);
                     }

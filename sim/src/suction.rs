@@ -92,16 +92,20 @@ pub struct GraspStiffness {
 }
 
 impl GraspStiffness {
-    /// The stiffness of `gripper`'s grasp. The PXT uses one lumped joint fitted to the
-    /// thesis' tilt overshoot (physics-model.md §1.4: the cups together with the box's flexing
-    /// top panel); a one-cup gripper uses its cup's row of the stiffness table.
+    /// The stiffness of `gripper`'s grasp. The PXT uses one lumped joint (physics-model.md
+    /// §1.4: the cups together with the box's flexing top panel) whose bending stiffness was
+    /// fitted once on the thesis' empty-box tilt overshoot, f_x = 6.5 and f_y = 5.5 mm
+    /// (`palletwin calibrate --fit-compliance`, 2026-12-25: inputs those two numbers, output the
+    /// heavy box's f_x, f_y, BENCHMARKS.md), with the SPB1-50 bellows' 15 deg bending stop of
+    /// the stiffness table held fixed; a one-cup gripper uses its cup's row of the table.
     pub fn for_gripper(gripper: &EndEffector) -> GraspStiffness {
         if gripper.id == GripperId::SchmalzPxt {
             return GraspStiffness {
                 linear: Vector3::new(2e4, 2e4, 2e4),
-                // Tilting about x is a push on the long (0.315 m) face: 17; about y: 24.
-                angular: Vector3::new(17.0, 24.0, 30.0),
-                bend_stop: 0.05,
+                // Tilting about x is a push on the long (0.315 m) face (f_y): 4.7; about y
+                // (f_x): 3.0.
+                angular: Vector3::new(4.7, 3.0, 30.0),
+                bend_stop: 15f64.to_radians(),
                 damping_ratio: 0.7,
             };
         }

@@ -219,6 +219,9 @@ pub struct Twin {
     boxes: Vec<BoxBody>,
     cups: Vec<CupState>,
     grasp: Option<Grasp>,
+    /// The grasp joint's stiffness for the next grasp: the gripper's own
+    /// ([`GraspStiffness::for_gripper`]) unless set ([`Twin::set_grasp_stiffness`]).
+    grasp_stiffness: GraspStiffness,
     vacuum: VacuumGenerator,
     blow_off_since: Option<f64>,
     ft: FtSensor,
@@ -588,10 +591,12 @@ impl Twin {
             })
             .map(|(h, _, _)| *h)
             .collect();
+        let grasp_stiffness = GraspStiffness::for_gripper(&gripper);
         let mut twin = Twin {
             scenario: scenario.clone(),
             scene,
             model,
+            grasp_stiffness,
             gripper,
             spec,
             world,
@@ -778,6 +783,17 @@ impl Twin {
             .iter()
             .find(|b| b.name == name)
             .map(|b| b.grasp_offset)
+    }
+
+    /// The stiffness of the grasp joint the next grasp gets.
+    pub fn grasp_stiffness(&self) -> GraspStiffness {
+        self.grasp_stiffness
+    }
+
+    /// Grasp with `stiffness` from the next grasp on, instead of the gripper's own: for fitting
+    /// the grasp's compliance (`palletwin calibrate --fit-compliance`).
+    pub fn set_grasp_stiffness(&mut self, stiffness: GraspStiffness) {
+        self.grasp_stiffness = stiffness;
     }
 
     /// The true displacement of the held box in the gripper, against a centred aligned top
@@ -1145,7 +1161,7 @@ impl Twin {
 
     fn create_grasp(&mut self, box_index: usize, world_from_flange: &Isometry3<f64>) {
         let b = self.boxes[box_index].clone();
-        let stiffness = GraspStiffness::for_gripper(&self.gripper);
+        let stiffness = self.grasp_stiffness;
         let world_from_box = to_iso(self.world.bodies[b.body].position());
         let world_from_tcp = world_from_flange * self.gripper.flange_from_tcp;
         let box_from_tcp = world_from_box.inverse() * world_from_tcp;
