@@ -1066,6 +1066,10 @@ pub fn estimation_controller(
     // it at the same distance from the base, clear of the upper arm and of the cart's edge.
     let p = config.peg_xy;
     config.approach = Vector2::new(p.y, -p.x).normalize() * APPROACH_SIDE;
+    // The push starts 10 mm short of where the peg is expected (2.5 mm of it to reach the push
+    // speed): what is still unknown of the box's side is added per push (the routine's push
+    // margin), so the gap itself needs to cover only the ramp and the estimate's residual.
+    config.start_gap = 0.01;
     // A displaced box can meet the peg up to its offset earlier or later than planned.
     config.max_travel = config.start_gap + 0.12;
     config.lowering_margin = 0.06;

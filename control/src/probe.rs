@@ -624,6 +624,7 @@ impl PickAndProbe {
 
     /// Plan a transfer from `q` to the flange at `base_from_flange`, the straight moves through
     /// `then` free from there (`TransferPlanner::plan`), timed at `speed` of the arm's limits, the planned TCP kept for a viewer.
+    #[allow(clippy::too_many_arguments)] // the planner's query and how to time its answer
     fn transfer(
         &mut self,
         label: &str,
@@ -631,11 +632,12 @@ impl PickAndProbe {
         base_from_flange: &Isometry3<f64>,
         then: &[Isometry3<f64>],
         then_with_held_box: bool,
+        arm_tail: &[Isometry3<f64>],
         speed: f64,
     ) -> Result<PathMove, String> {
         let transfer = self
             .planner
-            .plan(q, base_from_flange, then, then_with_held_box)
+            .plan_with_arm_tail(q, base_from_flange, then, then_with_held_box, arm_tail)
             .map_err(|e| format!("no collision-free path {label}: {e}"))?;
         self.planning_s += transfer.planning_s;
         let world_from_base = self.planner.model().world_from_base();
@@ -729,8 +731,15 @@ impl PickAndProbe {
                     let then = [self.flange_for_tcp(
                         &(tcp * Isometry3::translation(0.0, 0.0, -self.config.standoff)),
                     )];
-                    match self.transfer("to the pre-grasp", &obs.q, &goal, &then, false, FREE_SPEED)
-                    {
+                    match self.transfer(
+                        "to the pre-grasp",
+                        &obs.q,
+                        &goal,
+                        &then,
+                        false,
+                        &[],
+                        FREE_SPEED,
+                    ) {
                         Ok(m) => self.enter(Phase::ToPick(m), t),
                         Err(why) => return Step::Failed(why),
                     }
@@ -773,8 +782,15 @@ impl PickAndProbe {
                         let above = Isometry3::translation(0.0, 0.0, PRE_GRASP_HEIGHT) * safe;
                         let goal = self.flange_for_tcp(&above);
                         let then = self.probe_lines();
-                        match self.transfer("to the peg", &obs.q, &goal, &then, false, CARRY_SPEED)
-                        {
+                        match self.transfer(
+                            "to the peg",
+                            &obs.q,
+                            &goal,
+                            &then,
+                            false,
+                            &[],
+                            CARRY_SPEED,
+                        ) {
                             Ok(m) => {
                                 self.enter(Phase::ToPeg(m.requiring_input(io::DI_PART_PRESENT)), t)
                             }
@@ -976,8 +992,18 @@ impl PickAndProbe {
                         // by design, over the pallet or a box) unchecked.
                         let low = Isometry3::translation(0.0, 0.0, PLACE_HOVER + DESCENT_UNCHECKED);
                         let then = [self.flange_for_tcp(&(low * tcp))];
-                        match self.transfer("to the place", &obs.q, &goal, &then, true, CARRY_SPEED)
-                        {
+                        // ... and the arm alone on down to where the box is let go.
+                        let hover = Isometry3::translation(0.0, 0.0, PLACE_HOVER);
+                        let tail = [self.flange_for_tcp(&(hover * tcp))];
+                        match self.transfer(
+                            "to the place",
+                            &obs.q,
+                            &goal,
+                            &then,
+                            true,
+                            &tail,
+                            CARRY_SPEED,
+                        ) {
                             Ok(m) => self.enter(Phase::ToPlace(m), t),
                             Err(why) => return Step::Failed(why),
                         }

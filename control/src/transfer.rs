@@ -151,6 +151,21 @@ impl TransferPlanner {
         then: &[Isometry3<f64>],
         then_with_held_box: bool,
     ) -> Result<Transfer, String> {
+        self.plan_with_arm_tail(start, base_from_flange, then, then_with_held_box, &[])
+    }
+
+    /// [`TransferPlanner::plan`], and from the end of `then` the straight moves through
+    /// `arm_tail` free for the arm and gripper alone: the last of a place's descent, where the
+    /// held box comes down inside the margin onto the pallet by design but the arm must still
+    /// clear the cart.
+    pub fn plan_with_arm_tail(
+        &mut self,
+        start: &Joints,
+        base_from_flange: &Isometry3<f64>,
+        then: &[Isometry3<f64>],
+        then_with_held_box: bool,
+        arm_tail: &[Isometry3<f64>],
+    ) -> Result<Transfer, String> {
         let started = Instant::now();
         let limits = self.robot.chain.limits();
         let checker = RrtConnect::new(&self.model, limits);
@@ -159,13 +174,20 @@ impl TransferPlanner {
         } else {
             RrtConnect::new(&self.arm_model, limits)
         };
+        let arm_checker = RrtConnect::new(&self.arm_model, limits);
         let mut goals: Vec<Joints> = self
             .robot
             .ik_all(base_from_flange, &IkOptions::default())
             .iter()
             .filter_map(|q| robots::ik::nearest_equivalent(q, start, &limits))
             .flat_map(|q| wrist_turns(q, &limits))
-            .filter(|q| checker.valid(q) && self.lines_free(&then_checker, q, then))
+            .filter(|q| {
+                checker.valid(q)
+                    && self
+                        .lines_free(&then_checker, q, then)
+                        .and_then(|end| self.lines_free(&arm_checker, &end, arm_tail))
+                        .is_some()
+            })
             .collect();
         if goals.is_empty() {
             return Err(
@@ -219,8 +241,13 @@ impl TransferPlanner {
     }
 
     /// Whether the straight moves from `q` through the flange poses `poses` stay on one IK
-    /// branch and free for `checker`.
-    fn lines_free(&self, checker: &RrtConnect<'_>, q: &Joints, poses: &[Isometry3<f64>]) -> bool {
+    /// branch and free for `checker`: the configuration they end in, None if not.
+    fn lines_free(
+        &self,
+        checker: &RrtConnect<'_>,
+        q: &Joints,
+        poses: &[Isometry3<f64>],
+    ) -> Option<Joints> {
         let mut prev = *q;
         let mut from = self.robot.flange_pose(q);
         for to in poses {
@@ -229,9 +256,7 @@ impl TransferPlanner {
             let steps = ((length / LINE_STEP).max(angle / LINE_ANGLE_STEP).ceil() as usize).max(1);
             for k in 1..=steps {
                 let pose = from.lerp_slerp(to, k as f64 / steps as f64);
-                let Some(next) = self.robot.ik_near(&pose, &prev, &IkOptions::default()) else {
-                    return false;
-                };
+                let next = self.robot.ik_near(&pose, &prev, &IkOptions::default())?;
                 let jump = next
                     .iter()
                     .zip(&prev)
@@ -240,13 +265,13 @@ impl TransferPlanner {
                 if jump > MAX_JOINT_JUMP
                     || !checker.segment_valid(&prev, &next, LineConfig::default().edge_resolution)
                 {
-                    return false;
+                    return None;
                 }
                 prev = next;
             }
             from = *to;
         }
-        true
+        Some(prev)
     }
 }
 
