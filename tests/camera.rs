@@ -405,7 +405,7 @@ fn the_det_cycle_measures_its_detection_step_and_places_every_box() {
         let cell = episode::Cell::new(&scenario).unwrap();
         let mut twin = Twin::build(&scenario).unwrap();
         let (mut controller, targets) =
-            episode::palletize_controller(&cell, points, [0.0015, 0.0023]).unwrap();
+            episode::palletize_controller(&cell, points, [0.0066, 0.0061]).unwrap();
         let report = episode::run(
             &mut twin,
             &cell,

@@ -1412,3 +1412,39 @@ fn every_shipped_scenario_runs_and_does_its_job() {
         }
     }
 }
+
+#[test]
+fn the_compliance_fit_matches_its_inputs_and_predicts_the_heavy_box() {
+    let _cores = busy();
+    let o = palletwin(&["calibrate", "--fit-compliance", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fit: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(fit["reached"], serde_json::json!([true, true]), "{fit}");
+    let pushes = fit["calibration"]["pushes"].as_array().unwrap();
+    assert_eq!(pushes.len(), 4, "{fit}");
+    let depth = |mass: f64, face: &str| {
+        pushes
+            .iter()
+            .find(|p| (p["mass"].as_f64().unwrap() - mass).abs() < 1e-9 && p["face"] == face)
+            .and_then(|p| p["depth"].as_f64())
+            .unwrap()
+    };
+    // The inputs: the empty box's thesis f_x (short side) and f_y (long side), within 1 mm.
+    assert!((depth(0.25, "short_side") - 6.5e-3).abs() < 1e-3, "{fit}");
+    assert!((depth(0.25, "long_side") - 5.5e-3).abs() < 1e-3, "{fit}");
+    // The output: the heavy box tilts further before its 3 N m threshold.
+    for face in ["short_side", "long_side"] {
+        assert!(depth(1.6, face) > depth(0.25, face), "{fit}");
+    }
+    // The committed PXT stiffness is the fit's (sim::suction::GraspStiffness::for_gripper).
+    let k: Vec<f64> = fit["stiffness"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (k[0] - 4.7).abs() < 0.3 && (k[1] - 3.0).abs() < 0.3,
+        "{k:?}"
+    );
+}

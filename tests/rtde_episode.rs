@@ -30,7 +30,7 @@ fn scenario() -> world::Scenario {
 fn controller(cell: &Cell) -> (Controller, episode::CycleTargets) {
     let points = control::contacts::configuration("M2").unwrap();
     // The twin's calibrated outline shrink for an empty box (docs/results/chapter4.md).
-    episode::palletize_controller(cell, points, [0.0015, 0.0023]).unwrap()
+    episode::palletize_controller(cell, points, [0.0066, 0.0061]).unwrap()
 }
 
 /// The addresses a client connects to for `server`.
@@ -126,7 +126,7 @@ fn a_force_mode_probe_over_rtde_gives_the_in_process_estimate() {
     let estimate = |c: &Controller| {
         let p = c.probe().unwrap();
         assert_eq!(p.results().len(), 1);
-        p.estimate_with([0.0015, 0.0023]).unwrap().displacement
+        p.estimate_with([0.0066, 0.0061]).unwrap().displacement
     };
 
     let mut twin = Twin::build(&scenario).unwrap();

@@ -354,6 +354,13 @@ fn the_contact_calibration_finds_the_tilt_overshoot_growing_with_the_load() {
         // tau_max), by millimetres.
         assert!(p.depth > 0.5e-3 && p.depth < 20e-3, "{p:?}");
     }
+    // The PXT's bending stiffness was fitted on the empty box's thesis f_x, f_y (6.5, 5.5 mm;
+    // `palletwin calibrate --fit-compliance`): the fit's inputs come back within a millimetre.
+    let empty = cal.shrink(0.25);
+    assert!(
+        (empty[0] - 6.5e-3).abs() < 1e-3 && (empty[1] - 5.5e-3).abs() < 1e-3,
+        "{empty:?}"
+    );
     for face in [control::ProbeFace::ShortSide, control::ProbeFace::LongSide] {
         let d = |m: f64| {
             cal.pushes
@@ -372,8 +379,8 @@ fn the_contact_calibration_finds_the_tilt_overshoot_growing_with_the_load() {
 }
 
 /// One contact-plan trial: pick with the scenario's offset mode, touch the peg at the plan's
-/// points, estimate with the outline shrunk by the twin's calibration (empty box: f_x 1.6 mm,
-/// f_y 2.3 mm, `palletwin calibrate`); returns (estimate, true offset).
+/// points, estimate with the outline shrunk by the twin's calibration (empty box: f_x 6.6 mm,
+/// f_y 6.1 mm, `palletwin calibrate`); returns (estimate, true offset).
 fn estimation_trial(
     config: &str,
     mode: &str,
@@ -403,7 +410,7 @@ fn estimation_trial_pushing(
     assert_eq!(report.probe_push.as_deref(), Some(push.as_str()));
     let probe = controller.probe().unwrap();
     assert_eq!(probe.results().len(), points.len());
-    let e = probe.estimate_with([0.0016, 0.0023]).unwrap();
+    let e = probe.estimate_with([0.0066, 0.0061]).unwrap();
     (e, report.grasp_offset_true.unwrap())
 }
 
