@@ -156,8 +156,11 @@ fn a_force_mode_probe_over_rtde_gives_the_in_process_estimate() {
     assert_eq!(report_rtde.probe_push.as_deref(), Some("force-mode"));
     let (a, b) = (estimate(&local), estimate(&remote));
     eprintln!("in-process {a:?}, over RTDE {b:?}");
-    // One contact determines x only.
-    assert!((a.x - b.x).abs() < 0.5e-3, "{a:?} vs {b:?}");
+    // One contact determines x only. Over RTDE the controller sees the wrench and commands
+    // the arm some periods later than in-process, so the torque passes its threshold a little
+    // further into the push: at the 50 mm/s push onto the compliant grasp (issue 24) they came
+    // out 0.80 mm apart (0.06 mm at 10 mm/s before).
+    assert!((a.x - b.x).abs() < 1.5e-3, "{a:?} vs {b:?}");
 }
 
 #[test]

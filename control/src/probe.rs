@@ -24,8 +24,8 @@ use crate::transfer::TransferPlanner;
 /// The push onto the peg (m/s). The thesis says only that the collisions are slow, "to prevent
 /// the package, and its content, from being damaged" (ch. 4). ur_rtde's own `moveUntilContact`
 /// example pushes at 0.100 m/s (sdurobotics/ur_rtde, examples/cpp/move_until_contact.cpp). In
-/// the twin, at that speed the 1.6 kg box peels off two of its cups on the rebound (14 of 40
-/// H-MAN trials of M9, M18, M21 and M24 failed); at 70, 50 and 35 mm/s none did (BENCHMARKS.md,
+/// the twin, at that speed the 1.6 kg box peels off its cups on the rebound: 16 of 40 H-MAN
+/// trials of M9, M18, M21 and M24 failed, against 2 at 70, 50 and 35 mm/s (BENCHMARKS.md,
 /// 2026-12-25). The push runs at 50 mm/s, below the fastest speed that held, by a margin.
 pub const PUSH_SPEED: f64 = 0.05;
 
