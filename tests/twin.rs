@@ -199,12 +199,14 @@ fn a_push_on_the_peg_tilts_the_box_and_the_torque_passes_1_nm() {
     assert!(probe.torque > 1.0, "{probe:?}");
     assert_eq!(twin.held_box(), Some("source/0"), "{:?}", twin.events());
     // The tilt is what the grasp joint's bending stiffness gives for the moment it carries:
-    // between the softer (17) and the stiffer (24 N m/rad) axis, within the 0.05 rad stop.
+    // between the stiffer and the softer axis, within the bending stop.
+    let k = twin.grasp_stiffness();
     assert!(
-        max_tilt > 1e-3 && max_tilt <= 0.05 + 1e-3,
+        max_tilt > 1e-3 && max_tilt <= k.bend_stop + 1e-3,
         "tilt {max_tilt} rad"
     );
-    let (lo, hi) = (max_load_torque / 24.0, max_load_torque / 17.0);
+    let (stiff, soft) = (k.angular.x.max(k.angular.y), k.angular.x.min(k.angular.y));
+    let (lo, hi) = (max_load_torque / stiff, max_load_torque / soft);
     assert!(
         max_tilt > 0.5 * lo && max_tilt < 2.0 * hi + 2e-3,
         "tilt {max_tilt} rad for {max_load_torque} N m (model {lo}..{hi})"
@@ -302,11 +304,13 @@ fn randomized_episodes_never_blow_up() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
     let modes = ["e-det", "h-det", "e-man", "h-man"];
+    let mut drops = 0;
     for k in 0..100 {
         let mode = modes[k % 4];
+        let mass = rng.random_range(0.1..3.0);
         let mut scenario = with_box_mass(
             default_with(&format!("[grasp_offset]\nmode = \"{mode}\"\n")),
-            rng.random_range(0.1..3.0),
+            mass,
         );
         scenario.seed = rng.random();
         let mut twin = Twin::build(&scenario).unwrap();
@@ -314,11 +318,18 @@ fn randomized_episodes_never_blow_up() {
         // The pick and the carry: long enough to grasp, lift and move.
         let cell = episode::Cell::of(&twin);
         let report = episode::run(&mut twin, &cell, &mut routine, &target, 12.0, None).unwrap();
-        // A large manual offset can put a cup off the face: a failed pick, not a blow-up.
+        // A large manual offset can put a cup off the face: a failed pick, not a blow-up. A box
+        // held centimetres off centre may swing off the compliant grasp on the carry: dropped,
+        // not a blow-up either, but rare (counted below).
         let no_seal = report.failure.as_deref().is_some_and(|f| f.contains("DI1"));
+        let dropped = report
+            .failure
+            .as_deref()
+            .is_some_and(|f| f.contains("the box was lost"));
+        drops += usize::from(dropped);
         assert!(
-            matches!(report.outcome, Outcome::TimedOut | Outcome::Completed) || no_seal,
-            "episode {k}: {:?} {:?}",
+            matches!(report.outcome, Outcome::TimedOut | Outcome::Completed) || no_seal || dropped,
+            "episode {k} ({mass:.2} kg): {:?} {:?}",
             report.outcome,
             report.failure
         );
@@ -331,6 +342,8 @@ fn randomized_episodes_never_blow_up() {
         }
         assert!(twin.observe().wrench.force.iter().all(|v| v.is_finite()));
     }
+    // The fitted grasp (issue 24) dropped 1 of these 100 (h-man, 1.21 kg).
+    assert!(drops <= 3, "{drops} of 100 boxes dropped on the carry");
 }
 
 #[test]
@@ -443,10 +456,12 @@ fn force_mode_pushes_give_the_line_pushes_estimate_within_the_noise() {
         apart * 1e3
     );
     // Both stop at the same torque threshold at the same push speed: what separates them is
-    // the sensor's noise at the moment the threshold is passed (tenths of a millimetre).
-    assert!(apart < 0.5e-3, "{a:?} vs {b:?}: {apart} m");
+    // the sensor's noise at the moment the threshold is passed and the admittance's own lag,
+    // over the tilt of the compliant grasp (0.90 mm apart at the 50 mm/s push, issue 24; 0.28
+    // mm at 10 mm/s before).
+    assert!(apart < 1.5e-3, "{a:?} vs {b:?}: {apart} m");
     assert!(
-        (a.theta - b.theta).abs() < 0.2f64.to_radians(),
+        (a.theta - b.theta).abs() < 0.5f64.to_radians(),
         "{a:?} vs {b:?}"
     );
     let err = ((b.x - truth[0]).powi(2) + (b.y - truth[1]).powi(2)).sqrt();
