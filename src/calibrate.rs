@@ -164,50 +164,46 @@ pub fn fit_compliance(
     bend_stop: f64,
 ) -> Result<ComplianceFit, String> {
     let twin = Twin::build(scenario).map_err(|e| e.to_string())?;
-    let mut base = twin.grasp_stiffness();
-    base.bend_stop = bend_stop;
-    // [about TCP y (f_x), about TCP x (f_y)]; each fitted with the other at its latest value,
-    // twice round (the two pushes tilt the box about different axes, but not independently).
-    let mut stiffness = [base.angular.y, base.angular.x];
+    let mut fitted = twin.grasp_stiffness();
+    fitted.bend_stop = bend_stop;
+    // (axis of `angular`, the side pushed, its target): f_x tilts the box about TCP y, f_y about
+    // TCP x. Each axis is fitted with the other at its latest value, twice round (the two pushes
+    // tilt the box about different axes, but not independently).
+    let axes = [
+        (1, ProbeFace::ShortSide, targets[0]),
+        (0, ProbeFace::LongSide, targets[1]),
+    ];
     let mut reached = [true; 2];
-    let sides = [(ProbeFace::ShortSide, 1), (ProbeFace::LongSide, 0)];
     for _round in 0..2 {
-        for (i, &(face, axis)) in sides.iter().enumerate() {
-            let mut current = base;
-            current.angular.y = stiffness[0];
-            current.angular.x = stiffness[1];
+        for &(axis, face, target) in &axes {
+            let current = fitted;
             let depth = |k: f64| {
                 let mut s = current;
                 s.angular[axis] = k;
                 push(scenario, mass, face, Some(s)).map(|p| p.depth)
             };
             let (mut lo, mut hi) = (FIT_RANGE[0].ln(), FIT_RANGE[1].ln());
-            reached[i] = true;
-            if depth(lo.exp())? < targets[i] {
-                stiffness[i] = lo.exp();
-                reached[i] = false;
-                continue;
-            }
-            if depth(hi.exp())? > targets[i] {
-                stiffness[i] = hi.exp();
-                reached[i] = false;
-                continue;
-            }
-            // 12 halvings of a 100x range: within 0.06 % of the stiffness.
-            for _ in 0..12 {
-                let mid = 0.5 * (lo + hi);
-                if depth(mid.exp())? > targets[i] {
-                    lo = mid;
-                } else {
-                    hi = mid;
+            reached[axis] = true;
+            fitted.angular[axis] = if depth(lo.exp())? < target {
+                reached[axis] = false;
+                lo.exp()
+            } else if depth(hi.exp())? > target {
+                reached[axis] = false;
+                hi.exp()
+            } else {
+                // 12 halvings of a 100x range: within 0.06 % of the stiffness.
+                for _ in 0..12 {
+                    let mid = 0.5 * (lo + hi);
+                    if depth(mid.exp())? > target {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
                 }
-            }
-            stiffness[i] = (0.5 * (lo + hi)).exp();
+                (0.5 * (lo + hi)).exp()
+            };
         }
     }
-    let mut fitted = base;
-    fitted.angular.y = stiffness[0];
-    fitted.angular.x = stiffness[1];
     let mut masses = vec![mass];
     masses.extend_from_slice(predict);
     let calibration = calibrate_with(scenario, &masses, Some(fitted))?;
@@ -215,7 +211,7 @@ pub fn fit_compliance(
         fitted_mass: mass,
         targets,
         stiffness: [fitted.angular.x, fitted.angular.y],
-        reached: [reached[1], reached[0]],
+        reached,
         bend_stop,
         calibration,
     })

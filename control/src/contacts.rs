@@ -196,8 +196,9 @@ pub struct ActionCosts {
 }
 
 impl Default for ActionCosts {
-    /// The probe routine's own timing: moves at ur_rtde's `moveL` defaults (0.25 m/s), turns
-    /// at ur_rtde's `moveJ` speed, pushes at 50 mm/s.
+    /// Rough costs after the probe routine's speeds (moves at ur_rtde's `moveL` 0.25 m/s, turns
+    /// at its `moveJ` 1.05 rad/s, pushes at 50 mm/s), with overheads for the ramps, settles and
+    /// back-offs: they order the actions, they do not predict the routine's time.
     fn default() -> Self {
         ActionCosts {
             rotate_overhead: 2.0,

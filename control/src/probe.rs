@@ -258,14 +258,14 @@ const PUSH_ACCELERATION: f64 = 0.5;
 const FREE_SPEED: f64 = 0.7;
 const CARRY_SPEED: f64 = 0.5;
 /// How much the held box is grown on each side for the planner before the estimate (m): the
-/// largest grasp offset a scenario may hold (`world::GRASP_OFFSET_MAX_TRANSLATION`).
-const GRASP_UNCERTAINTY: f64 = 0.05;
+/// largest grasp offset a scenario may hold.
+const GRASP_UNCERTAINTY: f64 = world::scenario::GRASP_OFFSET_MAX_TRANSLATION;
 /// The same after the estimate (m): its residual is millimetres.
 const ESTIMATE_UNCERTAINTY: f64 = 0.01;
-/// How far the held box may be turned in the gripper (rad): before the contacts determine
-/// theta, the largest grasp rotation a scenario may hold (`world::GRASP_OFFSET_MAX_ROTATION`);
-/// after, the estimate's residual (under a degree).
-const ROTATION_UNCERTAINTY: f64 = 0.35;
+/// How far the held box may be turned in the gripper (rad): before a detection or the contacts
+/// determine theta, the largest grasp rotation a scenario may hold; after, the estimate's
+/// residual (about a degree).
+const ROTATION_UNCERTAINTY: f64 = world::scenario::GRASP_OFFSET_MAX_ROTATION;
 const ESTIMATED_ROTATION_UNCERTAINTY: f64 = 0.02;
 /// The last part of the place's descent left out of the planner's check (m): the box comes
 /// down to a few millimetres above the pallet or a box, inside the margin by design.
@@ -537,11 +537,17 @@ impl PickAndProbe {
     /// The rotation still unknown of the held box (rad), from the detection and the contacts
     /// so far.
     fn rotation_uncertainty(&self) -> f64 {
-        match self.estimate_with([0.0, 0.0]) {
-            _ if self.detected => ESTIMATED_ROTATION_UNCERTAINTY,
-            Some(e) if e.determined.contains(&"theta") => ESTIMATED_ROTATION_UNCERTAINTY,
-            _ => ROTATION_UNCERTAINTY,
+        if self.detected || self.determines("theta") {
+            ESTIMATED_ROTATION_UNCERTAINTY
+        } else {
+            ROTATION_UNCERTAINTY
         }
+    }
+
+    /// Whether the contacts so far determine `dof` (`x`, `y` or `theta`).
+    fn determines(&self, dof: &str) -> bool {
+        self.estimate_with([0.0, 0.0])
+            .is_some_and(|e| e.determined.contains(&dof))
     }
 
     /// The translation still unknown of the held box along `normal` (TCP frame), from the
@@ -552,10 +558,10 @@ impl PickAndProbe {
         } else {
             "y"
         };
-        match self.estimate_with([0.0, 0.0]) {
-            _ if self.detected => ESTIMATE_UNCERTAINTY,
-            Some(e) if e.determined.contains(&dof) => ESTIMATE_UNCERTAINTY,
-            _ => GRASP_UNCERTAINTY,
+        if self.detected || self.determines(dof) {
+            ESTIMATE_UNCERTAINTY
+        } else {
+            GRASP_UNCERTAINTY
         }
     }
 

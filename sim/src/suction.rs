@@ -105,7 +105,7 @@ impl GraspStiffness {
                 // Tilting about x is a push on the long (0.315 m) face (f_y): 4.7; about y
                 // (f_x): 3.0.
                 angular: Vector3::new(4.7, 3.0, 30.0),
-                bend_stop: 15f64.to_radians(),
+                bend_stop: GraspStiffness::of_cup(CupId::Spb1_50).bend_stop,
                 damping_ratio: 0.7,
             };
         }
@@ -114,6 +114,11 @@ impl GraspStiffness {
             .first()
             .map(|c| c.spec.id)
             .unwrap_or(CupId::Sfb1_40);
+        GraspStiffness::of_cup(cup)
+    }
+
+    /// One cup's row of the stiffness table (physics-model.md §1.4, estimates, ±2x).
+    pub fn of_cup(cup: CupId) -> GraspStiffness {
         let (ax, lat, bend, twist, stop_deg) = match cup {
             CupId::Spb1_50 => (3e3, 2.5e3, 8.0, 8.0, 15.0),
             CupId::Sfb1_40 => (6e4, 1.5e4, 25.0, 30.0, 5.0),

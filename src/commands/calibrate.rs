@@ -46,14 +46,9 @@ pub fn run(scenario: Option<&Path>, json: bool, fit: bool) -> Result<String, Fai
 /// and the heavy box's f_x, f_y.
 fn fit_table(scenario: &world::Scenario, json: bool) -> Result<String, Failure> {
     let [(empty, ex, ey), (heavy, hx, hy)] = THESIS;
-    // The bending stop of the scenario's cup (physics-model.md §1.4's table): a prior, not
-    // fitted.
-    let stop = match scenario.gripper.cup {
-        Some(world::CupId::Sfb1_40) => 5f64,
-        Some(world::CupId::Pspf33) => 8.0,
-        _ => 15.0,
-    }
-    .to_radians();
+    // The bending stop of the scenario's cup (the stiffness table's): a prior, not fitted.
+    let cup = scenario.gripper.cup().unwrap_or(world::CupId::Spb1_50);
+    let stop = sim::suction::GraspStiffness::of_cup(cup).bend_stop;
     let fit = fit_compliance(scenario, empty, [ex * 1e-3, ey * 1e-3], &[heavy], stop)
         .map_err(Failure::Job)?;
     if json {
