@@ -562,8 +562,8 @@ impl episode::EpisodeRobot for OnePeriodLate {
 /// the placements depend on the controller's latency alone (no network, no jitter), in a
 /// minute or two instead of the RTDE run's half hour:
 /// `cargo test --release --test rtde_episode one_period -- --ignored --nocapture`
-/// (`RTDE_MAX_BOXES=N` for the first N boxes; `RETREAT=lift-then-out|out-then-up` for the
-/// front grasps' retreat).
+/// (`RTDE_MAX_BOXES=N` for the first N boxes; `RETREAT=...` for the face grasps' retreat,
+/// [`face_retreat_from_env`]).
 #[test]
 #[ignore]
 fn one_period_of_latency_moves_the_placements_this_much() {
@@ -578,16 +578,9 @@ fn one_period_of_latency_moves_the_placements_this_much() {
         }
     }
     let cell = Cell::new(&scenario).unwrap();
-    // `RETREAT=lift-then-out` or `out-then-up`: the front grasps' retreat, to test how much
-    // of the distance the pull-out over the box below causes.
-    let face_retreat = match std::env::var("RETREAT").as_deref() {
-        Ok("lift-then-out") => plan::depal::FaceRetreat::LiftThenOut,
-        Ok("out-then-up") => plan::depal::FaceRetreat::OutThenUp,
-        _ => episode::physical_depal_options().face_retreat,
-    };
     let opts = DepalOptions {
         max_boxes,
-        face_retreat,
+        face_retreat: face_retreat_from_env(),
         ..episode::physical_depal_options()
     };
     let max_time = max_boxes.map_or(4000.0, |n| 100.0 + 40.0 * n as f64);
@@ -606,6 +599,18 @@ fn one_period_of_latency_moves_the_placements_this_much() {
         (&report_late, &late.twin),
     );
     eprintln!("one period of latency: {:.3} mm at worst", worst * 1e3);
+}
+
+/// `RETREAT=lift-then-out|out-then-up|out-then-lift|slant`: the face grasps' retreat, to test
+/// how much of the moves the pull-out over the box below causes; else the physics default.
+fn face_retreat_from_env() -> plan::depal::FaceRetreat {
+    match std::env::var("RETREAT").as_deref() {
+        Ok("lift-then-out") => plan::depal::FaceRetreat::LiftThenOut,
+        Ok("out-then-up") => plan::depal::FaceRetreat::OutThenUp,
+        Ok("out-then-lift") => plan::depal::FaceRetreat::OutThenLift,
+        Ok("slant") => plan::depal::FaceRetreat::SlantOutThenLift,
+        _ => episode::physical_depal_options().face_retreat,
+    }
 }
 
 /// Samples every box's position every 0.1 s of an episode on the twin.
@@ -665,6 +670,7 @@ fn which_steps_move_the_boxes_in_the_rack() {
     let cell = Cell::new(&scenario).unwrap();
     let opts = DepalOptions {
         max_boxes: Some(max_boxes),
+        face_retreat: face_retreat_from_env(),
         ..episode::physical_depal_options()
     };
     let mut twin = Twin::build(&scenario).unwrap();

@@ -253,6 +253,15 @@ pub enum FaceRetreat {
     /// grasp against the box behind; rack-low's rack/51, held by its right face, against its
     /// neighbour in the row).
     OutThenLift,
+    /// Front or side face: pull it out and up at once, 3 cm each, then out the rest of the way
+    /// and up to 4 cm in all; where that is blocked, as `OutThenLift`. A box
+    /// hanging on its cup rests its far bottom edge on what it stands on until its near end has
+    /// risen by the sag (0.24 m x sin 5 deg = 2.1 cm), and pulled out flat it drags that edge
+    /// over the box below for its whole depth, moving the column under it by friction
+    /// (docs/results/chapter1-physics.md); the slant lifts the edge off within the first
+    /// centimetres, and moving out as far as it rises keeps the box's far top edge from swinging
+    /// back into the box behind.
+    SlantOutThenLift,
 }
 
 impl Default for DepalOptions {
@@ -1973,8 +1982,13 @@ const RETREAT_LIFT: f64 = 0.02;
 /// over what it slid on, with the 5 mm transport padding and the 2 mm margin.
 const OUT_LIFT: f64 = 0.04;
 
+/// Rise, and run, of the slanted start of the `SlantOutThenLift` retreat (m): more than the
+/// 2.1 cm by which the far end of a 0.24 m box hangs 5 deg on its cup, within the rack's 0.1 m
+/// gap above the top layer.
+const SLANT_RISE: f64 = 0.03;
+
 /// Retreats for a box grasped on `side`, each a kind tag (for caching: 1 up, 2 out, 3 lift then
-/// out, 4 out then lift) and its straight segments as world displacements, in the order to try:
+/// out, 4 out then lift, 5 slant, out, lift) and its straight segments as world displacements, in the order to try:
 /// - up until its bottom clears the boxes around it at its level;
 /// - out of the rack (-x) until it clears the load's front;
 /// - for top grasps, a 2 cm lift off the support and then out: under the shelf, or under the
@@ -2042,6 +2056,16 @@ fn retreat_moves(
     let out_lift = out
         .as_ref()
         .map(|(_, pull)| (4, vec![pull[0], Vector3::z() * OUT_LIFT]));
+    // The slant sweeps the z range from the box's own up to `SLANT_RISE` above it.
+    let slant = out_at(0.0).zip(out_at(SLANT_RISE)).map(|(a, b)| {
+        let dist = a.max(b).max(SLANT_RISE);
+        let mut segments = vec![(Vector3::z() - Vector3::x()) * SLANT_RISE];
+        if dist - SLANT_RISE > 1e-3 {
+            segments.push(-Vector3::x() * (dist - SLANT_RISE));
+        }
+        segments.push(Vector3::z() * (OUT_LIFT - SLANT_RISE));
+        (5, segments)
+    });
     let lift_out = out_at(RETREAT_LIFT)
         .map(|dist| (3, vec![Vector3::z() * RETREAT_LIFT, -Vector3::x() * dist]));
     let order = match side {
@@ -2050,9 +2074,11 @@ fn retreat_moves(
             FaceRetreat::OutThenUp => [out, up],
             FaceRetreat::LiftThenOut => [lift_out, out],
             FaceRetreat::OutThenLift => [out_lift, None],
+            FaceRetreat::SlantOutThenLift => [slant, out_lift],
         },
         GraspSide::Left | GraspSide::Right => match face {
             FaceRetreat::OutThenLift => [out_lift, None],
+            FaceRetreat::SlantOutThenLift => [slant, out_lift],
             FaceRetreat::OutThenUp | FaceRetreat::LiftThenOut => [up, out],
         },
     };
@@ -2147,6 +2173,7 @@ mod tests {
         assert_eq!(kinds(FaceRetreat::OutThenUp), vec![2, 1]);
         assert_eq!(kinds(FaceRetreat::LiftThenOut), vec![3, 2]);
         assert_eq!(kinds(FaceRetreat::OutThenLift), vec![4]);
+        assert_eq!(kinds(FaceRetreat::SlantOutThenLift), vec![5, 4]);
         // The lift comes first, 2 cm up, then the pull-out: clear of the box behind by the
         // 10 cm clearance.
         let moves = retreat_moves(
