@@ -4,6 +4,7 @@
 //!
 //! A routine is `update(&Observation) -> Step`: no clock (time comes from observations), no I/O.
 
+pub mod actions;
 pub mod contacts;
 pub mod depal;
 pub mod detect;

@@ -4,20 +4,23 @@
 //! the box attached, lowered beside it with the box horizontal, zero the F/T sensor, push slowly
 //! towards the peg until the filtered flange torque passes `tau_max`, back off and hold; with a
 //! place pose, up beside the peg, a planned transfer above the place and straight down onto it.
-//! Transfers are planned by `plan` ([`TransferPlanner`]); the straight lines are Cartesian.
+//! Transfers are planned by `plan` ([`TransferPlanner`]); the straight lines are Cartesian. At
+//! the peg the routine composes the thesis' actions (§4.2.3, [`crate::actions`]): *Move* to a
+//! point's start, *Collide*, *Move* back, and between sides *Rotate* in place before the next
+//! *Move*.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
 
 use robots::{
-    Command, ForceMode, IkOptions, Joints, Motion, Observation, RobotModel, Wrench, io,
-    top_grasp_tcp_from_box,
+    Command, IkOptions, Joints, Observation, RobotModel, Wrench, io, top_grasp_tcp_from_box,
 };
 
 use plan::Limits;
 
+use crate::actions::{Collide, Collided, Move, Push, Rotate};
 use crate::depal::PlannedTcp;
-use crate::motion::{CartesianMove, Routine, Step, lowpass_torque};
+use crate::motion::{CartesianMove, Routine, Step};
 use crate::skill::PathMove;
 use crate::transfer::TransferPlanner;
 
@@ -197,20 +200,34 @@ enum Phase {
     Start,
     ToPick(PathMove),
     Descend(CartesianMove),
-    Seal { since: f64 },
+    Seal {
+        since: f64,
+    },
     Lift(CartesianMove),
     ToPeg(PathMove),
-    Lower(CartesianMove),
-    Align(CartesianMove),
-    Settle { since: f64, zeroed: bool },
-    Approach(CartesianMove),
-    Collide(CartesianMove),
-    BackOff(CartesianMove),
-    Hold { since: f64 },
+    Lower(Move),
+    /// Turning the box for the next side's point, then moving to its safe pose (`then`).
+    Rotate {
+        turn: Rotate,
+        then: Isometry3<f64>,
+    },
+    Align(Move),
+    Settle {
+        since: f64,
+        zeroed: bool,
+    },
+    Approach(Move),
+    Collide(Collide),
+    BackOff(Move),
+    Hold {
+        since: f64,
+    },
     LeavePeg(CartesianMove),
     ToPlace(PathMove),
     PlaceDown(CartesianMove),
-    Release { since: f64 },
+    Release {
+        since: f64,
+    },
     PlaceLeave(CartesianMove),
     Done,
 }
@@ -236,8 +253,6 @@ pub struct PickAndProbe {
     /// The camera looked and the pick went where it saw the box: the grasp is known to the
     /// detection's error, not only to what a hand-placed box may be off by.
     detected: bool,
-    /// The longest push onto the current target (m): `max_travel` and its push margin.
-    push_travel: f64,
 }
 
 /// Height of the pre-grasp and of the pre-place above the box top, and of the stop above the
@@ -303,7 +318,6 @@ impl PickAndProbe {
             planning_s: 0.0,
             not_seen: false,
             detected: false,
-            push_travel: 0.0,
         })
     }
 
@@ -808,14 +822,26 @@ impl PickAndProbe {
                 Phase::ToPeg(m) => match m.update(obs, self.outputs, period) {
                     Step::Done => {
                         let (safe, _) = self.target_poses(0);
-                        let mv = line(obs.base_from_flange, self.flange_for_tcp(&safe));
-                        self.enter(Phase::Lower(mv), t);
+                        match move_to(obs.base_from_flange, self.flange_for_tcp(&safe)) {
+                            Ok(mv) => self.enter(Phase::Lower(mv), t),
+                            Err(why) => return Step::Failed(why),
+                        }
                     }
                     Step::Failed(why) if !obs.input(io::DI_PART_PRESENT) => {
                         self.planner.lose_held();
                         return Step::Failed(format!(
                             "the box was lost on the way to the peg ({why})"
                         ));
+                    }
+                    other => return other,
+                },
+                Phase::Rotate { turn, then } => match turn.update(&self.model, obs, self.outputs) {
+                    Step::Done => {
+                        let then = *then;
+                        match move_to(obs.base_from_flange, then) {
+                            Ok(mv) => self.enter(Phase::Align(mv), t),
+                            Err(why) => return Step::Failed(why),
+                        }
                     }
                     other => return other,
                 },
@@ -843,103 +869,78 @@ impl PickAndProbe {
                     let u = self.config.approach;
                     let back = self.push_margin(self.next);
                     let start = Isometry3::translation(-u.x * back, -u.y * back, 0.0) * start;
-                    let mv = line(obs.base_from_flange, self.flange_for_tcp(&start));
-                    self.enter(Phase::Approach(mv), t);
+                    match move_to(obs.base_from_flange, self.flange_for_tcp(&start)) {
+                        Ok(mv) => self.enter(Phase::Approach(mv), t),
+                        Err(why) => return Step::Failed(why),
+                    }
                 }
                 Phase::Approach(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
                         let u = Vector3::new(self.config.approach.x, self.config.approach.y, 0.0);
                         let travel = self.config.max_travel + self.push_margin(self.next);
-                        self.push_travel = travel;
-                        let end = Isometry3::translation(u.x * travel, u.y * travel, 0.0)
-                            * obs.base_from_flange;
-                        let mv = CartesianMove::trapezoid(
+                        let push = match self.config.push {
+                            ProbePush::Line => Push::Line,
+                            ProbePush::ForceMode { force } => Push::Force(force),
+                        };
+                        let collide = Collide::new(
                             obs.base_from_flange,
-                            end,
-                            self.config.probe_speed,
-                            PUSH_ACCELERATION,
+                            u,
+                            travel,
+                            (self.config.probe_speed, PUSH_ACCELERATION),
+                            push,
+                            self.config.tau_max,
                         );
-                        self.enter(Phase::Collide(mv), t);
+                        self.enter(Phase::Collide(collide), t);
                     }
                     other => return other,
                 },
-                Phase::Collide(m) => {
-                    let tau = lowpass_torque(&self.wrenches, 5);
-                    let tau_h = (tau.x * tau.x + tau.y * tau.y).sqrt();
-                    if tau_h > self.config.tau_max {
-                        let start = m.pose_at(0.0);
-                        let p = obs.base_from_flange.translation.vector;
-                        let tcp = obs.base_from_flange * self.config.flange_from_tcp;
-                        // The peg's surface point facing the box: where a box that had not
-                        // tilted would touch it.
-                        let u = self.config.approach * self.config.peg_radius;
-                        let peg = nalgebra::Point3::new(
-                            self.config.peg_xy.x - u.x,
-                            self.config.peg_xy.y - u.y,
-                            self.config.contact_z,
-                        );
-                        let c = tcp.inverse() * peg;
-                        self.results.push(ProbeResult {
-                            flange_at_contact: [p.x, p.y, p.z],
-                            travel: (p - start.translation.vector).norm(),
-                            torque: tau_h,
-                            time: t,
-                            contact_in_tcp: [c.x, c.y, c.z],
-                        });
-                        self.wrenches.clear();
-                        let dir = m.direction();
-                        // Back off 20 mm after the last contact; before another, all the way
-                        // to the safe distance, where the box may turn.
-                        let back = if self.next + 1 < self.targets().len() {
-                            let safe = if self.same_side_next(self.next) {
-                                // Estimated with this contact: the next point's side is known.
-                                let uncertainty = self.rotation_uncertainty();
-                                self.same_side_poses(self.next, uncertainty).0
-                            } else {
-                                self.target_poses(self.next).0
-                            };
-                            let d = safe.translation.vector
-                                - (obs.base_from_flange * self.config.flange_from_tcp)
-                                    .translation
-                                    .vector;
-                            Isometry3::translation(d.x, d.y, 0.0) * obs.base_from_flange
-                        } else {
-                            Isometry3::translation(-dir.x * BACK_OFF, -dir.y * BACK_OFF, 0.0)
-                                * obs.base_from_flange
+                Phase::Collide(collide) => {
+                    let contact =
+                        match collide.update(&self.model, obs, self.outputs, &self.wrenches) {
+                            Collided::Contact(contact) => contact,
+                            Collided::Step(step) => return step,
                         };
-                        let mv = line(obs.base_from_flange, back);
-                        self.enter(Phase::BackOff(mv), t);
-                        continue;
-                    }
-                    let max_travel = self.push_travel;
-                    let step = match self.config.push {
-                        ProbePush::Line => m.update(&self.model, obs, self.outputs),
-                        ProbePush::ForceMode { force } => {
-                            let start = m.pose_at(0.0).translation.vector;
-                            let travel = (obs.base_from_flange.translation.vector - start).norm();
-                            // The push's own time at its speed, and a second for the press.
-                            let limit = max_travel / self.config.probe_speed + 1.0;
-                            let entered = self.log.last().map_or(t, |l| l.0);
-                            let dir = m.direction();
-                            match ForceMode::push(&dir, force, self.config.probe_speed) {
-                                _ if travel >= max_travel || t - entered >= limit => Step::Done,
-                                Some(mode) => Step::Command(Command {
-                                    motion: Motion::Force(mode),
-                                    digital_outputs: self.outputs,
-                                }),
-                                None => Step::Failed("a push without a direction".into()),
-                            }
-                        }
+                    let dir = collide.direction();
+                    let p = contact.base_from_flange.translation.vector;
+                    let tcp = contact.base_from_flange * self.config.flange_from_tcp;
+                    // The peg's surface point facing the box: where a box that had not
+                    // tilted would touch it.
+                    let u = self.config.approach * self.config.peg_radius;
+                    let peg = nalgebra::Point3::new(
+                        self.config.peg_xy.x - u.x,
+                        self.config.peg_xy.y - u.y,
+                        self.config.contact_z,
+                    );
+                    let c = tcp.inverse() * peg;
+                    self.results.push(ProbeResult {
+                        flange_at_contact: [p.x, p.y, p.z],
+                        travel: contact.travel,
+                        torque: contact.torque,
+                        time: t,
+                        contact_in_tcp: [c.x, c.y, c.z],
+                    });
+                    self.wrenches.clear();
+                    // Back off 20 mm after the last contact; before another, all the way
+                    // to the safe distance, where the box may turn.
+                    let back = if self.next + 1 < self.targets().len() {
+                        let safe = if self.same_side_next(self.next) {
+                            // Estimated with this contact: the next point's side is known.
+                            let uncertainty = self.rotation_uncertainty();
+                            self.same_side_poses(self.next, uncertainty).0
+                        } else {
+                            self.target_poses(self.next).0
+                        };
+                        let d = safe.translation.vector - tcp.translation.vector;
+                        Isometry3::translation(d.x, d.y, 0.0) * obs.base_from_flange
+                    } else {
+                        Isometry3::translation(-dir.x * BACK_OFF, -dir.y * BACK_OFF, 0.0)
+                            * obs.base_from_flange
                     };
-                    match step {
-                        Step::Done => {
-                            return Step::Failed(format!(
-                                "no contact within {:.0} mm of push (torque {tau_h:.2} N m)",
-                                max_travel * 1e3
-                            ));
-                        }
-                        other => return other,
+                    match move_to(obs.base_from_flange, back) {
+                        Ok(mv) => self.enter(Phase::BackOff(mv), t),
+                        Err(why) => return Step::Failed(why),
                     }
+                    continue;
                 }
                 Phase::BackOff(m) => match m.update(&self.model, obs, self.outputs) {
                     Step::Done => {
@@ -958,8 +959,17 @@ impl PickAndProbe {
                         } else {
                             self.target_poses(self.next).0
                         };
-                        let mv = line(obs.base_from_flange, self.flange_for_tcp(&safe_next));
-                        self.enter(Phase::Align(mv), t);
+                        // Rotate in place for another side, then Move (thesis §4.2.3).
+                        let goal = self.flange_for_tcp(&safe_next);
+                        if obs.base_from_flange.rotation.angle_to(&goal.rotation) > 1e-3 {
+                            let turn = Rotate::new(obs.base_from_flange, goal.rotation);
+                            self.enter(Phase::Rotate { turn, then: goal }, t);
+                        } else {
+                            match move_to(obs.base_from_flange, goal) {
+                                Ok(mv) => self.enter(Phase::Align(mv), t),
+                                Err(why) => return Step::Failed(why),
+                            }
+                        }
                     }
                     other => return other,
                 },
@@ -1060,6 +1070,11 @@ impl PickAndProbe {
 /// A straight move of the flange between two rests at [`LINE_SPEED`] and [`LINE_ACCELERATION`].
 fn line(start: Isometry3<f64>, end: Isometry3<f64>) -> CartesianMove {
     CartesianMove::trapezoid(start, end, LINE_SPEED, LINE_ACCELERATION)
+}
+
+/// A *Move* of the flange between two rests at [`LINE_SPEED`] and [`LINE_ACCELERATION`].
+fn move_to(start: Isometry3<f64>, goal: Isometry3<f64>) -> Result<Move, String> {
+    Move::new(start, goal, LINE_SPEED, LINE_ACCELERATION)
 }
 
 /// The edge of `estimate::outline` (0 = -y side, 1 = +x, 2 = +y, 3 = -x) whose outward normal
