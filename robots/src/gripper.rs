@@ -146,6 +146,33 @@ mod offset_tests {
     use world::{CupId, GripperId};
 
     #[test]
+    fn the_kept_manual_offsets_on_the_pxt_have_table_4_1s_means() {
+        let pxt = EndEffector::new(GripperId::SchmalzPxt, Some(CupId::Spb1_50));
+        let sizes = vec![Vector3::new(0.315, 0.23, 0.2); 8000];
+        for mode in [world::GraspOffsetMode::EMan, world::GraspOffsetMode::HMan] {
+            let config = world::GraspOffsetConfig::Mode { mode };
+            let kept = world::GraspOffsetConfig::offsets(Some(&config), 11, &sizes, |s, d| {
+                pxt.cups_on_top_face(s, d)
+            });
+            assert!(kept.iter().all(|&d| pxt.cups_on_top_face(&sizes[0], d)));
+            let n = kept.len() as f64;
+            let t = kept.iter().map(|d| d.0.hypot(d.1)).sum::<f64>() / n;
+            let r = kept.iter().map(|d| d.2.abs()).sum::<f64>() / n;
+            eprintln!(
+                "{mode}: {:.2} mm, {:.2} deg, widened {:?}",
+                t * 1e3,
+                r.to_degrees(),
+                mode.widening_for(|d| pxt.cups_on_top_face(&sizes[0], d))
+            );
+            assert!(
+                (t / mode.mean_translation() - 1.0).abs() < 0.03,
+                "{mode}: {t}"
+            );
+            assert!((r / mode.mean_rotation() - 1.0).abs() < 0.03, "{mode}: {r}");
+        }
+    }
+
+    #[test]
     fn cups_leave_the_face_beyond_the_margins() {
         let pxt = EndEffector::new(GripperId::SchmalzPxt, Some(CupId::Spb1_50));
         let size = Vector3::new(0.315, 0.23, 0.2);

@@ -220,6 +220,12 @@ impl GraspOffsetMode {
     /// scaled so the mean translation is Table 4.1's; |theta| half-normal with a random sign.
     /// Table 4.1 gives only means; the distributions are our choice.
     pub fn draw(&self, rng: &mut impl rand::Rng) -> (f64, f64, f64) {
+        self.draw_widened(rng, (1.0, 1.0))
+    }
+
+    /// [`GraspOffsetMode::draw`] with the translation's and the rotation's spreads multiplied
+    /// by `widen` (translation, rotation).
+    fn draw_widened(&self, rng: &mut impl rand::Rng, widen: (f64, f64)) -> (f64, f64, f64) {
         use std::f64::consts::{FRAC_PI_2, TAU};
         // sqrt(-2 ln U) with U in (0, 1]: a unit Rayleigh draw.
         fn unit_rayleigh(rng: &mut impl rand::Rng) -> f64 {
@@ -229,12 +235,55 @@ impl GraspOffsetMode {
         let (r, phi) = (unit_rayleigh(rng), TAU * rng.random::<f64>());
         let (nx, ny) = (r * phi.cos(), r * phi.sin());
         let k = self.axis_ratio();
-        let sigma_x = self.mean_translation() / mean_norm_of_normals(1.0, 1.0 / k);
+        let sigma_x = widen.0 * self.mean_translation() / mean_norm_of_normals(1.0, 1.0 / k);
         // |N(0, sigma)| has mean sigma * sqrt(2/pi).
         let n = unit_rayleigh(rng) * (TAU * rng.random::<f64>()).cos();
-        let theta = self.mean_rotation() * FRAC_PI_2.sqrt() * n.abs();
+        let theta = widen.1 * self.mean_rotation() * FRAC_PI_2.sqrt() * n.abs();
         let theta = if rng.random::<bool>() { theta } else { -theta };
         (sigma_x * nx, sigma_x / k * ny, theta)
+    }
+
+    /// How much wider than [`GraspOffsetMode::draw`]'s the spreads must be (translation,
+    /// rotation) for the draws `holds` keeps to have the mode's Table 4.1 means: Table 4.1 gives
+    /// the means of the offsets the thesis' boxes had, all of them held on every cup, so the
+    /// draws a hold rejects must not pull the kept ones' means down. Found by a fixed-point
+    /// iteration over a fixed set of 16 000 draws (its own seed, the same answer every call), each
+    /// factor multiplied by its mean's shortfall, within 1 to 4. Where `holds` keeps too few
+    /// large offsets for a mean to be reached, its factor stops at 4.
+    pub fn widening_for(&self, holds: impl Fn((f64, f64, f64)) -> bool) -> (f64, f64) {
+        use rand::SeedableRng;
+        const DRAWS: usize = 16_000;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x7769_6465_6e);
+        // Unit draws: scaling a draw's translation and rotation is the same as drawing with
+        // the wider spreads.
+        let unit: Vec<(f64, f64, f64)> = (0..DRAWS).map(|_| self.draw(&mut rng)).collect();
+        let mut widen = (1.0, 1.0);
+        for _ in 0..30 {
+            let (mut kept, mut t, mut r) = (0usize, 0.0, 0.0);
+            for &(x, y, theta) in &unit {
+                let d = (x * widen.0, y * widen.0, theta * widen.1);
+                if holds(d) {
+                    kept += 1;
+                    t += d.0.hypot(d.1);
+                    r += d.2.abs();
+                }
+            }
+            if kept == 0 {
+                break;
+            }
+            let (t, r) = (t / kept as f64, r / kept as f64);
+            let next = (
+                (widen.0 * self.mean_translation() / t).clamp(1.0, 4.0),
+                (widen.1 * self.mean_rotation() / r).clamp(1.0, 4.0),
+            );
+            let settled =
+                (next.0 / widen.0 - 1.0).abs() < 1e-4 && (next.1 / widen.1 - 1.0).abs() < 1e-4;
+            widen = next;
+            if settled {
+                break;
+            }
+        }
+        widen
     }
 }
 
@@ -284,7 +333,8 @@ impl GraspOffsetConfig {
     /// seeded with `seed`: the same numbers for the twin that realises them and for a controller
     /// that only has the scenario (the RTDE backend). A drawn offset that `holds` rejects (a cup
     /// off the top face) is drawn again, up to 100 times: whoever displaced the box by hand in
-    /// the thesis' manual modes kept it on all the cups. Fixed offsets are used as given. The
+    /// the thesis' manual modes kept it on all the cups. The draws are widened so that the kept
+    /// ones have Table 4.1's means ([`GraspOffsetMode::widening_for`], per box size). Fixed offsets are used as given. The
     /// DET modes draw none (zero here): there the controller grasps where its camera detects the
     /// box, and the offset is whatever that detection's error makes it.
     pub fn offsets(
@@ -295,6 +345,7 @@ impl GraspOffsetConfig {
     ) -> Vec<(f64, f64, f64)> {
         use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x0067_7261_7370);
+        let mut widenings: Vec<(nalgebra::Vector3<f64>, (f64, f64))> = Vec::new();
         sizes
             .iter()
             .map(|size| match config {
@@ -305,12 +356,20 @@ impl GraspOffsetConfig {
                     (0.0, 0.0, 0.0)
                 }
                 Some(GraspOffsetConfig::Mode { mode }) => {
-                    let mut d = mode.draw(&mut rng);
+                    let widen = match widenings.iter().find(|(s, _)| s == size) {
+                        Some((_, w)) => *w,
+                        None => {
+                            let w = mode.widening_for(|d| holds(size, d));
+                            widenings.push((*size, w));
+                            w
+                        }
+                    };
+                    let mut d = mode.draw_widened(&mut rng, widen);
                     for _ in 0..100 {
                         if holds(size, d) {
                             break;
                         }
-                        d = mode.draw(&mut rng);
+                        d = mode.draw_widened(&mut rng, widen);
                     }
                     d
                 }
@@ -1049,6 +1108,30 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.pallets[0].boxes[0].mass, 30.0);
+    }
+
+    #[test]
+    fn kept_offsets_have_the_table_4_1_means_where_a_hold_rejects_large_ones() {
+        // A hold that rejects about a tenth of the unwidened manual draws.
+        let holds = |_: &nalgebra::Vector3<f64>, (x, y, t): (f64, f64, f64)| {
+            x.abs() <= 0.06 && y.abs() <= 0.045 && t.abs() <= 0.3
+        };
+        let sizes = vec![nalgebra::Vector3::new(0.315, 0.23, 0.2); 20_000];
+        for mode in [GraspOffsetMode::EMan, GraspOffsetMode::HMan] {
+            let widen = mode.widening_for(|d| holds(&sizes[0], d));
+            assert!(widen.0 > 1.05, "{mode}: {widen:?}");
+            let config = GraspOffsetConfig::Mode { mode };
+            let kept = GraspOffsetConfig::offsets(Some(&config), 3, &sizes, holds);
+            assert!(kept.iter().all(|&d| holds(&sizes[0], d)));
+            let n = kept.len() as f64;
+            let t = kept.iter().map(|d| d.0.hypot(d.1)).sum::<f64>() / n;
+            let r = kept.iter().map(|d| d.2.abs()).sum::<f64>() / n;
+            let close = |got: f64, want: f64| (got / want - 1.0).abs() < 0.03;
+            assert!(close(t, mode.mean_translation()), "{mode}: {t}");
+            assert!(close(r, mode.mean_rotation()), "{mode}: {r}");
+        }
+        // A hold that keeps everything widens nothing.
+        assert_eq!(GraspOffsetMode::EMan.widening_for(|_| true), (1.0, 1.0));
     }
 
     #[test]
