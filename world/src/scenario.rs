@@ -253,7 +253,7 @@ impl GraspOffsetMode {
     pub fn widening_for(&self, holds: impl Fn((f64, f64, f64)) -> bool) -> (f64, f64) {
         use rand::SeedableRng;
         const DRAWS: usize = 16_000;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x7769_6465_6e);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x0077_6964_656e);
         // Unit draws: scaling a draw's translation and rotation is the same as drawing with
         // the wider spreads.
         let unit: Vec<(f64, f64, f64)> = (0..DRAWS).map(|_| self.draw(&mut rng)).collect();
