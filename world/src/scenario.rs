@@ -257,6 +257,11 @@ impl GraspOffsetMode {
         // Unit draws: scaling a draw's translation and rotation is the same as drawing with
         // the wider spreads.
         let unit: Vec<(f64, f64, f64)> = (0..DRAWS).map(|_| self.draw(&mut rng)).collect();
+        // The targets are the set's own means, which estimate the mode's: the widening then
+        // undoes the hold's cut alone (1 where `holds` keeps every draw), not the set's scatter.
+        let n = DRAWS as f64;
+        let target_t = unit.iter().map(|d| d.0.hypot(d.1)).sum::<f64>() / n;
+        let target_r = unit.iter().map(|d| d.2.abs()).sum::<f64>() / n;
         let mut widen = (1.0, 1.0);
         for _ in 0..30 {
             let (mut kept, mut t, mut r) = (0usize, 0.0, 0.0);
@@ -273,8 +278,8 @@ impl GraspOffsetMode {
             }
             let (t, r) = (t / kept as f64, r / kept as f64);
             let next = (
-                (widen.0 * self.mean_translation() / t).clamp(1.0, 4.0),
-                (widen.1 * self.mean_rotation() / r).clamp(1.0, 4.0),
+                (widen.0 * target_t / t).clamp(1.0, 4.0),
+                (widen.1 * target_r / r).clamp(1.0, 4.0),
             );
             let settled =
                 (next.0 / widen.0 - 1.0).abs() < 1e-4 && (next.1 / widen.1 - 1.0).abs() < 1e-4;
