@@ -613,11 +613,54 @@ fn face_retreat_from_env() -> plan::depal::FaceRetreat {
     }
 }
 
-/// Samples every box's position every 0.1 s of an episode on the twin.
+/// Samples every box's position every 0.1 s of an episode on the twin, and every tick the
+/// normal impulse on the held box by the world direction its faces look (N s): below, above,
+/// into the rack (+x), out of it (-x), +y, -y.
 #[derive(Default)]
 struct BoxTracks {
     names: Vec<String>,
     samples: Vec<(f64, Vec<nalgebra::Vector3<f64>>)>,
+    held: Vec<(f64, [f64; 6])>,
+}
+
+/// [`BoxTracks::held`]'s directions.
+const FACES: [&str; 6] = ["below", "above", "+x (rack)", "-x (aisle)", "+y", "-y"];
+
+/// The normal impulse of this tick's contacts on the held box, by [`FACES`] (N s).
+fn held_box_impulses(twin: &Twin) -> Option<[f64; 6]> {
+    let name = twin.held_box()?;
+    let b = twin.boxes().into_iter().find(|b| b.name == name)?;
+    let box_from_world = b.world_from_box.inverse();
+    let half = b.size / 2.0;
+    let mut faces = [0.0; 6];
+    for c in twin.contacts() {
+        let p = box_from_world * nalgebra::Point3::from(c.point);
+        // On the held box's surface (within 6 mm of a face), else another pair's contact.
+        let inside = (0..3).all(|i| p[i].abs() <= half[i] + 0.006);
+        let near_face = (0..3).any(|i| (p[i].abs() - half[i]).abs() < 0.006);
+        if !(inside && near_face) {
+            continue;
+        }
+        let axis = (0..3)
+            .max_by(|&i, &j| (p[i].abs() / half[i]).total_cmp(&(p[j].abs() / half[j])))
+            .unwrap_or(2);
+        let mut n = nalgebra::Vector3::zeros();
+        n[axis] = p[axis].signum();
+        let n = b.world_from_box.rotation * n;
+        let k = (0..3)
+            .max_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs()))
+            .unwrap_or(2);
+        let slot = match (k, n[k] > 0.0) {
+            (2, false) => 0,
+            (2, true) => 1,
+            (0, true) => 2,
+            (0, false) => 3,
+            (1, true) => 4,
+            _ => 5,
+        };
+        faces[slot] += c.force.norm() * 0.002;
+    }
+    Some(faces)
 }
 
 impl episode::Observer for BoxTracks {
@@ -628,6 +671,9 @@ impl episode::Observer for BoxTracks {
 
     fn tick(&mut self, twin: &Twin, obs: &robots::Observation, _tick: u64) -> Result<(), String> {
         let t = obs.time();
+        if let Some(faces) = held_box_impulses(twin) {
+            self.held.push((t, faces));
+        }
         if self.samples.last().is_none_or(|(last, _)| t - last >= 0.1) {
             let p = twin
                 .boxes()
@@ -728,6 +774,65 @@ fn which_steps_move_the_boxes_in_the_rack() {
     );
     for (d, name, step) in moves.iter().take(40) {
         eprintln!("  {name}: {d:.3} mm during {step}");
+    }
+    // When in its step each of the largest moves happened: the box's distance from where the
+    // step found it, every 0.5 s.
+    eprintln!("the largest moves over their step (mm from the step's start, every 0.5 s):");
+    for (_, name, step) in moves.iter().take(6) {
+        let Some(i) = tracks.names.iter().position(|n| n == name) else {
+            continue;
+        };
+        let Some((_, window)) = step.rsplit_once(" (") else {
+            continue;
+        };
+        let times: Vec<f64> = window
+            .trim_end_matches(" s)")
+            .split('-')
+            .filter_map(|v| v.parse().ok())
+            .collect();
+        let [t0, t1] = times[..] else { continue };
+        let start = at(t0)[i];
+        let profile: Vec<String> = (0..)
+            .map(|k| t0 + 0.5 * k as f64)
+            .take_while(|t| *t <= t1 + 0.25)
+            .map(|t| format!("{:.2}", (at(t)[i] - start).norm() * 1e3))
+            .collect();
+        eprintln!("  {name} in {step}: {}", profile.join(" "));
+    }
+    // What the held box touched in each retreat: its contacts' normal impulse by direction,
+    // the retreats that moved the rack most first.
+    let mut retreats: Vec<(f64, f64, f64, String)> = Vec::new();
+    for (k, (t0, label)) in phases.iter().enumerate() {
+        if !label.ends_with(" retreat") {
+            continue;
+        }
+        let t1 = phases.get(k + 1).map_or(report.sim_time_s, |p| p.0);
+        let moved: f64 = moves
+            .iter()
+            .filter(|m| m.2.starts_with(&format!("{label} (")))
+            .map(|m| m.0)
+            .sum();
+        retreats.push((moved, *t0, t1, label.clone()));
+    }
+    retreats.sort_by(|x, y| y.0.total_cmp(&x.0));
+    eprintln!("the held box's contact impulse in each retreat (N s, by the way its face looks):");
+    for (moved, t0, t1, label) in retreats.iter().take(12) {
+        let mut sum = [0.0; 6];
+        for (_, f) in tracks.held.iter().filter(|(t, _)| t >= t0 && t < t1) {
+            for i in 0..6 {
+                sum[i] += f[i];
+            }
+        }
+        let parts: Vec<String> = FACES
+            .iter()
+            .zip(sum)
+            .filter(|(_, v)| *v > 0.005)
+            .map(|(f, v)| format!("{f} {v:.2}"))
+            .collect();
+        eprintln!(
+            "  {label} ({t0:.1}-{t1:.1} s), the rack moved {moved:.2} mm: {}",
+            parts.join(", ")
+        );
     }
     eprintln!("summed over the boxes in the rack, per kind of step (mm):");
     for (kind, d) in &per_kind {
