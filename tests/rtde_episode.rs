@@ -658,6 +658,7 @@ fn held_box_impulses(twin: &Twin) -> Option<[f64; 6]> {
             (1, true) => 4,
             _ => 5,
         };
+        // `contacts` gives the step's impulse as a force over the twin's 2 ms step.
         faces[slot] += c.force.norm() * 0.002;
     }
     Some(faces)

@@ -12,7 +12,7 @@ use crate::motion::{CartesianMove, Step, lowpass_torque};
 
 /// Orientation change a [`Move`] tolerates between its start and its goal (rad): the tracking
 /// error of the pose it starts from, not a turn.
-const MOVE_TURN_TOLERANCE: f64 = 1e-3;
+pub(crate) const MOVE_TURN_TOLERANCE: f64 = 1e-3;
 
 /// *Move*: a straight line of the flange between two rests, its orientation kept, at the speed
 /// and acceleration given.
@@ -83,13 +83,48 @@ impl Rotate {
     }
 }
 
-/// How *Collide* pushes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Push {
-    /// Position-controlled along the line (`servoL`-like).
+/// How the push onto the peg is commanded. Either way the contact is where the flange torque
+/// first passes `tau_max`, so both give the same contact points within the sensor's noise.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ProbePush {
+    /// The controller's own straight line at `probe_speed` (IK every period, joint speeds).
+    #[default]
     Line,
-    /// The UR's force mode: compliant along the push with this force (N) at the push speed.
-    Force(f64),
+    /// UR force mode along the push, as an integrator would write it on the arm: the robot's
+    /// admittance moves the tool at up to `probe_speed` and presses with `force` (N) once it
+    /// meets the peg; the controller watches the torque as for `Line`. `force` must be above
+    /// the contact's force at `tau_max`, or the arm stops pressing before the detector fires
+    /// (the push then ends at its time limit).
+    ForceMode {
+        /// The force to press with (N).
+        force: f64,
+    },
+}
+
+impl ProbePush {
+    /// Force mode with a 60 N press: the admittance (2 mm/s per newton of error, robots::force)
+    /// keeps the tool at the 50 mm/s push speed ([`crate::probe::PUSH_SPEED`]) until the contact takes 35 N.
+    /// The contact sits about 0.2 m below the flange (the cup plane 0.1 m down, the peg's rim
+    /// half a 0.2 m box below it), so the 1 and 3 N m thresholds fire near 5 and 15 N, well
+    /// before.
+    pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 60.0 };
+
+    /// Parse `line` or `force-mode` (CLI and reports).
+    pub fn parse(s: &str) -> Option<ProbePush> {
+        match s {
+            "line" => Some(ProbePush::Line),
+            "force-mode" => Some(ProbePush::FORCE_MODE),
+            _ => None,
+        }
+    }
+
+    /// The name `parse` reads.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProbePush::Line => "line",
+            ProbePush::ForceMode { .. } => "force-mode",
+        }
+    }
 }
 
 /// Where *Collide* felt the contact.
@@ -118,7 +153,7 @@ pub enum Collided {
 #[derive(Debug, Clone)]
 pub struct Collide {
     line: CartesianMove,
-    push: Push,
+    push: ProbePush,
     speed: f64,
     max_travel: f64,
     tau_max: f64,
@@ -133,7 +168,7 @@ impl Collide {
         direction: Vector3<f64>,
         max_travel: f64,
         (speed, acceleration): (f64, f64),
-        push: Push,
+        push: ProbePush,
         tau_max: f64,
     ) -> Collide {
         let end = Isometry3::translation(
@@ -177,8 +212,8 @@ impl Collide {
             });
         }
         let step = match self.push {
-            Push::Line => self.line.update(model, obs, outputs),
-            Push::Force(force) => {
+            ProbePush::Line => self.line.update(model, obs, outputs),
+            ProbePush::ForceMode { force } => {
                 let travel = (obs.base_from_flange.translation.vector - start).norm();
                 // The push's own time at its speed, and a second for the press.
                 let limit = self.max_travel / self.speed + 1.0;

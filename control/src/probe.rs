@@ -18,7 +18,8 @@ use robots::{
 
 use plan::Limits;
 
-use crate::actions::{Collide, Collided, Move, Push, Rotate};
+pub use crate::actions::ProbePush;
+use crate::actions::{Collide, Collided, MOVE_TURN_TOLERANCE, Move, Rotate};
 use crate::depal::PlannedTcp;
 use crate::motion::{CartesianMove, Routine, Step};
 use crate::skill::PathMove;
@@ -131,50 +132,6 @@ impl ProbeConfig {
             lowering_margin: 0.0,
             place: None,
             shrink: [0.0, 0.0],
-        }
-    }
-}
-
-/// How the push onto the peg is commanded. Either way the contact is where the flange torque
-/// first passes `tau_max`, so both give the same contact points within the sensor's noise.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub enum ProbePush {
-    /// The controller's own straight line at `probe_speed` (IK every period, joint speeds).
-    #[default]
-    Line,
-    /// UR force mode along the push, as an integrator would write it on the arm: the robot's
-    /// admittance moves the tool at up to `probe_speed` and presses with `force` (N) once it
-    /// meets the peg; the controller watches the torque as for `Line`. `force` must be above
-    /// the contact's force at `tau_max`, or the arm stops pressing before the detector fires
-    /// (the push then ends at its time limit).
-    ForceMode {
-        /// The force to press with (N).
-        force: f64,
-    },
-}
-
-impl ProbePush {
-    /// Force mode with a 60 N press: the admittance (2 mm/s per newton of error, robots::force)
-    /// keeps the tool at the 50 mm/s push speed ([`PUSH_SPEED`]) until the contact takes 35 N.
-    /// The contact sits about 0.2 m below the flange (the cup plane 0.1 m down, the peg's rim
-    /// half a 0.2 m box below it), so the 1 and 3 N m thresholds fire near 5 and 15 N, well
-    /// before.
-    pub const FORCE_MODE: ProbePush = ProbePush::ForceMode { force: 60.0 };
-
-    /// Parse `line` or `force-mode` (CLI and reports).
-    pub fn parse(s: &str) -> Option<ProbePush> {
-        match s {
-            "line" => Some(ProbePush::Line),
-            "force-mode" => Some(ProbePush::FORCE_MODE),
-            _ => None,
-        }
-    }
-
-    /// The name `parse` reads.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ProbePush::Line => "line",
-            ProbePush::ForceMode { .. } => "force-mode",
         }
     }
 }
@@ -878,16 +835,12 @@ impl PickAndProbe {
                     Step::Done => {
                         let u = Vector3::new(self.config.approach.x, self.config.approach.y, 0.0);
                         let travel = self.config.max_travel + self.push_margin(self.next);
-                        let push = match self.config.push {
-                            ProbePush::Line => Push::Line,
-                            ProbePush::ForceMode { force } => Push::Force(force),
-                        };
                         let collide = Collide::new(
                             obs.base_from_flange,
                             u,
                             travel,
                             (self.config.probe_speed, PUSH_ACCELERATION),
-                            push,
+                            self.config.push,
                             self.config.tau_max,
                         );
                         self.enter(Phase::Collide(collide), t);
@@ -961,7 +914,9 @@ impl PickAndProbe {
                         };
                         // Rotate in place for another side, then Move (thesis §4.2.3).
                         let goal = self.flange_for_tcp(&safe_next);
-                        if obs.base_from_flange.rotation.angle_to(&goal.rotation) > 1e-3 {
+                        if obs.base_from_flange.rotation.angle_to(&goal.rotation)
+                            > MOVE_TURN_TOLERANCE
+                        {
                             let turn = Rotate::new(obs.base_from_flange, goal.rotation);
                             self.enter(Phase::Rotate { turn, then: goal }, t);
                         } else {
