@@ -341,7 +341,12 @@ enum StudyCommand {
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// Real-time factor of the twin, recording off and on.
-    Twin,
+    Twin {
+        /// Runs of the default episode each way (it simulates 15 s in about a third of a
+        /// second, too short for one run to say much): their median, min and max.
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+    },
     /// Planning time of the benchmark cell (UR10, HC, CP-centered, medium pallet, h 0.5 m,
     /// d 0.3 m, 112 boxes), edges checked by the rake and by certified bisection, alternately.
     Plan {
@@ -623,7 +628,7 @@ fn main() -> ExitCode {
             }),
         },
         Some(Command::Bench { command }) => match command {
-            BenchCommand::Twin => commands::bench::twin(),
+            BenchCommand::Twin { rounds } => commands::bench::twin(rounds),
             BenchCommand::Plan { rounds } => commands::bench::plan(rounds),
             BenchCommand::Rtde { seconds } => commands::bench::rtde(seconds),
             BenchCommand::Camera { frames } => commands::bench::camera(frames),

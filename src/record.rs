@@ -1,8 +1,8 @@
 //! The Rerun recorder: the only place that sees Rerun. It logs the static cell once, then per
 //! tick the link frames and the boxes (one batched entity) when they moved, the vacuum, DI1,
 //! the flange wrench and the joints as time series (a row per tick, sent as columns once a
-//! second), the contacts (at 50 Hz) and the twin's events, on the timelines `tick` and
-//! `sim_time`. The
+//! second to a viewer and every 10 s into a file), the contacts (at 50 Hz, when they changed)
+//! and the twin's events, on the timelines `tick` and `sim_time`. The
 //! resolved scenario and the seed go into the recording, and the wall clock stays out of it so
 //! the same scenario and seed give the same recording.
 
@@ -43,6 +43,10 @@ pub struct Recorder {
     /// Whether the last `world/boxes` log hid some box (taken or held): the next one sets
     /// every size again.
     hidden_logged: bool,
+    /// The contact points as last logged: the same points are not logged again.
+    last_contacts: Option<Vec<[f32; 3]>>,
+    /// Ticks of signals kept before they are sent.
+    flush_ticks: usize,
 }
 
 /// What is logged tick by tick (the signals every tick, the arm on the ticks it moved, the
@@ -78,8 +82,11 @@ struct Series {
 /// The arm's capsules are logged every this many ticks while it moves (100 Hz at 500 Hz
 /// control): most of a tick's data by size, for a picture no viewer shows faster than 60 Hz.
 const ARM_LOG_EVERY: u64 = 5;
-/// Ticks of signals sent at once (1 s at 500 Hz).
+/// Ticks of signals sent at once to a live viewer (1 s at 500 Hz: the plots lag by that).
 const SERIES_FLUSH_TICKS: usize = 500;
+/// Ticks of signals sent at once into a file (10 s at 500 Hz): nobody watches a file fill,
+/// and every chunk costs the encoder a schema and the footer an entry, whatever its rows.
+const FILE_SERIES_FLUSH_TICKS: usize = 5000;
 
 impl Series {
     fn push(&mut self, tick: u64, sim_time: f64, vacuum_kpa: f64, obs: &Observation) {
@@ -203,7 +210,9 @@ impl Recorder {
             .recording_id(recording_id)
             .save(path)
             .map_err(|e| format!("--record {}: {e}", path.display()))?;
-        Ok(Recorder::new(rec))
+        let mut recorder = Recorder::new(rec);
+        recorder.flush_ticks = FILE_SERIES_FLUSH_TICKS;
+        Ok(recorder)
     }
 
     /// Stream to a viewer: connect to one listening at `url`, or spawn `rerun` from PATH.
@@ -255,6 +264,8 @@ impl Recorder {
             series: Series::default(),
             held_logged: false,
             hidden_logged: false,
+            last_contacts: None,
+            flush_ticks: SERIES_FLUSH_TICKS,
         }
     }
 
@@ -544,18 +555,31 @@ impl Recorder {
         // vacuum, DI1, the wrench), sent as columns.
         self.series
             .push(tick, twin.sim_time(), twin.vacuum_pressure() / 1e3, obs);
-        if self.series.ticks.len() >= SERIES_FLUSH_TICKS {
+        if self.series.ticks.len() >= self.flush_ticks {
             self.series.send(&self.rec)?;
         }
         let rec = &self.rec;
         if tick.is_multiple_of(CONTACT_LOG_EVERY) {
-            let contacts = twin.contacts();
-            rec.log(
-                "world/contacts",
-                &Points3D::new(contacts.iter().map(|c| v3(&c.point)))
-                    .with_radii([0.006f32])
-                    .with_colors([Color::from_rgb(230, 30, 30)]),
-            )?;
+            let points: Vec<[f32; 3]> = twin.contacts().iter().map(|c| v3(&c.point)).collect();
+            // Unchanged contacts (none, or boxes at rest) are not logged again: the viewer
+            // shows the latest.
+            let same = self.last_contacts.as_ref().is_some_and(|last| {
+                last.len() == points.len()
+                    && last.iter().zip(&points).all(|(a, b)| {
+                        a.iter()
+                            .zip(b)
+                            .all(|(x, y)| (x - y).abs() <= BOX_LOG_TOLERANCE)
+                    })
+            });
+            if !same {
+                rec.log(
+                    "world/contacts",
+                    &Points3D::new(points.iter().copied())
+                        .with_radii([0.006f32])
+                        .with_colors([Color::from_rgb(230, 30, 30)]),
+                )?;
+                self.last_contacts = Some(points);
+            }
         }
         for e in &twin.events()[self.events_logged..] {
             let (level, text) = describe(e);

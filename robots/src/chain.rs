@@ -135,7 +135,7 @@ pub struct KinematicChain {
 
 /// Frames of the chain for one joint vector: `base_from_frame[k]`, k = 0 the base, k = i + 1 after
 /// joint i; and the flange.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainFrames {
     /// `base_from_frame`, 7 entries.
     pub base_from_frame: [Isometry3<f64>; DOF + 1],

@@ -13,8 +13,8 @@ use rapier3d::prelude::{
 use serde::Serialize;
 
 use robots::{
-    Command, DOF, EndEffector, Joints, Motion, Observation, Robot, RobotError, RobotMode,
-    RobotModel, RobotSpec, SafetyMode, Wrench, actuator::actuate, io, robot_spec,
+    ChainFrames, Command, DOF, EndEffector, Joints, Motion, Observation, Robot, RobotError,
+    RobotMode, RobotModel, RobotSpec, SafetyMode, Wrench, actuator::actuate, io, robot_spec,
     top_grasp_tcp_from_box,
 };
 use world::{Role, Scenario, Scene, Shape};
@@ -228,6 +228,10 @@ pub struct Twin {
     payload_mass: f64,
     true_wrench: Wrench,
     q: Joints,
+    /// The chain frames of `q`, kept with it: one forward kinematics per tick for all that
+    /// reads the arm's pose (the bodies, the flange, the observation, the recorder), where each
+    /// computed its own (five per tick).
+    frames: ChainFrames,
     qd: Joints,
     time_ns: u64,
     physics_steps: u64,
@@ -616,6 +620,7 @@ impl Twin {
             payload_mass,
             true_wrench: Wrench::default(),
             q,
+            frames,
             qd: [0.0; DOF],
             time_ns: 0,
             physics_steps: 0,
@@ -725,7 +730,7 @@ impl Twin {
 
     /// `world_from_frame` of every link body (chain frames 0..6, then the flange).
     pub fn link_frames(&self) -> Vec<Isometry3<f64>> {
-        let frames = self.model.chain.frames(&self.q);
+        let frames = &self.frames;
         frames
             .base_from_frame
             .iter()
@@ -818,7 +823,7 @@ impl Twin {
 
     /// `world_from_flange` now.
     pub fn world_from_flange(&self) -> Isometry3<f64> {
-        self.world_from_base * self.model.flange_pose(&self.q)
+        self.world_from_base * self.frames.base_from_flange
     }
 
     /// Active contacts of awake boxes (normal force), for recordings.
@@ -1074,13 +1079,22 @@ impl Twin {
         self.time_ns as f64 * 1e-9
     }
 
-    fn set_arm_pose(&mut self, q: &Joints) {
+    /// The chain frames of `q`: those kept for the current joints when `q` is them.
+    fn frames_at(&self, q: &Joints) -> ChainFrames {
+        if *q == self.q {
+            self.frames
+        } else {
+            self.model.chain.frames(q)
+        }
+    }
+
+    /// Pose the arm's bodies at `q`, whose chain frames are `frames`.
+    fn set_arm_pose(&mut self, q: &Joints, frames: &ChainFrames) {
         // An arm at rest is left alone, so Rapier can let its bodies and their contacts rest.
         if self.posed_q == Some(*q) {
             return;
         }
         self.posed_q = Some(*q);
-        let frames = self.model.chain.frames(q);
         for (k, body) in self.frame_bodies.iter().enumerate() {
             let pose = to_pose(&(self.world_from_base * frames.base_from_frame[k]));
             self.world.bodies[*body].set_next_kinematic_position(pose);
@@ -1546,7 +1560,7 @@ impl Twin {
     }
 
     fn make_observation(&self, measured_flange: Wrench) -> Observation {
-        let base_from_flange = self.model.flange_pose(&self.q);
+        let base_from_flange = self.frames.base_from_flange;
         let r = base_from_flange.rotation;
         let mut inputs = 0u8;
         if self.vacuum.error() {
@@ -1734,11 +1748,15 @@ impl Robot for Twin {
         self.drive_base(self.spec.period);
         let steps = (self.spec.period / PHYSICS_DT).round().max(1.0) as usize;
         let q_prev = self.q;
+        // The last substep's joints and frames: the tick's end pose, when they are `q_next`.
+        let mut last: Option<(Joints, ChainFrames)> = None;
         for k in 1..=steps {
             let s = k as f64 / steps as f64;
             let q: Joints = std::array::from_fn(|i| q_prev[i] + (q_next[i] - q_prev[i]) * s);
-            self.set_arm_pose(&q);
-            let world_from_flange = self.world_from_base * self.model.flange_pose(&q);
+            let frames = self.frames_at(&q);
+            self.set_arm_pose(&q, &frames);
+            let world_from_flange = self.world_from_base * frames.base_from_flange;
+            last = Some((q, frames));
             let vacuum_on = self.output(io::DO_VACUUM_ON);
             if vacuum_on && self.grasp.is_none() && !self.output(io::DO_BLOW_OFF) {
                 let target = self.seal_test(&world_from_flange);
@@ -1769,6 +1787,10 @@ impl Robot for Twin {
                 });
             }
         }
+        self.frames = match last {
+            Some((q, frames)) if q == q_next => frames,
+            _ => self.frames_at(&q_next),
+        };
         self.q = q_next;
         self.qd = qd_next;
         if self.safety == SafetyMode::ProtectiveStop {

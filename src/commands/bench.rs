@@ -45,40 +45,72 @@ fn episode(
     Ok((report.sim_time_s, report.wall_time_s))
 }
 
-/// Run the benchmark and print a Markdown table.
-pub fn twin() -> Result<String, Failure> {
+/// Run the benchmark and print a Markdown table: the rack's first 200 s once each way, the
+/// default episode `rounds` times each way, alternated (median, min and max of its real-time
+/// factor).
+pub fn twin(rounds: usize) -> Result<String, Failure> {
+    if rounds == 0 {
+        return Err(Failure::Input("--rounds: give at least 1".into()));
+    }
     let dir = std::env::temp_dir().join(format!("palletwin-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(job)?;
+    let path = dir.join("run.rrd");
     let mut out = String::from(
-        "| scene | recording | simulated (s) | wall (s) | real-time factor |\n|---|---|---|---|---|\n",
+        "| scene | recording | runs | simulated (s) | wall (s), median | real-time factor: median (min-max) |\n|---|---|---|---|---|---|\n",
     );
+    let progress = indicatif::ProgressBar::new(2 + 2 * rounds as u64);
     let rack = "scenarios/bench-high-pallet.toml";
-    let runs: [(&str, Option<&str>, bool); 4] = [
-        (
+    for rec in [false, true] {
+        let (sim_t, wall) = episode(Some(rack), 200.0, rec.then_some(path.as_path()))?;
+        progress.inc(1);
+        out += &row(
             "bench-high-pallet: 168-box depalletization, first 200 s simulated",
-            Some(rack),
-            false,
-        ),
-        (
-            "bench-high-pallet: 168-box depalletization, first 200 s simulated",
-            Some(rack),
-            true,
-        ),
-        ("default: pick, carry, peg probe (ch. 4 cart)", None, false),
-        ("default: pick, carry, peg probe (ch. 4 cart)", None, true),
-    ];
-    for (k, (name, scenario, rec)) in runs.iter().enumerate() {
-        let path = dir.join(format!("run{k}.rrd"));
-        let record = rec.then_some(path.as_path());
-        let (sim_t, wall) = episode(*scenario, 200.0, record)?;
-        out += &format!(
-            "| {name} | {} | {sim_t:.1} | {wall:.2} | {:.1}x |\n",
-            if *rec { "on (.rrd file)" } else { "off" },
-            sim_t / wall
+            rec,
+            &[(sim_t, wall)],
+        );
+    }
+    let mut default_runs = [Vec::new(), Vec::new()];
+    for _ in 0..rounds {
+        for rec in [false, true] {
+            default_runs[usize::from(rec)].push(episode(
+                None,
+                200.0,
+                rec.then_some(path.as_path()),
+            )?);
+            progress.inc(1);
+        }
+    }
+    progress.finish_and_clear();
+    for rec in [false, true] {
+        out += &row(
+            "default: pick, carry, peg probe (ch. 4 cart)",
+            rec,
+            &default_runs[usize::from(rec)],
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(out)
+}
+
+/// One table row of `twin`: runs of (simulated, wall) seconds.
+fn row(name: &str, recording: bool, runs: &[(f64, f64)]) -> String {
+    let mut rtf: Vec<f64> = runs.iter().map(|(s, w)| s / w).collect();
+    rtf.sort_by(f64::total_cmp);
+    let mut walls: Vec<f64> = runs.iter().map(|r| r.1).collect();
+    walls.sort_by(f64::total_cmp);
+    let range = if runs.len() > 1 {
+        format!(" ({:.1}-{:.1}x)", rtf[0], rtf[rtf.len() - 1])
+    } else {
+        String::new()
+    };
+    format!(
+        "| {name} | {} | {} | {:.1} | {:.3} | {:.1}x{range} |\n",
+        if recording { "on (.rrd file)" } else { "off" },
+        runs.len(),
+        runs[0].0,
+        percentile(&walls, 0.5),
+        percentile(&rtf, 0.5),
+    )
 }
 
 /// `palletwin bench plan`: the benchmark cell planned whole (kinematic study, one thread),
