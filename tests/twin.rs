@@ -496,3 +496,41 @@ fn twelve_contacts_recover_a_manual_grasp_offset() {
         "{d:?} vs {truth:?}"
     );
 }
+
+/// The twin keeps its chain frames with its joints (one forward kinematics per tick): at every
+/// tick of a pick the flange and the link frames it reports are those of a fresh forward
+/// kinematics of the joints it reports, bit for bit.
+#[test]
+fn the_arm_pose_the_twin_reports_is_that_of_its_joints_at_every_tick() {
+    let scenario = world::default_scenario().unwrap();
+    let mut ticks = 0;
+    let mut moving = 0;
+    let mut last_q = None;
+    run_until(
+        &scenario,
+        |twin, _| {
+            let q = twin.observe().q;
+            let frames = twin.model().chain.frames(&q);
+            let base = twin.world_from_base();
+            assert_eq!(twin.world_from_flange(), base * frames.base_from_flange);
+            assert_eq!(
+                twin.link_frames(),
+                frames
+                    .base_from_frame
+                    .iter()
+                    .chain(std::iter::once(&frames.base_from_flange))
+                    .map(|f| base * f)
+                    .collect::<Vec<_>>()
+            );
+            ticks += 1;
+            moving += usize::from(last_q.is_some_and(|l| l != q));
+            last_q = Some(q);
+            false
+        },
+        6.0,
+    );
+    assert!(
+        ticks > 2_000 && moving > 500,
+        "{ticks} ticks, {moving} moving"
+    );
+}
