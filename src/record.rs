@@ -170,8 +170,16 @@ impl Series {
     }
 }
 
-/// A box counts as moved once it is this far from its logged pose (m; quaternion components).
+/// A box counts as moved once it is this far from its logged pose (m; quaternion components),
+/// and a contact point once it is this far from its logged place (m).
 const BOX_LOG_TOLERANCE: f32 = 5e-4;
+
+/// Whether every component of `a` is within [`BOX_LOG_TOLERANCE`] of `b`'s: nothing to log again.
+fn unmoved(a: &[f32], b: &[f32]) -> bool {
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= BOX_LOG_TOLERANCE)
+}
 /// Contact points are logged every this many ticks (50 Hz at 500 Hz control).
 const CONTACT_LOG_EVERY: u64 = 10;
 
@@ -510,19 +518,10 @@ impl Recorder {
         self.held_logged = held.is_some();
         let taken = boxes.iter().filter(|b| b.taken).count();
         let moved = now.len() != self.last_boxes.len()
-            || now.iter().zip(&self.last_boxes).any(|(a, b)| {
-                a.2 != b.2
-                    || (!a.2
-                        && (a
-                            .0
-                            .iter()
-                            .zip(&b.0)
-                            .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)
-                            || a.1
-                                .iter()
-                                .zip(&b.1)
-                                .any(|(x, y)| (x - y).abs() > BOX_LOG_TOLERANCE)))
-            });
+            || now
+                .iter()
+                .zip(&self.last_boxes)
+                .any(|(a, b)| a.2 != b.2 || !(a.2 || unmoved(&a.0, &b.0) && unmoved(&a.1, &b.1)));
         if moved {
             // Sizes with the first batch and whenever a box is hidden or shown again: a
             // delivered box has left the world and a held one is drawn on its own, both drawn
@@ -564,12 +563,7 @@ impl Recorder {
             // Unchanged contacts (none, or boxes at rest) are not logged again: the viewer
             // shows the latest.
             let same = self.last_contacts.as_ref().is_some_and(|last| {
-                last.len() == points.len()
-                    && last.iter().zip(&points).all(|(a, b)| {
-                        a.iter()
-                            .zip(b)
-                            .all(|(x, y)| (x - y).abs() <= BOX_LOG_TOLERANCE)
-                    })
+                last.len() == points.len() && last.iter().zip(&points).all(|(a, b)| unmoved(a, b))
             });
             if !same {
                 rec.log(

@@ -737,7 +737,8 @@ fn the_palletization_cycle_places_boxes_corrected_by_the_estimate_with_planned_t
     // draws): its three contacts (M8) lie on three sides, one near a corner. Every box is put
     // down within 5 mm / 2 deg of its target: 1.50 / 0.64 / 1.83 mm and 0.69 / 0.17 / 0.80 deg
     // (2026-12-25; the twin's M8 averages 0.5 deg in E-MAN and 1.7 deg in H-MAN, Table 4.2;
-    // an earlier widening put the first at 1.14 deg). Before the nearest-edge association was fixed, a 40 mm error lost box 2.
+    // an earlier widening put the first at 1.14 deg). Before the nearest-edge association was
+    // fixed, a 40 mm error lost box 2.
     let placements = v["placements"].as_array().unwrap();
     assert_eq!(placements.len(), 3);
     for p in placements {

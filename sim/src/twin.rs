@@ -228,9 +228,8 @@ pub struct Twin {
     payload_mass: f64,
     true_wrench: Wrench,
     q: Joints,
-    /// The chain frames of `q`, kept with it: one forward kinematics per tick for all that
-    /// reads the arm's pose (the bodies, the flange, the observation, the recorder), where each
-    /// computed its own (five per tick).
+    /// The chain frames of `q`, kept with it: one forward kinematics per tick, read by all that
+    /// needs the arm's pose (the bodies, the flange, the observation, `link_frames`).
     frames: ChainFrames,
     qd: Joints,
     time_ns: u64,
